@@ -1,0 +1,845 @@
+//! Upper bounds of the triplet method over cluster-tree nodes (DESIGN.md §2.2 and its
+//! Appendix): the geometry bound `G^u(L, I)` of Walter et al., "Multidimensional Lightcuts",
+//! SIGGRAPH 2006 (the cosine bound of a normal cone against a box of directions from
+//! Walter et al., "Lightcuts", SIGGRAPH 2005), the receiver-side cosine bound that gives
+//! `F_t^u = F_t(η, cos^u)`, and `R_d^u(I, S) = max_c R_d(dist(box_I, box_S))`.
+//!
+//! Every function is pure f32 and straight-line (selects, no early returns), so that the
+//! batched forms [`pair_bounds_batch`] and [`rd_bounds_batch`], which gather node columns into
+//! lanes of [`LANES`] and run the same `#[inline(always)]` cores over them, auto-vectorise and
+//! equal the scalar forms bit for bit.
+//!
+//! **Conservative rounding** (DESIGN.md §2.2: "f32 rounding never puts a sample above the
+//! bound"). Beyond the final relative pad of [`PAD`] = 1e-5:
+//! - the rotated box of difference vectors is widened by [`ROT_EPS`] times the L1 size of the
+//!   box corners, covering the rounding of `R − L`, of the rotation and of a basis that is
+//!   orthonormal only to a few ulps;
+//! - every cone half-angle is widened by [`ANGLE_PAD`] = 1e-3 rad. An f32 cosine near 1 cannot
+//!   resolve angles below `acos(1 − 2⁻²⁴) ≈ 3.5e-4` rad, and f32 normals are unit only to a
+//!   few ulps, which moves a stored `cos_half` by up to ~3e-7, i.e. up to ~8e-4 rad near 0°.
+//!   Without the pad a cone of one normal (θ_c = 0 stored, ~5e-4 true) can under-bound by
+//!   `sin θ · 5e-4`, far above 1e-5 relative. The cost: a bound at most `tan θ · 1e-3`
+//!   relative looser, and pairs at exactly 90° (e.g. coplanar floor VPLs and floor points,
+//!   whose f32 G is ±1e-8 instead of 0) get a bound of `sin(1e-3) ≈ 1e-3` instead of 0;
+//!   clusters clearly behind a cone still get exactly 0 and are dropped. Measured: with the
+//!   pad set to 0, the random directional test below finds samples 1.5e-4 relative above
+//!   their bound within 40 scenes;
+//! - squared box distances are shrunk by a relative [`D2_SHRINK`] = 1e-6 before `1/d²` and
+//!   `R_d`, covering the ~5e-7 relative rounding of `|x − y|²` (R_d's relative slope in r² is
+//!   up to ~45 at the e^{−87} cutoff, so this matters for R_d more than for G).
+//!
+//! Squared distances are clamped below by `c²` (DESIGN.md §1), which must be `> 0` for the
+//! geometry bounds to be finite.
+
+use crate::physics::{Dipole, fresnel_transmittance};
+use crate::tables::tree::NodeTable;
+use crate::tables::vpl::VplKind;
+
+/// Relative outward pad on every bound (DESIGN.md §2.2).
+pub const PAD: f32 = 1e-5;
+/// Widening of every cone half-angle, radians (module docs).
+pub const ANGLE_PAD: f32 = 1e-3;
+const COS_ANGLE_PAD: f32 = 0.999_999_5; // cos(1e-3)
+const SIN_ANGLE_PAD: f32 = 9.999_998e-4; // sin(1e-3)
+/// Relative widening of the rotated difference box per unit of L1 corner size: 16 ulps of 1.
+pub const ROT_EPS: f32 = 16.0 * f32::EPSILON / 2.0;
+/// Relative shrink of squared box distances before they are used.
+pub const D2_SHRINK: f32 = 1e-6;
+/// Lanes of the batched kernels: 8 f32 lanes are one AVX register or two SSE registers.
+pub const LANES: usize = 8;
+
+/// `d² = Σ_axis max(0, a_min − b_max, b_min − a_max)²`, the squared minimum distance
+/// between two boxes (DESIGN.md Appendix); 0 when they touch or overlap.
+#[inline]
+#[must_use]
+pub fn box_distance2(a_min: [f32; 3], a_max: [f32; 3], b_min: [f32; 3], b_max: [f32; 3]) -> f32 {
+    let g = |k: usize| (a_min[k] - b_max[k]).max(b_min[k] - a_max[k]).max(0.0);
+    let (x, y, z) = (g(0), g(1), g(2));
+    x * x + y * y + z * z
+}
+
+/// Upper bound on `cos θ` between any unit vector within the cone `(axis, cos_half)` and any
+/// direction in the box `[d_min, d_max]` (DESIGN.md Appendix, "Cosine bound of a normal cone
+/// against a box", Walter et al. 2005/2006): the box's corners are rotated into a frame with
+/// z = `axis` (per output axis the min/max over the 8 corners is the sum of per-component
+/// min/max products, the same float values), `θ_min` is bounded from the `z1 > 0` or `z1 ≤ 0`
+/// case, a box containing the origin or a zero denominator gives 1, and the result is
+/// `cos(max(θ_min − θ_c, 0))` clamped to [0, 1]; `cos_half = −1` gives 1. Rounding is
+/// covered by the widening described in the module docs, not by [`PAD`] (callers pad).
+/// `axis` must be unit (any direction: the frame of Duff et al. 2017 has no singularity).
+#[inline]
+#[must_use]
+pub fn cone_box_cos_bound(axis: [f32; 3], cos_half: f32, d_min: [f32; 3], d_max: [f32; 3]) -> f32 {
+    cone_box_core(axis, cos_half, d_min, d_max)
+}
+
+/// Upper bound on `max(0, a'·b')` over unit `a'` in cone `(a, cos_a)` and `b'` in cone
+/// `(b, cos_b)`: `cos(max(θ_ab − θ_a − θ_b, 0))`, clamped to [0, 1], with each half-angle
+/// widened by [`ANGLE_PAD`]. For a directional light cluster the receiver cosine
+/// `max(0, −n·d)` is bounded by calling it with the negated light axis.
+#[inline]
+#[must_use]
+pub fn cone_cone_cos_bound(a: [f32; 3], cos_a: f32, b: [f32; 3], cos_b: f32) -> f32 {
+    cone_cone_core(a, cos_a, b, cos_b)
+}
+
+/// Bounds of one (light node, receiver node) pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairBound {
+    /// `G^u`: no VPL of the light node gives any receiver point of the other node a larger `G`.
+    pub g: f32,
+    /// Upper bound on the receiver cosine `max(0, −n·ω)` (may exceed 1 by [`PAD`]; `F_t`
+    /// clamps), so `F_t^u = fresnel_transmittance(η, cos_recv)`.
+    pub cos_recv: f32,
+}
+
+/// `F_t^u = F_t(η, cos_recv)` padded by a relative [`PAD`]. F_t rises with the cosine for
+/// 1 ≤ η ≤ 3 (DESIGN.md Appendix), but the f32 kernel's rounding is not monotone where F_t
+/// is flat (near cos = 1 at η = 3 a sample's F_t was seen 1 ulp above the unpadded value), so
+/// a bound that must hold on its own uses this. May exceed 1 by [`PAD`].
+#[inline]
+#[must_use]
+pub fn ft_bound(eta: f32, cos_recv: f32) -> f32 {
+    pad(fresnel_transmittance(eta, cos_recv))
+}
+
+/// `G^u` and the receiver cosine bound of light node `l` (a tree of `kind`) against receiver
+/// node `r` (irradiance or shading tree), DESIGN.md §2.2, as in Multidimensional Lightcuts:
+/// - surface: `cosL^u · cosR^u / max(d²_min, c²)`, `cosL^u` from the light cone against
+///   `D = [R_min − L_max, R_max − L_min]`, `cosR^u` from the receiver cone against `−D`;
+/// - point/spot: `cosR^u / max(d²_min, c²)` (no emitter cosine; the spot profile is ≤ 1);
+/// - directional: `cosR^u` = the smaller of the cone–cone bound of the receiver cone against
+///   the negated cone of travel directions and the cone–box bound against the negated box of
+///   travel directions (both are bounds; the box one is tighter for thin spreads).
+///
+/// Padded by a relative [`PAD`]. `c2 = c²` must be `> 0`.
+#[inline]
+#[must_use]
+pub fn pair_bound(kind: VplKind, light: &NodeTable, l: u32, recv: &NodeTable, r: u32, c2: f32) -> PairBound {
+    debug_assert!(c2 > 0.0, "pair_bound: c² = {c2} must be > 0");
+    let (lc, rc) = (NodeCone::of(light, l), NodeCone::of(recv, r));
+    let (g, cos_recv) = match kind {
+        VplKind::Surface => surface_core(&lc, &rc, c2),
+        VplKind::Point => point_core(&lc, &rc, c2),
+        VplKind::Directional => directional_core(&lc, &rc),
+    };
+    PairBound { g, cos_recv }
+}
+
+/// `R_d^u(I, S)`: the largest channel of `R_d` at the (shrunk) squared minimum distance of
+/// the two boxes, padded by [`PAD`]. Every channel of `R_d(|x_i − x_s|)` for points in the
+/// nodes is at most this (R_d decreases in r, DESIGN.md §1).
+#[inline]
+#[must_use]
+pub fn rd_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: u32) -> f32 {
+    rd_core(
+        dipole,
+        irr.box_min(i),
+        irr.box_max(i),
+        shade.box_min(s),
+        shade.box_max(s),
+    )
+}
+
+/// [`pair_bound`] over id lists: `g_out[k], cos_out[k]` for the pair `(l_ids[k], r_ids[k])`,
+/// bit-identical to the scalar form. Node columns are gathered into lane arrays of
+/// [`LANES`] and the same straight-line core runs over the lanes.
+///
+/// Vectorisation, verified with `cargo rustc --release --lib -- --emit asm` (x86-64, SSE2
+/// baseline, rustc 1.95): each per-kind instance of the lane loop (`pair_lanes`) compiles to
+/// packed SSE only — `mulps`, `addps`, `subps`, `divps`, `sqrtps`, `minps`/`maxps` and
+/// `cmp*ps` + `andps`/`andnps`/`orps` selects on xmm registers, 4 lanes per instruction, no
+/// scalar float op and no call. It needed non-short-circuit `|`/`&` in the cores: with `||`
+/// the directional instance stayed scalar. Measured (2-core Xeon VM, release, 2²⁰ random
+/// node pairs of trees over 4096 points, best of 5): surface 70 → 29 ms, point 47 → 23 ms,
+/// directional 51 → 23 ms, scalar `pair_bound` loop → batch; `rd_bounds_batch` 38 → 24 ms.
+///
+/// # Panics
+/// If the four slices do not have one length.
+// Eight arguments: the signature mirrors `pair_bound` plus the two output columns.
+#[allow(clippy::too_many_arguments)]
+pub fn pair_bounds_batch(
+    kind: VplKind,
+    light: &NodeTable,
+    l_ids: &[u32],
+    recv: &NodeTable,
+    r_ids: &[u32],
+    c2: f32,
+    g_out: &mut [f32],
+    cos_out: &mut [f32],
+) {
+    let n = l_ids.len();
+    assert!(
+        r_ids.len() == n && g_out.len() == n && cos_out.len() == n,
+        "pair_bounds_batch: slices of {n}, {}, {}, {} rows",
+        r_ids.len(),
+        g_out.len(),
+        cos_out.len()
+    );
+    debug_assert!(c2 > 0.0, "pair_bounds_batch: c² = {c2} must be > 0");
+    let out = (g_out, cos_out);
+    match kind {
+        VplKind::Surface => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| surface_core(l, r, c2)),
+        VplKind::Point => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| point_core(l, r, c2)),
+        VplKind::Directional => pair_lanes(light, l_ids, recv, r_ids, out, directional_core),
+    }
+}
+
+/// The chunked lane loop of [`pair_bounds_batch`], one instance per kind (the kind is not
+/// matched inside the loop; `inline(never)` keeps each instance a named symbol in the asm).
+#[inline(never)]
+fn pair_lanes(
+    light: &NodeTable,
+    l_ids: &[u32],
+    recv: &NodeTable,
+    r_ids: &[u32],
+    (g_out, cos_out): (&mut [f32], &mut [f32]),
+    core: impl Fn(&NodeCone, &NodeCone) -> (f32, f32),
+) {
+    let n = l_ids.len();
+    for start in (0..n).step_by(LANES) {
+        let m = LANES.min(n - start);
+        let lt = Lanes::gather(light, &l_ids[start..start + m]);
+        let rt = Lanes::gather(recv, &r_ids[start..start + m]);
+        let mut g = [0.0f32; LANES];
+        let mut c = [0.0f32; LANES];
+        for k in 0..LANES {
+            (g[k], c[k]) = core(&lt.lane(k), &rt.lane(k));
+        }
+        g_out[start..start + m].copy_from_slice(&g[..m]);
+        cos_out[start..start + m].copy_from_slice(&c[..m]);
+    }
+}
+
+/// [`rd_bound`] over id lists: `out[k]` for `(i_ids[k], s_ids[k])`, bit-identical to the
+/// scalar form. Verified vectorised like [`pair_bounds_batch`] (packed SSE, the dipole's
+/// branch-free `exp_neg` included; figures there).
+///
+/// # Panics
+/// If the three slices do not have one length.
+pub fn rd_bounds_batch(
+    dipole: &Dipole,
+    irr: &NodeTable,
+    i_ids: &[u32],
+    shade: &NodeTable,
+    s_ids: &[u32],
+    out: &mut [f32],
+) {
+    let n = i_ids.len();
+    assert!(
+        s_ids.len() == n && out.len() == n,
+        "rd_bounds_batch: slices of {n}, {}, {} rows",
+        s_ids.len(),
+        out.len()
+    );
+    for start in (0..n).step_by(LANES) {
+        let m = LANES.min(n - start);
+        let it = Lanes::gather(irr, &i_ids[start..start + m]);
+        let st = Lanes::gather(shade, &s_ids[start..start + m]);
+        let mut o = [0.0f32; LANES];
+        for (k, o) in o.iter_mut().enumerate() {
+            let (a, b) = (it.lane(k), st.lane(k));
+            *o = rd_core(dipole, a.min, a.max, b.min, b.max);
+        }
+        out[start..start + m].copy_from_slice(&o[..m]);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Cores, shared by the scalar and the batched forms.
+
+/// The bound-relevant columns of one node.
+#[derive(Debug, Clone, Copy)]
+struct NodeCone {
+    min: [f32; 3],
+    max: [f32; 3],
+    axis: [f32; 3],
+    cos_half: f32,
+}
+
+impl NodeCone {
+    #[inline(always)]
+    fn of(t: &NodeTable, n: u32) -> Self {
+        Self {
+            min: t.box_min(n),
+            max: t.box_max(n),
+            axis: t.axis(n),
+            cos_half: t.cos_half[n as usize],
+        }
+    }
+}
+
+/// Node columns gathered for [`LANES`] nodes, one array per column (so each column is a
+/// vector load in the lane loop).
+struct Lanes {
+    min: [[f32; LANES]; 3],
+    max: [[f32; LANES]; 3],
+    axis: [[f32; LANES]; 3],
+    cos_half: [f32; LANES],
+}
+
+impl Lanes {
+    /// Gathers up to [`LANES`] nodes; missing lanes repeat the first id (their results are
+    /// computed and discarded, so every chunk runs the same full-width code).
+    #[inline(always)]
+    fn gather(t: &NodeTable, ids: &[u32]) -> Self {
+        let mut l = Lanes {
+            min: [[0.0; LANES]; 3],
+            max: [[0.0; LANES]; 3],
+            axis: [[0.0; LANES]; 3],
+            cos_half: [0.0; LANES],
+        };
+        for k in 0..LANES {
+            let n = ids.get(k).copied().unwrap_or(ids[0]) as usize;
+            l.min[0][k] = t.min_x[n];
+            l.min[1][k] = t.min_y[n];
+            l.min[2][k] = t.min_z[n];
+            l.max[0][k] = t.max_x[n];
+            l.max[1][k] = t.max_y[n];
+            l.max[2][k] = t.max_z[n];
+            l.axis[0][k] = t.axis_x[n];
+            l.axis[1][k] = t.axis_y[n];
+            l.axis[2][k] = t.axis_z[n];
+            l.cos_half[k] = t.cos_half[n];
+        }
+        l
+    }
+
+    #[inline(always)]
+    fn lane(&self, k: usize) -> NodeCone {
+        NodeCone {
+            min: [self.min[0][k], self.min[1][k], self.min[2][k]],
+            max: [self.max[0][k], self.max[1][k], self.max[2][k]],
+            axis: [self.axis[0][k], self.axis[1][k], self.axis[2][k]],
+            cos_half: self.cos_half[k],
+        }
+    }
+}
+
+#[inline(always)]
+fn pad(v: f32) -> f32 {
+    v * (1.0 + PAD)
+}
+
+/// `1/max(d²·(1 − D2_SHRINK), c²)` between two boxes.
+#[inline(always)]
+fn inv_clamped_d2(a: &NodeCone, b: &NodeCone, c2: f32) -> f32 {
+    let d2 = box_distance2(a.min, a.max, b.min, b.max) * (1.0 - D2_SHRINK);
+    1.0 / d2.max(c2)
+}
+
+#[inline(always)]
+fn surface_core(l: &NodeCone, r: &NodeCone, c2: f32) -> (f32, f32) {
+    let d_min = [r.min[0] - l.max[0], r.min[1] - l.max[1], r.min[2] - l.max[2]];
+    let d_max = [r.max[0] - l.min[0], r.max[1] - l.min[1], r.max[2] - l.min[2]];
+    let neg_min = [-d_max[0], -d_max[1], -d_max[2]];
+    let neg_max = [-d_min[0], -d_min[1], -d_min[2]];
+    let cos_l = cone_box_core(l.axis, l.cos_half, d_min, d_max);
+    let cos_r = cone_box_core(r.axis, r.cos_half, neg_min, neg_max);
+    (pad(cos_l * cos_r * inv_clamped_d2(l, r, c2)), pad(cos_r))
+}
+
+#[inline(always)]
+fn point_core(l: &NodeCone, r: &NodeCone, c2: f32) -> (f32, f32) {
+    // Directions from the receiver box to the light box: −D = [L_min − R_max, L_max − R_min].
+    let neg_min = [l.min[0] - r.max[0], l.min[1] - r.max[1], l.min[2] - r.max[2]];
+    let neg_max = [l.max[0] - r.min[0], l.max[1] - r.min[1], l.max[2] - r.min[2]];
+    let cos_r = cone_box_core(r.axis, r.cos_half, neg_min, neg_max);
+    (pad(cos_r * inv_clamped_d2(l, r, c2)), pad(cos_r))
+}
+
+#[inline(always)]
+fn directional_core(l: &NodeCone, r: &NodeCone) -> (f32, f32) {
+    // The receiver sees the light along −d, d a travel direction of the node.
+    let neg_axis = [-l.axis[0], -l.axis[1], -l.axis[2]];
+    let by_cone = cone_cone_core(r.axis, r.cos_half, neg_axis, l.cos_half);
+    let neg_min = [-l.max[0], -l.max[1], -l.max[2]];
+    let neg_max = [-l.min[0], -l.min[1], -l.min[2]];
+    let by_box = cone_box_core(r.axis, r.cos_half, neg_min, neg_max);
+    let cos_r = pad(by_cone.min(by_box));
+    (cos_r, cos_r)
+}
+
+#[inline(always)]
+fn rd_core(dipole: &Dipole, a_min: [f32; 3], a_max: [f32; 3], b_min: [f32; 3], b_max: [f32; 3]) -> f32 {
+    let d2 = box_distance2(a_min, a_max, b_min, b_max) * (1.0 - D2_SHRINK);
+    pad(dipole.rd_max(d2))
+}
+
+/// `sin θ` from `cos θ` for θ ∈ [0, π]; `(1 − c)(1 + c)` avoids the cancellation of `1 − c²`.
+#[inline(always)]
+fn sin_from_cos(c: f32) -> f32 {
+    ((1.0 - c) * (1.0 + c)).max(0.0).sqrt()
+}
+
+/// `(cos, sin)` of θ + [`ANGLE_PAD`] from `(cos θ, sin θ)`; `sin < 0` means the sum passed π.
+#[inline(always)]
+fn widen(c: f32, s: f32) -> (f32, f32) {
+    (
+        c * COS_ANGLE_PAD - s * SIN_ANGLE_PAD,
+        s * COS_ANGLE_PAD + c * SIN_ANGLE_PAD,
+    )
+}
+
+/// `min` and `max` over the box `[lo, hi]` of `v · x` (each term's extreme is at one end).
+#[inline(always)]
+fn dot_range(v: [f32; 3], lo: [f32; 3], hi: [f32; 3]) -> (f32, f32) {
+    let (a0, b0) = (v[0] * lo[0], v[0] * hi[0]);
+    let (a1, b1) = (v[1] * lo[1], v[1] * hi[1]);
+    let (a2, b2) = (v[2] * lo[2], v[2] * hi[2]);
+    (
+        a0.min(b0) + a1.min(b1) + a2.min(b2),
+        a0.max(b0) + a1.max(b1) + a2.max(b2),
+    )
+}
+
+#[inline(always)]
+fn cone_box_core(axis: [f32; 3], cos_half: f32, d_min: [f32; 3], d_max: [f32; 3]) -> f32 {
+    // Orthonormal frame (t, u, axis): Duff et al., "Building an Orthonormal Basis,
+    // Revisited", JCGT 2017 — branch-free and exact at axis = ±z.
+    let [ax, ay, az] = axis;
+    let sign = 1.0f32.copysign(az);
+    let a = -1.0 / (sign + az);
+    let b = ax * ay * a;
+    let t = [1.0 + sign * ax * ax * a, sign * b, -sign * ax];
+    let u = [b, sign + ay * ay * a, -ay];
+    let (x0, x1) = dot_range(t, d_min, d_max);
+    let (y0, y1) = dot_range(u, d_min, d_max);
+    let (_, z1) = dot_range(axis, d_min, d_max);
+    let size =
+        d_min[0].abs().max(d_max[0].abs()) + d_min[1].abs().max(d_max[1].abs()) + d_min[2].abs().max(d_max[2].abs());
+    let e = ROT_EPS * size;
+    let (x0, x1, y0, y1, z1) = (x0 - e, x1 + e, y0 - e, y1 + e, z1 + e);
+    let (x0s, x1s, y0s, y1s) = (x0 * x0, x1 * x1, y0 * y0, y1 * y1);
+    let mx = if (x0 <= 0.0) & (0.0 <= x1) { 0.0 } else { x0s.min(x1s) };
+    let my = if (y0 <= 0.0) & (0.0 <= y1) { 0.0 } else { y0s.min(y1s) };
+    let front = z1 > 0.0;
+    let rx = if front { mx } else { x0s.max(x1s) };
+    let ry = if front { my } else { y0s.max(y1s) };
+    let den2 = rx + ry + z1 * z1;
+    // den2 = 0: D is the origin; the quotient is NaN or ±inf there and is replaced.
+    let cos_min = if den2 > 0.0 {
+        (z1 / den2.sqrt()).clamp(-1.0, 1.0)
+    } else {
+        1.0
+    };
+    let sin_min = sin_from_cos(cos_min);
+    let (cw, sw) = widen(cos_half, sin_from_cos(cos_half));
+    // cos(θ_min − θ_w) if θ_min > θ_w, else 1.
+    let diff = if cos_min >= cw {
+        1.0
+    } else {
+        cos_min * cw + sin_min * sw
+    };
+    let contains = (d_min[0] <= 0.0)
+        & (0.0 <= d_max[0])
+        & (d_min[1] <= 0.0)
+        & (0.0 <= d_max[1])
+        & (d_min[2] <= 0.0)
+        & (0.0 <= d_max[2]);
+    // Non-short-circuit `|`/`&` throughout: with `||` one batch instance stayed scalar
+    // (LLVM kept the branches).
+    let full = (cos_half <= -1.0) | (sw < 0.0) | contains | (den2 <= 0.0);
+    let r = if full { 1.0 } else { diff };
+    r.clamp(0.0, 1.0)
+}
+
+#[inline(always)]
+fn cone_cone_core(a: [f32; 3], cos_a: f32, b: [f32; 3], cos_b: f32) -> f32 {
+    let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let cx = a[1] * b[2] - a[2] * b[1];
+    let cy = a[2] * b[0] - a[0] * b[2];
+    let cz = a[0] * b[1] - a[1] * b[0];
+    let cross = (cx * cx + cy * cy + cz * cz).sqrt();
+    // (cos, sin) of the angle between the axes, normalised so non-unit axes do not matter.
+    let h = (dot * dot + cross * cross).sqrt();
+    let inv_h = 1.0 / h;
+    let (c_ab, s_ab) = (dot * inv_h, cross * inv_h);
+    let (sa, sb) = (sin_from_cos(cos_a), sin_from_cos(cos_b));
+    // θ_a + θ_b, then widened once per cone.
+    let (cs, ss) = (cos_a * cos_b - sa * sb, sa * cos_b + cos_a * sb);
+    let (cw, sw) = widen(cs, ss);
+    let (cw, sw) = widen(cw, sw);
+    let diff = if c_ab >= cw { 1.0 } else { c_ab * cw + s_ab * sw };
+    let full = (cos_a + cos_b <= 0.0) | (sw < 0.0) | h.is_nan() | (h <= 0.0);
+    let r = if full { 1.0 } else { diff };
+    r.clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels::geometry::geometry_term;
+    use crate::physics::find_preset;
+    use crate::rng::Rng;
+    use crate::tables::irradiance::IrradianceTable;
+    use crate::tables::tree::{IrradianceTrees, LightTrees, build_irradiance_trees, build_light_trees};
+    use crate::tables::vpl::VplTable;
+    use glam::Vec3;
+
+    fn unit(r: &mut Rng) -> Vec3 {
+        let z = 2.0 * r.next_f32() - 1.0;
+        let phi = std::f32::consts::TAU * r.next_f32();
+        let s = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), z).normalize()
+    }
+
+    /// A unit vector within `half` radians of `axis` (not uniform; it only has to cover the
+    /// cone, including its rim).
+    fn in_cone(r: &mut Rng, axis: Vec3, half: f32) -> Vec3 {
+        let theta = half * r.next_f32().sqrt().max(if r.next_f32() < 0.1 { 1.0 } else { 0.0 });
+        let phi = std::f32::consts::TAU * r.next_f32();
+        let (t, u) = axis.any_orthonormal_pair();
+        (axis * theta.cos() + (t * phi.cos() + u * phi.sin()) * theta.sin()).normalize()
+    }
+
+    /// A random cluster: a box (some extents 0: flat or point-like) at a random place, far
+    /// from the origin when `offset` is large; normals in a random cone.
+    struct Cloud {
+        pos: Vec<Vec3>,
+        nrm: Vec<Vec3>,
+    }
+
+    fn cloud(r: &mut Rng, n: usize, offset: f32) -> Cloud {
+        let center = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 6.0 - 3.0 + Vec3::splat(offset);
+        let ext = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()).map(|e| if e < 0.2 { 0.0 } else { e * 3.0 });
+        let axis = unit(r);
+        let half = [0.0, 0.05, 0.5, 1.5, 2.5, std::f32::consts::PI][r.below(6) as usize];
+        let mut c = Cloud {
+            pos: vec![],
+            nrm: vec![],
+        };
+        for _ in 0..n {
+            let p = center + ext * Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
+            c.pos.push(p);
+            c.nrm.push(in_cone(r, axis, half));
+        }
+        c
+    }
+
+    fn lights(r: &mut Rng, kind: VplKind, n: usize, offset: f32) -> LightTrees {
+        let c = cloud(r, n, offset);
+        let mut v = VplTable::default();
+        for k in 0..n {
+            let (p, cos_spot) = match kind {
+                // Travel directions in a cone (the cloud's normals).
+                VplKind::Directional => (c.nrm[k], -1.0),
+                VplKind::Point => (c.pos[k], [-1.0, 0.0, 0.7][r.below(3) as usize]),
+                VplKind::Surface => (c.pos[k], -1.0),
+            };
+            v.push(kind, p, c.nrm[k], cos_spot, [1.0, 0.5, 0.25]);
+        }
+        let t = build_light_trees(&v);
+        t.validate().unwrap();
+        t
+    }
+
+    fn receivers(r: &mut Rng, n: usize, offset: f32) -> IrradianceTrees {
+        let c = cloud(r, n, offset);
+        let mut t = IrradianceTable::default();
+        for k in 0..n {
+            t.push(c.pos[k], c.nrm[k], 1.0, 0);
+        }
+        t.ranges.push((0, n as u32));
+        let t = build_irradiance_trees(&t);
+        t.validate().unwrap();
+        t
+    }
+
+    fn pick(r: &mut Rng, nodes: &NodeTable, n: u32) -> usize {
+        (nodes.begin[n as usize] + r.below(nodes.count(n))) as usize
+    }
+
+    /// Checks G, the receiver cosine and F_t of random point pairs against the bounds of
+    /// random node pairs; returns (pairs checked, pairs whose bound is 0).
+    fn check_pair_bounds(kind: VplKind, seed: u64, scenes: usize, pairs_per_scene: usize) -> (usize, usize) {
+        let mut r = Rng::new(seed, 0, kind as u64);
+        let (mut checked, mut zeros) = (0, 0);
+        for scene in 0..scenes {
+            let offset = if scene % 4 == 3 { 1000.0 } else { 0.0 };
+            let nl = 1 + r.below(60) as usize;
+            let ni = 1 + r.below(60) as usize;
+            let lt = lights(
+                &mut r,
+                kind,
+                nl,
+                if kind == VplKind::Directional { 0.0 } else { offset },
+            );
+            let it = receivers(&mut r, ni, offset);
+            let c2 = [1e-4f32, 0.01, 1.0][r.below(3) as usize];
+            for _ in 0..pairs_per_scene {
+                let l = r.below(lt.nodes.len() as u32);
+                let i = r.below(it.nodes.len() as u32);
+                let b = pair_bound(kind, &lt.nodes, l, &it.nodes, i, c2);
+                assert!(b.g.is_finite() && b.g >= 0.0 && (0.0..=1.0 + 2.0 * PAD).contains(&b.cos_recv));
+                zeros += usize::from(b.g == 0.0);
+                checked += 1;
+                for _ in 0..4 {
+                    let k = pick(&mut r, &lt.nodes, l);
+                    let j = pick(&mut r, &it.nodes, i);
+                    let v = &lt.vpls;
+                    let (x, n) = (it.points.position(j), it.points.normal(j));
+                    let (g, cos_r, _) = geometry_term(kind, v.position(k), v.normal(k), v.cos_spot[k], x, n, c2);
+                    assert!(
+                        g <= b.g && cos_r <= b.cos_recv,
+                        "{kind:?} scene {scene}: nodes {l}, {i}: G {g} > {} or cos {cos_r} > {}",
+                        b.g,
+                        b.cos_recv
+                    );
+                    for eta in [1.3f32, 1.5, 3.0] {
+                        let (ft, ftu) = (fresnel_transmittance(eta, cos_r), ft_bound(eta, b.cos_recv));
+                        assert!(ft <= ftu, "{kind:?} eta {eta}: F_t({cos_r}) = {ft} > F_t^u = {ftu}");
+                        // Unpadded, F_t^u may lose to the sample by the f32 kernel's rounding
+                        // where F_t is flat (near cos = 1 at η = 3): 0.75 ± 1 ulp was seen;
+                        // allow 4 ulps of 1.
+                        let plain = fresnel_transmittance(eta, b.cos_recv);
+                        assert!(
+                            ft <= plain + 4.0 * f32::EPSILON,
+                            "{kind:?} eta {eta}: F_t({cos_r}) = {ft} > {plain}"
+                        );
+                    }
+                }
+            }
+        }
+        (checked, zeros)
+    }
+
+    #[test]
+    fn pair_bound_surface_never_below_sample() {
+        let (checked, zeros) = check_pair_bounds(VplKind::Surface, 1, 40, 400);
+        assert!(checked >= 10_000);
+        // Clusters behind an emitter or a receiver cone occur and get a zero bound.
+        assert!(zeros > 100, "only {zeros} zero bounds");
+    }
+
+    #[test]
+    fn pair_bound_point_and_spot_never_below_sample() {
+        let (checked, zeros) = check_pair_bounds(VplKind::Point, 2, 40, 400);
+        assert!(checked >= 10_000 && zeros > 100);
+    }
+
+    #[test]
+    fn pair_bound_directional_never_below_sample() {
+        let (checked, zeros) = check_pair_bounds(VplKind::Directional, 3, 40, 400);
+        assert!(checked >= 10_000 && zeros > 100);
+    }
+
+    #[test]
+    #[ignore = "stress: 60 more seeds per kind (~10 s); run with --ignored"]
+    fn pair_bound_many_seeds_never_below_sample() {
+        for seed in 100..160 {
+            for kind in VplKind::ALL {
+                check_pair_bounds(kind, seed, 40, 400);
+            }
+        }
+    }
+
+    #[test]
+    fn pair_bound_coplanar_clusters_cover_rounding() {
+        // Floor VPLs lighting floor points on a tilted plane: the true G is 0, the f32 G is
+        // ±1e-8 from rounding; the angle pad keeps the bound (~1e-3) above it.
+        let mut r = Rng::new(8, 0, 0);
+        let nrm = Vec3::new(0.6, 0.8, 0.0);
+        let (t, u) = nrm.any_orthonormal_pair();
+        let on_plane = |r: &mut Rng, x0: f32| (t * (x0 + 3.0 * r.next_f32()) + u * 3.0 * r.next_f32()) + nrm * 0.3;
+        for _ in 0..50 {
+            let mut v = VplTable::default();
+            let mut p = IrradianceTable::default();
+            for _ in 0..30 {
+                v.push(VplKind::Surface, on_plane(&mut r, 0.0), nrm, -1.0, [1.0; 3]);
+                p.push(on_plane(&mut r, 4.0), nrm, 1.0, 0);
+            }
+            p.ranges.push((0, 30));
+            let (lt, it) = (build_light_trees(&v), build_irradiance_trees(&p));
+            for l in 0..lt.nodes.len() as u32 {
+                for i in 0..it.nodes.len() as u32 {
+                    let b = pair_bound(VplKind::Surface, &lt.nodes, l, &it.nodes, i, 0.01);
+                    for k in lt.nodes.begin[l as usize]..lt.nodes.end[l as usize] {
+                        let j = it.nodes.begin[i as usize] as usize;
+                        let (k, y) = (k as usize, lt.vpls.position(k as usize));
+                        let (g, c, _) = geometry_term(
+                            VplKind::Surface,
+                            y,
+                            lt.vpls.normal(k),
+                            -1.0,
+                            it.points.position(j),
+                            it.points.normal(j),
+                            0.01,
+                        );
+                        assert!(
+                            g <= b.g && c <= b.cos_recv,
+                            "G {g} > {} or cos {c} > {}",
+                            b.g,
+                            b.cos_recv
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rd_bound_never_below_sample() {
+        let mut r = Rng::new(4, 0, 0);
+        for (name, mm_per_unit) in [("marble", 1.0), ("ketchup", 10.0), ("skin1", 0.1), ("spectralon", 1.0)] {
+            let dipole = Dipole::from_preset(find_preset(name).unwrap(), mm_per_unit).unwrap();
+            for scene in 0..10 {
+                let offset = if scene % 2 == 1 { 1000.0 } else { 0.0 };
+                let (na, ns) = (1 + r.below(50) as usize, 1 + r.below(50) as usize);
+                let a = receivers(&mut r, na, offset);
+                let s = receivers(&mut r, ns, offset);
+                for _ in 0..300 {
+                    let i = r.below(a.nodes.len() as u32);
+                    let t = r.below(s.nodes.len() as u32);
+                    let bound = rd_bound(&dipole, &a.nodes, i, &s.nodes, t);
+                    assert!(bound.is_finite() && bound > 0.0);
+                    for _ in 0..4 {
+                        let (pi, ps) = (pick(&mut r, &a.nodes, i), pick(&mut r, &s.nodes, t));
+                        let r2 = (a.points.position(pi) - s.points.position(ps)).length_squared();
+                        for (c, v) in dipole.rd(r2).into_iter().enumerate() {
+                            assert!(v <= bound, "{name}: channel {c} R_d({r2}) = {v} > {bound}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pair_bound_leaf_pairs_are_tight() {
+        // Leaf against leaf: the bound is the sample's G up to the angle pad and the f32
+        // resolution of a one-normal cone (stored cos_half = 1 − 1.2e-7 is θ_c ≈ 5e-4 rad):
+        // each cosine at most ~1.5e-3·sin θ above; 2e-3 leaves room for rounding.
+        let mut r = Rng::new(5, 0, 0);
+        for kind in VplKind::ALL {
+            for _ in 0..200 {
+                let lt = lights(&mut r, kind, 1, 0.0);
+                let it = receivers(&mut r, 1, 0.0);
+                let c2 = 0.01;
+                let b = pair_bound(kind, &lt.nodes, 0, &it.nodes, 0, c2);
+                let v = &lt.vpls;
+                let (x, n) = (it.points.position(0), it.points.normal(0));
+                let (_, cos_r, _) = geometry_term(kind, v.position(0), v.normal(0), -1.0, x, n, c2);
+                assert!(b.cos_recv <= cos_r + 2e-3, "{kind:?}: {} vs {cos_r}", b.cos_recv);
+                if kind == VplKind::Surface {
+                    let d2 = (x - v.position(0)).length_squared().max(c2);
+                    let cos_l = v.normal(0).dot((x - v.position(0)).normalize()).max(0.0);
+                    assert!(b.g <= (cos_l + 1.2e-3) * (cos_r + 2e-3) / d2 * (1.0 + 1e-4));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn box_distance2_separated_and_overlapping() {
+        assert_eq!(box_distance2([0.0; 3], [1.0; 3], [0.5; 3], [2.0; 3]), 0.0);
+        assert_eq!(box_distance2([0.0; 3], [1.0; 3], [1.0, 0.0, 0.0], [2.0, 1.0, 1.0]), 0.0);
+        assert_eq!(
+            box_distance2([0.0; 3], [1.0; 3], [3.0, -5.0, 0.0], [4.0, 5.0, 1.0]),
+            4.0
+        );
+        assert_eq!(box_distance2([3.0, 3.0, 0.0], [4.0, 4.0, 0.0], [0.0; 3], [1.0; 3]), 8.0);
+    }
+
+    #[test]
+    fn cone_box_full_sphere_or_overlap_is_one() {
+        let z = [0.0, 0.0, 1.0];
+        assert_eq!(cone_box_cos_bound(z, -1.0, [0.0, 0.0, -5.0], [1.0, 1.0, -4.0]), 1.0);
+        assert_eq!(cone_box_cos_bound(z, 1.0, [-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]), 1.0);
+        assert_eq!(cone_box_cos_bound(z, 1.0, [0.0; 3], [0.0; 3]), 1.0);
+    }
+
+    #[test]
+    fn cone_box_behind_narrow_cone_is_zero() {
+        for axis in [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.6, 0.0, 0.8], [0.0, 1.0, 0.0]] {
+            let a = Vec3::from(axis);
+            let c = -a * 5.0;
+            let lo = (c - Vec3::splat(0.5)).to_array();
+            let hi = (c + Vec3::splat(0.5)).to_array();
+            assert_eq!(cone_box_cos_bound(axis, 0.9, lo, hi), 0.0);
+            // And facing it: 1 within the box's angular size.
+            let (lo, hi) = ((-c - Vec3::splat(0.5)).to_array(), (-c + Vec3::splat(0.5)).to_array());
+            assert_eq!(cone_box_cos_bound(axis, 0.99, lo, hi), 1.0);
+        }
+    }
+
+    #[test]
+    fn cone_box_matches_analytic_angle() {
+        // Axis +z, half-angle 20°, a point-sized box at 60° from the axis: cos(40°), plus at
+        // most sin(40°)·1e-3 from the angle pad (and f32 rounding, ~1e-6).
+        let (th, tc) = (60f32.to_radians(), 20f32.to_radians());
+        let d = [th.sin() * 3.0, 0.0, th.cos() * 3.0];
+        let b = cone_box_cos_bound([0.0, 0.0, 1.0], tc.cos(), d, d);
+        let exact = (th - tc).cos();
+        assert!(
+            b >= exact && b <= exact + (th - tc).sin() * 1.01e-3 + 1e-6,
+            "{b} vs {exact}"
+        );
+    }
+
+    #[test]
+    fn cone_cone_matches_analytic_angle() {
+        let c30 = 30f32.to_radians().cos();
+        // Axes 90° apart, two 30° cones: cos(30°), plus the two angle pads.
+        let b = cone_cone_cos_bound([1.0, 0.0, 0.0], c30, [0.0, 1.0, 0.0], c30);
+        let exact = 30f32.to_radians().cos();
+        assert!(b >= exact && b <= exact + 0.5 * 2.01e-3 + 1e-6, "{b} vs {exact}");
+        assert_eq!(cone_cone_cos_bound([0.0, 0.0, 1.0], 0.99, [0.0, 0.0, 1.0], 0.99), 1.0);
+        assert_eq!(cone_cone_cos_bound([0.0, 0.0, 1.0], 0.9, [0.0, 0.0, -1.0], 0.9), 0.0);
+        assert_eq!(cone_cone_cos_bound([0.0, 0.0, 1.0], -1.0, [0.0, 0.0, -1.0], 1.0), 1.0);
+        assert_eq!(cone_cone_cos_bound([0.0, 0.0, 1.0], 0.0, [0.0, 0.0, -1.0], 0.0), 1.0);
+    }
+
+    #[test]
+    fn cone_cone_random_never_below_sample() {
+        let mut r = Rng::new(6, 0, 0);
+        for _ in 0..20_000 {
+            let (a, b) = (unit(&mut r), unit(&mut r));
+            let (ha, hb) = (r.next_f32() * 3.2, r.next_f32() * 3.2);
+            let (ha, hb) = (ha.min(std::f32::consts::PI), hb.min(std::f32::consts::PI));
+            let bound = cone_cone_cos_bound(a.to_array(), ha.cos(), b.to_array(), hb.cos());
+            for _ in 0..4 {
+                let (x, y) = (in_cone(&mut r, a, ha), in_cone(&mut r, b, hb));
+                assert!(x.dot(y).max(0.0) <= bound * (1.0 + PAD));
+            }
+        }
+    }
+
+    #[test]
+    fn batches_equal_scalar_bit_for_bit() {
+        let mut r = Rng::new(7, 0, 0);
+        let dipole = Dipole::from_preset(find_preset("marble").unwrap(), 1.0).unwrap();
+        for kind in VplKind::ALL {
+            let lt = lights(&mut r, kind, 40, 0.0);
+            let it = receivers(&mut r, 40, 0.0);
+            for n in [0usize, 1, 7, 8, 9, 100] {
+                let l_ids: Vec<u32> = (0..n).map(|_| r.below(lt.nodes.len() as u32)).collect();
+                let r_ids: Vec<u32> = (0..n).map(|_| r.below(it.nodes.len() as u32)).collect();
+                let (mut g, mut c, mut rd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+                pair_bounds_batch(kind, &lt.nodes, &l_ids, &it.nodes, &r_ids, 0.01, &mut g, &mut c);
+                rd_bounds_batch(
+                    &dipole,
+                    &it.nodes,
+                    &r_ids,
+                    &it.nodes,
+                    &r_ids.iter().rev().copied().collect::<Vec<_>>(),
+                    &mut rd,
+                );
+                for k in 0..n {
+                    let b = pair_bound(kind, &lt.nodes, l_ids[k], &it.nodes, r_ids[k], 0.01);
+                    assert_eq!(g[k].to_bits(), b.g.to_bits());
+                    assert_eq!(c[k].to_bits(), b.cos_recv.to_bits());
+                    let s = rd_bound(&dipole, &it.nodes, r_ids[k], &it.nodes, r_ids[n - 1 - k]);
+                    assert_eq!(rd[k].to_bits(), s.to_bits());
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "pair_bounds_batch: slices of 2, 1, 2, 2 rows")]
+    fn pair_bounds_batch_length_mismatch_panics() {
+        let t = NodeTable::default();
+        pair_bounds_batch(VplKind::Point, &t, &[0, 0], &t, &[0], 1.0, &mut [0.0; 2], &mut [0.0; 2]);
+    }
+}

@@ -1,0 +1,44 @@
+//! Exact gathering of light at one point from every VPL, with visibility (DESIGN.md §1):
+//! `Σ_k Φ_k F_t(η, cos θ_k) G(y_k, x) V(y_k, x)`, accumulated in f64 in VPL order.
+
+use glam::Vec3;
+
+use crate::kernels::geometry::geometry_term;
+use crate::physics::fresnel_transmittance;
+use crate::tables::bvh::Bvh;
+use crate::tables::vpl::VplTable;
+
+/// Light gathered at `x` (normal `n`) from every VPL; `eta = Some(η)` weighs each VPL by the
+/// Fresnel transmittance of its receiver cosine (translucent receivers), `None` does not
+/// (diffuse receivers). Returns the RGB sum and the number of shadow rays traced.
+#[must_use]
+pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>, c2: f32) -> ([f64; 3], u64) {
+    let mut acc = [0.0f64; 3];
+    let mut rays = 0u64;
+    for k in 0..vpls.len() {
+        let kind = vpls.kind[k];
+        let y = vpls.position(k);
+        let (g, cos_r, w) = geometry_term(kind, y, vpls.normal(k), vpls.cos_spot[k], x, n, c2);
+        if !(g > 0.0) {
+            continue;
+        }
+        let ft = eta.map_or(1.0, |e| fresnel_transmittance(e, cos_r));
+        if !(ft > 0.0) {
+            continue;
+        }
+        let (o, d, tmax) = match kind {
+            crate::tables::vpl::VplKind::Directional => bvh.toward(x, n, w),
+            crate::tables::vpl::VplKind::Surface => bvh.segment(x, n, y, vpls.normal(k)),
+            crate::tables::vpl::VplKind::Point => bvh.segment(x, n, y, Vec3::ZERO),
+        };
+        rays += 1;
+        if bvh.unoccluded(o, d, tmax) {
+            let f = f64::from(g * ft);
+            let phi = vpls.phi[k];
+            for c in 0..3 {
+                acc[c] += f * f64::from(phi[c]);
+            }
+        }
+    }
+    (acc, rays)
+}

@@ -1,0 +1,7 @@
+//! Kernels: small pure functions over points and clusters that several stages share — the
+//! geometry term of DESIGN.md §1 and the cluster bounds of §2.2.
+
+pub mod bounds;
+pub mod gather;
+pub mod geometry;
+pub mod subsurface;

@@ -1,0 +1,203 @@
+//! The `tricut` command line: `render`, `info`. Only argument handling lives here; the work
+//! is in the library.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+use tricut::error::{Error, Result};
+use tricut::frame::{self, FrameOptions};
+use tricut::scene::{self, Overrides};
+use tricut::stages::film::FilmOutputs;
+
+#[derive(Parser)]
+#[command(
+    name = "tricut",
+    version,
+    about = "Many-light rendering of translucent materials with a per-pixel error bound"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to an EXR (beauty + relerr, cut and converged layers).
+    Render(RenderArgs),
+    /// Print what a scene holds and what rendering it will cost.
+    Info(InfoArgs),
+}
+
+/// Values that override the scene file.
+#[derive(Args, Clone, Default)]
+struct OverrideArgs {
+    /// Image width in pixels.
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels.
+    #[arg(long)]
+    height: Option<u32>,
+    /// Shading points per pixel.
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Seed of every random choice.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// triplet | reference | jensen-buhler.
+    #[arg(long)]
+    method: Option<String>,
+    /// Relative error bound ε (triplet).
+    #[arg(long)]
+    epsilon: Option<f64>,
+    /// Confidence level α (triplet).
+    #[arg(long)]
+    alpha: Option<f64>,
+    /// Maximum cut size per pixel (triplet).
+    #[arg(long)]
+    max_cut: Option<u32>,
+    /// VPLs in total.
+    #[arg(long)]
+    vpls: Option<u32>,
+    /// Irradiance points before culling.
+    #[arg(long)]
+    irradiance_points: Option<u32>,
+}
+
+impl OverrideArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            width: self.width,
+            height: self.height,
+            spp: self.spp,
+            seed: self.seed,
+            method: self.method.clone(),
+            epsilon: self.epsilon,
+            alpha: self.alpha,
+            vpls: self.vpls,
+            irradiance_points: self.irradiance_points,
+            max_cut: self.max_cut,
+        }
+    }
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// Output EXR (default: the scene's name with .exr, in the current directory).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Also write a tone-mapped sRGB PNG preview here.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// PNG exposure multiplier (default: chosen from the image).
+    #[arg(long)]
+    exposure: Option<f32>,
+    /// Write counts, culling figures and per-stage times as JSON here.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// No progress bar and no stage table.
+    #[arg(short, long)]
+    quiet: bool,
+    #[command(flatten)]
+    overrides: OverrideArgs,
+}
+
+#[derive(Args)]
+struct InfoArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    #[command(flatten)]
+    overrides: OverrideArgs,
+}
+
+fn default_output(scene: &Path) -> PathBuf {
+    let stem = scene
+        .file_stem()
+        .map_or_else(|| "render".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from(format!("{stem}.exr"))
+}
+
+fn check_output_path(p: &Path, what: &str) -> Result<()> {
+    if p.as_os_str().is_empty() || p.is_dir() {
+        return Err(Error::usage(format!("{what} {}: not a file path", p.display())));
+    }
+    Ok(())
+}
+
+fn render(args: &RenderArgs) -> Result<()> {
+    let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
+    let output = args.output.clone().unwrap_or_else(|| default_output(&args.scene));
+    check_output_path(&output, "--output")?;
+    if let Some(p) = &args.png {
+        check_output_path(p, "--png")?;
+    }
+    if let Some(p) = &args.stats {
+        check_output_path(p, "--stats")?;
+    }
+    if let Some(e) = args.exposure
+        && !(e.is_finite() && e > 0.0)
+    {
+        return Err(Error::usage(format!("--exposure {e}: must be a positive number")));
+    }
+    for w in &world.warnings {
+        eprintln!("warning: {w}");
+    }
+    let frame = frame::render(
+        &world,
+        &FrameOptions {
+            progress: !args.quiet,
+            validate: cfg!(debug_assertions),
+        },
+    )?;
+    let outputs = FilmOutputs {
+        exr: Some(output.clone()),
+        png: args.png.clone(),
+        exposure: args.exposure,
+    };
+    tricut::stages::film::run(&frame.film, &outputs)?;
+    if let Some(p) = &args.stats {
+        frame::write_stats(p, &frame.stats)?;
+    }
+    if !args.quiet {
+        eprint!("{}", frame.profiler.table(frame.stats.seconds));
+        eprintln!(
+            "{}: {}x{} {} spp, {} in {:.2} s, {} shadow rays -> {}",
+            args.scene.display(),
+            frame.stats.width,
+            frame.stats.height,
+            frame.stats.spp,
+            frame.stats.method,
+            frame.stats.seconds,
+            frame.stats.counts.shadow_rays,
+            output.display()
+        );
+    }
+    Ok(())
+}
+
+fn info(args: &InfoArgs) -> Result<()> {
+    let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
+    print!("{}", tricut::frame::describe(&world));
+    for w in &world.warnings {
+        println!("warning: {w}");
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Render(a) => render(a),
+        Command::Info(a) => info(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tricut: error: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}

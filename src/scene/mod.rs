@@ -1,0 +1,231 @@
+//! Scenes: the TOML format of `SCENES.md`, loaded into a [`World`] that every stage reads.
+//!
+//! Everything is parsed, transformed and re-centred in f64 (DESIGN.md §7) and only then
+//! becomes f32, so a scene far from the origin renders like the same scene near it.
+
+pub mod file;
+pub mod load;
+pub mod mesh;
+
+use std::path::PathBuf;
+
+use glam::{DVec3, Vec3};
+
+use crate::physics::Dipole;
+use crate::tables::triangles::TriangleTable;
+
+pub use load::{load_scene, load_scene_str};
+
+/// `[render]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Shading points per pixel (stratified jitter, box filter).
+    pub spp: u32,
+    pub seed: u64,
+}
+
+/// `[camera]`, re-centred.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_deg: f32,
+}
+
+/// `[vpls]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VplSettings {
+    /// VPLs in total, direct and indirect.
+    pub count: u32,
+    /// Indirect bounces; 0 = direct light only.
+    pub bounces: u32,
+    /// Clamping distance c of the geometry term, scene units, resolved (> 0).
+    pub clamp: f32,
+}
+
+/// `[method] name`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    Triplet,
+    Reference,
+    JensenBuhler,
+}
+
+impl Method {
+    /// Parses a method name as written in a scene file or on the command line.
+    #[must_use]
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "triplet" => Some(Self::Triplet),
+            "reference" => Some(Self::Reference),
+            "jensen-buhler" => Some(Self::JensenBuhler),
+            _ => None,
+        }
+    }
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Triplet => "triplet",
+            Self::Reference => "reference",
+            Self::JensenBuhler => "jensen-buhler",
+        }
+    }
+}
+
+/// `[method]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MethodSettings {
+    pub method: Method,
+    /// Relative error bound ε (triplet).
+    pub epsilon: f64,
+    /// Confidence level α (triplet).
+    pub alpha: f64,
+    /// Solid-angle criterion (jensen-buhler).
+    pub max_error: f64,
+    /// Maximum cut size per pixel (triplet).
+    pub max_cut: u32,
+}
+
+/// What a material does to light. (The translucent variant is large; a scene has a handful
+/// of materials, so it is not boxed.)
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum MaterialKind {
+    /// Subsurface scattering by the dipole; coefficients as given (mm⁻¹) and the dipole
+    /// in scene units (σ · mm_per_unit).
+    Translucent {
+        sigma_s_prime_mm: [f64; 3],
+        sigma_a_mm: [f64; 3],
+        eta: f64,
+        mm_per_unit: f64,
+        dipole: Dipole,
+    },
+    /// Two-sided Lambertian.
+    Diffuse { albedo: [f32; 3] },
+    /// An area light, emitting from the side its normal faces.
+    Emitter { radiance: [f32; 3] },
+}
+
+/// `[[materials]]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub kind: MaterialKind,
+}
+
+/// One `[[shapes]]` entry: a contiguous range of the triangle table with one material.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    /// For messages: `shapes[3] (meshes/bunny.obj)`.
+    pub name: String,
+    pub material: u32,
+    /// Triangles `[first, first + count)` of the triangle table.
+    pub first_tri: u32,
+    pub tri_count: u32,
+    /// Surface area, scene units².
+    pub area: f64,
+}
+
+/// A latitude-longitude environment map (a constant environment is 1×1). Row 0 is the top
+/// (θ = 0, +y up), column 0 is φ = 0; direction (sin θ cos φ, cos θ, sin θ sin φ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvMap {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<[f32; 3]>,
+}
+
+/// `[[lights]]` (area lights are emitter triangles, not listed here).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Light {
+    Point {
+        position: Vec3,
+        intensity: [f32; 3],
+    },
+    Spot {
+        position: Vec3,
+        /// Unit axis of the cone.
+        direction: Vec3,
+        /// Cosine of the half-angle.
+        cos_angle: f32,
+        intensity: [f32; 3],
+    },
+    Directional {
+        /// Unit direction the light travels.
+        direction: Vec3,
+        irradiance: [f32; 3],
+    },
+    Environment {
+        map: EnvMap,
+    },
+}
+
+/// A loaded, validated, re-centred scene.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub source: PathBuf,
+    pub render: RenderSettings,
+    pub camera: Camera,
+    pub vpls: VplSettings,
+    /// Irradiance points over the translucent surfaces, before culling.
+    pub irradiance_count: u32,
+    pub method: MethodSettings,
+    pub materials: Vec<Material>,
+    pub objects: Vec<Object>,
+    pub tris: TriangleTable,
+    pub lights: Vec<Light>,
+    /// What was subtracted from every position (f64), so output can be mapped back.
+    pub origin: DVec3,
+    /// Bounding box of the geometry, re-centred.
+    pub bounds_min: Vec3,
+    pub bounds_max: Vec3,
+    /// Harmless problems that were fixed or skipped (degenerate triangles, winding repaired).
+    pub warnings: Vec<String>,
+}
+
+impl World {
+    /// The material of triangle `t`.
+    #[inline]
+    #[must_use]
+    pub fn tri_material(&self, t: u32) -> &Material {
+        let o = self.tris.object[t as usize];
+        &self.materials[self.objects[o as usize].material as usize]
+    }
+
+    /// True if any object is translucent.
+    #[must_use]
+    pub fn has_translucent(&self) -> bool {
+        self.objects.iter().any(|o| {
+            matches!(
+                self.materials[o.material as usize].kind,
+                MaterialKind::Translucent { .. }
+            )
+        })
+    }
+
+    /// Diagonal of the scene bounds.
+    #[must_use]
+    pub fn diagonal(&self) -> f32 {
+        (self.bounds_max - self.bounds_min).length()
+    }
+}
+
+/// Command-line values that override the scene file (SCENES.md, last paragraph).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub spp: Option<u32>,
+    pub seed: Option<u64>,
+    pub method: Option<String>,
+    pub epsilon: Option<f64>,
+    pub alpha: Option<f64>,
+    pub vpls: Option<u32>,
+    pub irradiance_points: Option<u32>,
+    pub max_cut: Option<u32>,
+}

@@ -1,0 +1,51 @@
+//! Stage `film`: writes the frame's outputs — an EXR with the beauty and the AOV layers
+//! `relerr`, `cut` and `converged`, and on request a tone-mapped sRGB PNG preview
+//! (DESIGN.md §5). Every file is written to a temporary name and renamed.
+//!
+//! Reads: the film. Writes: files.
+
+use std::path::PathBuf;
+
+use crate::error::Result;
+use crate::output::exr::{Aov, write_exr};
+use crate::output::png::{auto_exposure, write_png_preview};
+use crate::tables::film::Film;
+
+/// Where the outputs go.
+#[derive(Debug, Clone, Default)]
+pub struct FilmOutputs {
+    pub exr: Option<PathBuf>,
+    pub png: Option<PathBuf>,
+    /// PNG exposure; `None` picks one from the image.
+    pub exposure: Option<f32>,
+}
+
+/// Runs the stage; returns the number of files written.
+pub fn run(film: &Film, out: &FilmOutputs) -> Result<usize> {
+    let rgb = film.rgb_f32();
+    let mut written = 0;
+    if let Some(path) = &out.exr {
+        let aovs = [
+            Aov {
+                name: "relerr",
+                values: &film.relerr,
+            },
+            Aov {
+                name: "cut",
+                values: &film.cut,
+            },
+            Aov {
+                name: "converged",
+                values: &film.converged,
+            },
+        ];
+        write_exr(path, film.width, film.height, &rgb, &aovs)?;
+        written += 1;
+    }
+    if let Some(path) = &out.png {
+        let exposure = out.exposure.unwrap_or_else(|| auto_exposure(&rgb));
+        write_png_preview(path, film.width, film.height, &rgb, exposure)?;
+        written += 1;
+    }
+    Ok(written)
+}

@@ -1,0 +1,217 @@
+//! Stage `irradiance`: places irradiance points on the translucent surfaces the camera sees
+//! (DESIGN.md §1 and §2.6).
+//!
+//! Reads: the world (translucent objects, their triangles and materials) and the shading
+//! tables of the whole frame (culling needs every visible point, so it runs before any tile).
+//! Writes: the irradiance table and the culling report.
+//!
+//! Placement: `irradiance.count` points are split among the translucent objects by area;
+//! within an object, triangles get their share by systematic sampling of the area CDF (one
+//! jitter per object, so every triangle gets its expected count to within one) and the points
+//! of one triangle form a randomly shifted rank-1 lattice mapped area-uniformly onto it. Each
+//! point is marginally uniform over the object's surface, so `A_i = A_o / N_o` makes
+//! `Σ A_i f(x_i)` unbiased for `∫ f dA`, and the areas sum to the surface area.
+//!
+//! Culling: a point is kept only if it lies within the tail radius R of some visible shading
+//! point of its object, where R is the smallest radius whose dipole tail is ≤ 10⁻³ of the total
+//! diffuse reflectance in every channel.
+
+use std::collections::HashMap;
+
+use glam::Vec3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::rng::{Rng, domain};
+use crate::scene::{MaterialKind, World};
+use crate::stages::sampling::{build_cdf, triangle_barycentric};
+use crate::tables::irradiance::IrradianceTable;
+use crate::tables::shading::{ShadingKind, ShadingTable};
+
+/// Relative dipole tail left out by culling (DESIGN.md §2.6).
+pub const TAIL_FRACTION: f64 = 1e-3;
+
+/// Per-object culling figures for `--stats`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectCulling {
+    pub object: String,
+    /// Tail radius R, scene units.
+    pub radius: f64,
+    /// `∫_{r>R} R_d dA` per channel: the bias every method shares with the reference.
+    pub tail: [f64; 3],
+    pub total_reflectance: [f64; 3],
+    pub generated: usize,
+    pub kept: usize,
+    /// Area each point stands for.
+    pub point_area: f64,
+}
+
+/// What the stage did.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IrradianceReport {
+    pub generated: usize,
+    pub kept: usize,
+    pub objects: Vec<ObjectCulling>,
+}
+
+/// Generates the points of one object (before culling).
+fn generate_object(world: &World, o: usize, n: usize, out: &mut Vec<(Vec3, Vec3)>) {
+    let obj = &world.objects[o];
+    let tris = obj.first_tri as usize..(obj.first_tri + obj.tri_count) as usize;
+    let Some(cdf) = build_cdf(tris.clone().map(|t| f64::from(world.tris.area[t]))) else {
+        return;
+    };
+    let mut rng = Rng::new(world.render.seed, domain::IRRADIANCE, o as u64);
+    let xi = rng.next_f64();
+    // Systematic sampling: point j falls in triangle k with cdf[k] ≤ (j + ξ)/n < cdf[k+1].
+    let mut j = 0usize;
+    for (k, t) in tris.enumerate() {
+        let start = j;
+        while j < n && (j as f64 + xi) / (n as f64) < cdf[k + 1] {
+            j += 1;
+        }
+        let m = j - start;
+        if m == 0 {
+            continue;
+        }
+        let (s0, t0) = (rng.next_f32(), rng.next_f32());
+        for q in 0..m {
+            // Rank-1 lattice (Fibonacci-like, golden-ratio generator) with a random shift.
+            let s = ((q as f32 + s0) / m as f32).fract();
+            let v = (q as f32 * 0.618_034 + t0).fract();
+            let (bu, bv) = triangle_barycentric(s, v);
+            out.push((world.tris.point(t, bu, bv), world.tris.normal[t]));
+        }
+    }
+    // Rounding of (j + ξ)/n against the last CDF entry (exactly 1) can leave none behind.
+    debug_assert_eq!(j, n);
+}
+
+/// The visible shading points of one object, reduced to the centres of occupied cells of
+/// size `h` and bucketed by coarse cells of size `radius`.
+struct VisibleCells {
+    radius: f32,
+    fine: f32,
+    coarse: HashMap<(i64, i64, i64), Vec<Vec3>>,
+}
+
+fn cell(p: Vec3, size: f32) -> (i64, i64, i64) {
+    (
+        (p.x / size).floor() as i64,
+        (p.y / size).floor() as i64,
+        (p.z / size).floor() as i64,
+    )
+}
+
+impl VisibleCells {
+    fn new(radius: f32, points: &[Vec3]) -> Self {
+        // Fine cells of R/8: the conservative test below keeps points up to R(1 + √3/16)
+        // ≈ 1.11 R away, and a surface of visible points shrinks to about 64 cells per
+        // coarse cell.
+        let fine = radius / 8.0;
+        let mut seen = std::collections::HashSet::new();
+        let mut coarse: HashMap<(i64, i64, i64), Vec<Vec3>> = HashMap::new();
+        for p in points {
+            let f = cell(*p, fine);
+            if seen.insert(f) {
+                let c = Vec3::new(
+                    (f.0 as f32 + 0.5) * fine,
+                    (f.1 as f32 + 0.5) * fine,
+                    (f.2 as f32 + 0.5) * fine,
+                );
+                coarse.entry(cell(c, radius)).or_default().push(c);
+            }
+        }
+        Self { radius, fine, coarse }
+    }
+
+    fn near(&self, p: Vec3) -> bool {
+        let reach = self.radius + self.fine * 0.866_026;
+        let r2 = reach * reach;
+        let (cx, cy, cz) = cell(p, self.radius);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = self.coarse.get(&(cx + dx, cy + dy, cz + dz))
+                        && list.iter().any(|c| c.distance_squared(p) <= r2)
+                    {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Runs the stage.
+#[must_use]
+pub fn run(world: &World, shading: &[ShadingTable]) -> (IrradianceTable, IrradianceReport) {
+    let mut table = IrradianceTable {
+        ranges: vec![(0, 0); world.objects.len()],
+        ..IrradianceTable::default()
+    };
+    let mut report = IrradianceReport::default();
+    let translucent: Vec<usize> = (0..world.objects.len())
+        .filter(|&o| {
+            matches!(
+                world.materials[world.objects[o].material as usize].kind,
+                MaterialKind::Translucent { .. }
+            )
+        })
+        .collect();
+    if translucent.is_empty() {
+        return (table, report);
+    }
+    let total_area: f64 = translucent.iter().map(|&o| world.objects[o].area).sum();
+    let budget = world.irradiance_count as usize;
+
+    // Visible shading points per translucent object.
+    let mut visible: HashMap<u32, Vec<Vec3>> = HashMap::new();
+    for t in shading {
+        for s in 0..t.len() {
+            if t.kind[s] == ShadingKind::Translucent {
+                visible.entry(t.object[s]).or_default().push(t.position(s));
+            }
+        }
+    }
+
+    for &o in &translucent {
+        let obj = &world.objects[o];
+        let MaterialKind::Translucent { dipole, .. } = &world.materials[obj.material as usize].kind else {
+            continue;
+        };
+        let n = ((budget as f64 * obj.area / total_area).round() as usize).max(usize::from(budget > 0));
+        let radius = dipole.tail_radius(TAIL_FRACTION);
+        let begin = table.len() as u32;
+        let mut kept = 0;
+        let mut generated = 0;
+        if let Some(points) = visible.get(&(o as u32)).filter(|_| n > 0 && radius > 0.0) {
+            let mut pts = Vec::with_capacity(n);
+            generate_object(world, o, n, &mut pts);
+            generated = pts.len();
+            let cells = VisibleCells::new(radius as f32, points);
+            let keep: Vec<bool> = pts.par_iter().map(|(p, _)| cells.near(*p)).collect();
+            let area = (obj.area / n as f64) as f32;
+            for ((p, nrm), k) in pts.iter().zip(keep) {
+                if k {
+                    table.push(*p, *nrm, area, o as u32);
+                    kept += 1;
+                }
+            }
+        }
+        table.ranges[o] = (begin, table.len() as u32);
+        report.generated += generated;
+        report.kept += kept;
+        report.objects.push(ObjectCulling {
+            object: obj.name.clone(),
+            radius,
+            tail: dipole.tail(radius),
+            total_reflectance: dipole.total_reflectance(),
+            generated,
+            kept,
+            point_area: if n > 0 { obj.area / n as f64 } else { 0.0 },
+        });
+    }
+    (table, report)
+}

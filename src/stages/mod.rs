@@ -1,0 +1,12 @@
+//! Stages: one per file, one public `run` each. A stage reads some tables (`&`) and writes
+//! others (`&mut` or its return value); stages never call each other — they meet in tables,
+//! and `crate::frame` calls them in order through the profiler.
+
+pub mod film;
+pub mod gather;
+pub mod irradiance;
+pub mod reference;
+pub mod shading;
+pub mod vpls;
+
+pub(crate) mod sampling;

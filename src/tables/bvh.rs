@@ -1,0 +1,269 @@
+//! The ray-tracing acceleration structure: an obvhs CWBVH (Ylitie et al. 2017) over every
+//! triangle of the world, with a closest-hit query for camera and light paths and a batched
+//! occlusion query (`ray_traverse_miss`) for shadow rays.
+
+use std::time::Duration;
+
+use glam::{Vec3, Vec3A};
+use obvhs::BvhBuildParams;
+use obvhs::cwbvh::CwBvh;
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::triangle::Triangle;
+use rayon::prelude::*;
+
+use super::triangles::TriangleTable;
+
+/// Shadow rays as columns: origin, unit direction and the distance to test up to.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ShadowRays {
+    pub ox: Vec<f32>,
+    pub oy: Vec<f32>,
+    pub oz: Vec<f32>,
+    pub dx: Vec<f32>,
+    pub dy: Vec<f32>,
+    pub dz: Vec<f32>,
+    /// Distance to test up to (`f32::INFINITY` toward a directional light); a ray with
+    /// `tmax <= 0` is unoccluded.
+    pub tmax: Vec<f32>,
+}
+
+impl ShadowRays {
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.ox.len()
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.ox.is_empty()
+    }
+
+    pub fn clear(&mut self) {
+        for c in [
+            &mut self.ox,
+            &mut self.oy,
+            &mut self.oz,
+            &mut self.dx,
+            &mut self.dy,
+            &mut self.dz,
+            &mut self.tmax,
+        ] {
+            c.clear();
+        }
+    }
+
+    #[inline]
+    pub fn push(&mut self, o: Vec3, d: Vec3, tmax: f32) {
+        self.ox.push(o.x);
+        self.oy.push(o.y);
+        self.oz.push(o.z);
+        self.dx.push(d.x);
+        self.dy.push(d.y);
+        self.dz.push(d.z);
+        self.tmax.push(tmax);
+    }
+}
+
+/// A closest hit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// Triangle id in the [`TriangleTable`].
+    pub tri: u32,
+    pub t: f32,
+}
+
+/// The BVH and a copy of the triangles in BVH leaf order (so leaf tests read memory in order).
+pub struct Bvh {
+    cwbvh: Option<CwBvh>,
+    ordered: Vec<Triangle>,
+    /// Ray offset that keeps a surface point from hitting its own surface: a fixed fraction
+    /// of the scene diagonal, so a scaled scene is traced the same way.
+    pub epsilon: f32,
+}
+
+impl std::fmt::Debug for Bvh {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bvh")
+            .field("triangles", &self.ordered.len())
+            .field("epsilon", &self.epsilon)
+            .finish()
+    }
+}
+
+/// Ray offset as a fraction of the scene diagonal: 2e-5 is about 300 f32 ulps of a
+/// coordinate at the scene's extent, far above rounding and far below any feature size.
+pub const EPSILON_REL: f32 = 2e-5;
+
+impl Bvh {
+    /// Builds the BVH over every triangle (`medium_build`: obvhs's preset that builds about
+    /// as fast as Embree with faster traversal). An empty table gives a BVH that misses.
+    #[must_use]
+    pub fn build(tris: &TriangleTable, scene_diagonal: f32) -> Self {
+        let epsilon = EPSILON_REL * scene_diagonal.max(f32::MIN_POSITIVE);
+        if tris.is_empty() {
+            return Self {
+                cwbvh: None,
+                ordered: Vec::new(),
+                epsilon,
+            };
+        }
+        let input: Vec<Triangle> = (0..tris.len())
+            .map(|t| Triangle {
+                v0: tris.v0[t].into(),
+                v1: tris.v1[t].into(),
+                v2: tris.v2[t].into(),
+            })
+            .collect();
+        let cwbvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
+        let ordered = cwbvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
+        Self {
+            cwbvh: Some(cwbvh),
+            ordered,
+            epsilon,
+        }
+    }
+
+    /// The closest hit along `origin + t dir`, `t` in `(0, tmax)`.
+    #[must_use]
+    pub fn closest_hit(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
+        let bvh = self.cwbvh.as_ref()?;
+        let ray = Ray::new(origin.into(), dir.into(), 0.0, tmax);
+        let mut hit = RayHit::none();
+        if bvh.ray_traverse(ray, &mut hit, |r, id| self.ordered[id].intersect(r)) {
+            Some(Hit {
+                tri: bvh.primitive_indices[hit.primitive_id as usize],
+                t: hit.t,
+            })
+        } else {
+            None
+        }
+    }
+
+    /// True if nothing lies along `origin + t dir` for `t` in `(0, tmax)`.
+    #[inline]
+    #[must_use]
+    pub fn unoccluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
+        let Some(bvh) = self.cwbvh.as_ref() else {
+            return true;
+        };
+        if !(tmax > 0.0) {
+            return true;
+        }
+        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
+        bvh.ray_traverse_miss(ray, |r, id| self.ordered[id].intersect(r))
+    }
+
+    /// Occlusion of a batch: writes 1 (visible) or 0 (blocked) per ray into `visible`.
+    /// Runs in parallel chunks; the result does not depend on the thread count.
+    pub fn visibility_batch(&self, rays: &ShadowRays, visible: &mut [u8]) {
+        assert_eq!(rays.len(), visible.len(), "one visibility entry per shadow ray");
+        // Chunks of 1024 rays: enough work per rayon task that scheduling is negligible.
+        const CHUNK: usize = 1024;
+        visible.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
+            let base = c * CHUNK;
+            for (j, v) in out.iter_mut().enumerate() {
+                let r = base + j;
+                let o = Vec3::new(rays.ox[r], rays.oy[r], rays.oz[r]);
+                let d = Vec3::new(rays.dx[r], rays.dy[r], rays.dz[r]);
+                *v = u8::from(self.unoccluded(o, d, rays.tmax[r]));
+            }
+        });
+    }
+
+    /// A shadow ray from surface point `x` (normal `n`, either orientation) to point `y`
+    /// (normal `ny`, zero for a point light): both ends are pushed off their surfaces by
+    /// [`Self::epsilon`] toward each other. Returns `(origin, dir, tmax)`.
+    #[inline]
+    #[must_use]
+    pub fn segment(&self, x: Vec3, n: Vec3, y: Vec3, ny: Vec3) -> (Vec3, Vec3, f32) {
+        let e = self.epsilon;
+        let to = y - x;
+        let o = x + n * (e * n.dot(to).signum());
+        let t = y - ny * (e * ny.dot(to).signum());
+        let d = t - o;
+        let len = d.length();
+        if len <= e {
+            // The two points touch: nothing can lie between them.
+            return (o, Vec3::Z, 0.0);
+        }
+        (o, d / len, len - e)
+    }
+
+    /// A shadow ray from surface point `x` toward a direction `w` at infinity.
+    #[inline]
+    #[must_use]
+    pub fn toward(&self, x: Vec3, n: Vec3, w: Vec3) -> (Vec3, Vec3, f32) {
+        let o = x + n * (self.epsilon * n.dot(w).signum());
+        (o, w, f32::INFINITY)
+    }
+
+    /// Number of triangles.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.ordered.len()
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.ordered.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad_table() -> TriangleTable {
+        let mut t = TriangleTable::default();
+        let a = Vec3::new(-1.0, 0.0, -1.0);
+        let b = Vec3::new(1.0, 0.0, -1.0);
+        let c = Vec3::new(1.0, 0.0, 1.0);
+        let d = Vec3::new(-1.0, 0.0, 1.0);
+        t.push(a, c, b, 0);
+        t.push(a, d, c, 0);
+        t
+    }
+
+    #[test]
+    fn bvh_closest_hit_finds_quad() {
+        let bvh = Bvh::build(&quad_table(), 2.0);
+        let h = bvh
+            .closest_hit(Vec3::new(0.2, 1.0, 0.1), Vec3::NEG_Y, f32::INFINITY)
+            .unwrap();
+        assert!((h.t - 1.0).abs() < 1e-6);
+        assert!(
+            bvh.closest_hit(Vec3::new(2.0, 1.0, 0.0), Vec3::NEG_Y, f32::INFINITY)
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn bvh_empty_scene_misses_everything() {
+        let bvh = Bvh::build(&TriangleTable::default(), 1.0);
+        assert!(bvh.closest_hit(Vec3::ZERO, Vec3::X, 1.0).is_none());
+        assert!(bvh.unoccluded(Vec3::ZERO, Vec3::X, 1.0));
+    }
+
+    #[test]
+    fn bvh_visibility_batch_matches_single_queries() {
+        let bvh = Bvh::build(&quad_table(), 2.0);
+        let mut rays = ShadowRays::default();
+        for i in 0..3000 {
+            // Offsets of 0.05 keep every ray off the quad's edges at x = ±1.
+            let x = (i % 50) as f32 / 10.0 - 2.45;
+            rays.push(Vec3::new(x, 1.0, 0.0), Vec3::NEG_Y, if i % 3 == 0 { 0.5 } else { 2.0 });
+        }
+        let mut v = vec![0u8; rays.len()];
+        bvh.visibility_batch(&rays, &mut v);
+        for r in 0..rays.len() {
+            let expect = bvh.unoccluded(Vec3::new(rays.ox[r], rays.oy[r], rays.oz[r]), Vec3::NEG_Y, rays.tmax[r]);
+            assert_eq!(v[r] == 1, expect);
+            let x = rays.ox[r];
+            let blocked = rays.tmax[r] > 1.0 && x.abs() < 1.0;
+            assert_eq!(v[r] == 0, blocked, "ray {r} at x = {x}");
+        }
+    }
+}

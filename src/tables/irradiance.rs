@@ -1,0 +1,117 @@
+//! The irradiance table: points on the translucent surfaces at which incident irradiance is
+//! gathered (DESIGN.md §1), each standing for an area `A_i` of the surface.
+
+use glam::Vec3;
+
+use super::{check_finite, check_len};
+
+/// Irradiance points as columns, grouped by object: the points of object `o` are the rows
+/// `ranges[o].0 .. ranges[o].1` (empty for objects that are not translucent or not seen).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct IrradianceTable {
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    pub z: Vec<f32>,
+    /// Outward unit normal.
+    pub nx: Vec<f32>,
+    pub ny: Vec<f32>,
+    pub nz: Vec<f32>,
+    /// Area the point stands for, scene units².
+    pub area: Vec<f32>,
+    /// Object index.
+    pub object: Vec<u32>,
+    /// Row range per object, indexed by object id.
+    pub ranges: Vec<(u32, u32)>,
+}
+
+impl IrradianceTable {
+    #[inline]
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    pub fn push(&mut self, p: Vec3, n: Vec3, area: f32, object: u32) {
+        self.x.push(p.x);
+        self.y.push(p.y);
+        self.z.push(p.z);
+        self.nx.push(n.x);
+        self.ny.push(n.y);
+        self.nz.push(n.z);
+        self.area.push(area);
+        self.object.push(object);
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn position(&self, i: usize) -> Vec3 {
+        Vec3::new(self.x[i], self.y[i], self.z[i])
+    }
+
+    #[inline]
+    #[must_use]
+    pub fn normal(&self, i: usize) -> Vec3 {
+        Vec3::new(self.nx[i], self.ny[i], self.nz[i])
+    }
+
+    /// The rows of object `o` (empty if it has none).
+    #[must_use]
+    pub fn range(&self, o: u32) -> std::ops::Range<usize> {
+        self.ranges
+            .get(o as usize)
+            .map_or(0..0, |&(b, e)| b as usize..e as usize)
+    }
+
+    /// Checks lengths, finiteness, positive areas and that the ranges tile the table by object.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.len();
+        for (c, len) in [
+            ("y", self.y.len()),
+            ("z", self.z.len()),
+            ("nx", self.nx.len()),
+            ("ny", self.ny.len()),
+            ("nz", self.nz.len()),
+            ("area", self.area.len()),
+            ("object", self.object.len()),
+        ] {
+            check_len("irradiance", c, len, n)?;
+        }
+        for (c, col) in [
+            ("x", &self.x),
+            ("y", &self.y),
+            ("z", &self.z),
+            ("nx", &self.nx),
+            ("ny", &self.ny),
+            ("nz", &self.nz),
+            ("area", &self.area),
+        ] {
+            check_finite("irradiance", c, col)?;
+        }
+        if let Some(i) = self.area.iter().position(|a| *a <= 0.0) {
+            return Err(format!("irradiance.area[{i}] = {} is not positive", self.area[i]));
+        }
+        let mut covered = 0usize;
+        for (o, &(b, e)) in self.ranges.iter().enumerate() {
+            if b > e || e as usize > n {
+                return Err(format!("irradiance range of object {o} is {b}..{e}, table has {n}"));
+            }
+            if let Some(i) = (b..e).find(|&i| self.object[i as usize] != o as u32) {
+                return Err(format!(
+                    "irradiance row {i} is in object {o}'s range but belongs to {}",
+                    self.object[i as usize]
+                ));
+            }
+            covered += (e - b) as usize;
+        }
+        if covered != n {
+            return Err(format!("irradiance ranges cover {covered} of {n} rows"));
+        }
+        Ok(())
+    }
+}
