@@ -14,7 +14,7 @@ use crate::profile::{Profiler, StageStats};
 use crate::scene::{Method, World};
 use crate::stages;
 use crate::tables::bvh::Bvh;
-use crate::tables::film::Film;
+use crate::tables::film::{Film, Window};
 use crate::tables::shading::{ShadingKind, ShadingTable};
 
 /// How to run a frame.
@@ -24,6 +24,9 @@ pub struct FrameOptions {
     pub progress: bool,
     /// Check every table's invariants after its stage (tests and debug runs).
     pub validate: bool,
+    /// Render only this window (the VPLs and irradiance points still come from the whole
+    /// view, so windows merge into the full image bit for bit).
+    pub crop: Option<Window>,
 }
 
 /// Counts of a frame, for `--stats`.
@@ -131,6 +134,13 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     });
     check(opts.validate, "irradiance", irr.validate())?;
 
+    let window = opts.crop.unwrap_or(Window::full(w, h));
+    if window.x0 >= window.x1 || window.y0 >= window.y1 || window.x1 > w || window.y1 > h {
+        return Err(Error::usage(format!(
+            "--crop {},{},{},{}: must be a non-empty window inside the {w}x{h} image",
+            window.x0, window.y0, window.x1, window.y1
+        )));
+    }
     let mut film = Film::new(w as usize, h as usize);
     let mut shadow_rays = 0u64;
     match world.method.method {
@@ -148,7 +158,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             });
             shadow_rays += rays;
             shadow_rays += prof.stage("reference", shading.len(), || {
-                let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &mut film, &tick);
+                let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);
                 (r, pixels as usize)
             });
             bar.finish_and_clear();

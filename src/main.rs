@@ -98,6 +98,9 @@ struct RenderArgs {
     /// Write counts, culling figures and per-stage times as JSON here.
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Render only the window X0,Y0,X1,Y1 (pixels, half-open); the rest of the image stays 0.
+    #[arg(long, value_parser = parse_crop)]
+    crop: Option<tricut::tables::film::Window>,
     /// No progress bar and no stage table.
     #[arg(short, long)]
     quiet: bool,
@@ -111,6 +114,18 @@ struct InfoArgs {
     scene: PathBuf,
     #[command(flatten)]
     overrides: OverrideArgs,
+}
+
+fn parse_crop(s: &str) -> std::result::Result<tricut::tables::film::Window, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|t| t.trim().parse::<u32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| format!("{s:?}: {e}; expected X0,Y0,X1,Y1"))?;
+    match v[..] {
+        [x0, y0, x1, y1] => Ok(tricut::tables::film::Window { x0, y0, x1, y1 }),
+        _ => Err(format!("{s:?}: expected four numbers X0,Y0,X1,Y1")),
+    }
 }
 
 fn default_output(scene: &Path) -> PathBuf {
@@ -150,6 +165,7 @@ fn render(args: &RenderArgs) -> Result<()> {
         &FrameOptions {
             progress: !args.quiet,
             validate: cfg!(debug_assertions),
+            crop: args.crop,
         },
     )?;
     let outputs = FilmOutputs {

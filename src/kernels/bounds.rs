@@ -41,7 +41,8 @@ pub const PAD: f32 = 1e-5;
 pub const ANGLE_PAD: f32 = 1e-3;
 const COS_ANGLE_PAD: f32 = 0.999_999_5; // cos(1e-3)
 const SIN_ANGLE_PAD: f32 = 9.999_998e-4; // sin(1e-3)
-/// Relative widening of the rotated difference box per unit of L1 corner size: 16 ulps of 1.
+/// Widening of the rotated difference box per unit of its L1 corner size: 16 units of f32
+/// rounding (16 · 2⁻²⁴), several times the ~5 roundings of `R − L`, the rotation and the basis.
 pub const ROT_EPS: f32 = 16.0 * f32::EPSILON / 2.0;
 /// Relative shrink of squared box distances before they are used.
 pub const D2_SHRINK: f32 = 1e-6;
@@ -485,7 +486,7 @@ mod tests {
     }
 
     /// A unit vector within `half` radians of `axis` (not uniform; it only has to cover the
-    /// cone, including its rim).
+    /// cone: one draw in ten lands exactly on the rim, where bounds are tight).
     fn in_cone(r: &mut Rng, axis: Vec3, half: f32) -> Vec3 {
         let theta = half * r.next_f32().sqrt().max(if r.next_f32() < 0.1 { 1.0 } else { 0.0 });
         let phi = std::f32::consts::TAU * r.next_f32();

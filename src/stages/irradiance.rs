@@ -74,12 +74,14 @@ fn generate_object(world: &World, o: usize, n: usize, out: &mut Vec<(Vec3, Vec3)
         if m == 0 {
             continue;
         }
-        let (s0, t0) = (rng.next_f32(), rng.next_f32());
+        let (s0, t0) = (rng.next_f64(), rng.next_f64());
         for q in 0..m {
-            // Rank-1 lattice (Fibonacci-like, golden-ratio generator) with a random shift.
-            let s = ((q as f32 + s0) / m as f32).fract();
-            let v = (q as f32 * 0.618_034 + t0).fract();
-            let (bu, bv) = triangle_barycentric(s, v);
+            // Rank-1 lattice (golden-ratio generator) with a random shift, in f64: in f32,
+            // q·φ for q in the millions keeps two fractional bits and the points collapse
+            // onto a few lines (measured: the dense slab's centre pixel grew with the count).
+            let s = ((q as f64 + s0) / m as f64).fract();
+            let v = (q as f64 * 0.618_033_988_749_894_9 + t0).fract();
+            let (bu, bv) = triangle_barycentric(s as f32, v as f32);
             out.push((world.tris.point(t, bu, bv), world.tris.normal[t]));
         }
     }

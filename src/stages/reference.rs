@@ -3,6 +3,8 @@
 //! every diffuse shading point over every VPL with visibility, emitters and background seen
 //! directly. f64 accumulation in a fixed order, so the image is the same for any thread count.
 //!
+//! Pixels outside the crop window are left at zero with `converged = 0`.
+//!
 //! Reads: the shading table, irradiance points and their E_i (stage `gather`), VPLs, the
 //! BVH, the world. Writes: the film's pixel values.
 
@@ -12,7 +14,7 @@ use crate::kernels::gather::gather_at;
 use crate::kernels::subsurface::rd_weighted_sum;
 use crate::scene::{MaterialKind, World};
 use crate::tables::bvh::Bvh;
-use crate::tables::film::Film;
+use crate::tables::film::{Film, Window};
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::{ShadingKind, ShadingTable};
 use crate::tables::vpl::VplTable;
@@ -46,9 +48,11 @@ pub fn run(
     irr: &IrradianceTable,
     e: &[[f64; 3]],
     shading: &ShadingTable,
+    window: &Window,
     film: &mut Film,
     tick: &(dyn Fn(u64) + Sync),
 ) -> u64 {
+    let width = world.render.width;
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let objects: Vec<Option<Sources>> = (0..world.objects.len() as u32)
         .map(|o| (!irr.range(o).is_empty()).then(|| sources(irr, e, o)))
@@ -59,6 +63,10 @@ pub fn run(
         .map(|p| {
             let mut sum = [0.0f64; 3];
             let mut rays = 0;
+            if !window.contains((first + p) as u32, width) {
+                tick(shading.pixel_rows(p).len() as u64);
+                return (sum, rays);
+            }
             for s in shading.pixel_rows(p) {
                 let w = f64::from(shading.weight[s]);
                 let mut l = shading.direct[s].map(f64::from);
@@ -104,6 +112,9 @@ pub fn run(
     let mut rays = 0;
     for (p, (v, r)) in pixels.into_iter().enumerate() {
         film.rgb[first + p] = v;
+        if !window.contains((first + p) as u32, width) {
+            film.converged[first + p] = 0.0;
+        }
         rays += r;
     }
     rays

@@ -1,5 +1,42 @@
 //! The film: per-pixel sums of a frame and their AOVs (DESIGN.md §5).
 
+/// A crop window of the image, `[x0, x1) × [y0, y1)` in pixels (DESIGN.md §8: windows
+/// rendered separately merge into the same image as one render).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Window {
+    /// The whole image.
+    #[must_use]
+    pub fn full(width: u32, height: u32) -> Self {
+        Self {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
+    }
+
+    /// True if row-major pixel `p` of an image `width` wide lies inside.
+    #[inline]
+    #[must_use]
+    pub fn contains(&self, p: u32, width: u32) -> bool {
+        let (x, y) = (p % width, p / width);
+        x >= self.x0 && x < self.x1 && y >= self.y0 && y < self.y1
+    }
+
+    /// Number of pixels inside.
+    #[must_use]
+    pub fn pixels(&self) -> u64 {
+        u64::from(self.x1 - self.x0) * u64::from(self.y1 - self.y0)
+    }
+}
+
 /// Pixel values of a frame, row-major, top row first.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Film {
