@@ -10,12 +10,15 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::kernels::normal::normal_quantile;
 use crate::profile::{Profiler, StageStats};
 use crate::scene::{Method, World};
 use crate::stages;
 use crate::tables::bvh::Bvh;
+use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Window};
-use crate::tables::shading::{ShadingKind, ShadingTable};
+use crate::tables::shading::{ShadingKind, ShadingTable, VisiblePoints};
+use crate::tables::triplet::{PixelCut, SplitRule, Tile, TripletSettings, TripletTable};
 
 /// How to run a frame.
 #[derive(Debug, Clone, Default)]
@@ -27,6 +30,8 @@ pub struct FrameOptions {
     /// Render only this window (the VPLs and irradiance points still come from the whole
     /// view, so windows merge into the full image bit for bit).
     pub crop: Option<Window>,
+    /// Settings of the triplet method that are not scene keys.
+    pub triplet: TripletSettings,
 }
 
 /// Counts of a frame, for `--stats`.
@@ -59,9 +64,12 @@ pub struct FrameStats {
     pub seed: u64,
     pub threads: usize,
     pub clamp: f32,
+    pub epsilon: f64,
+    pub alpha: f64,
     pub counts: Counts,
     pub vpl: stages::vpls::VplReport,
     pub irradiance: stages::irradiance::IrradianceReport,
+    pub triplet: Option<TripletReport>,
     pub warnings: Vec<String>,
     pub stages: Vec<StageRow>,
     pub seconds: f64,
@@ -105,11 +113,47 @@ fn check(validate: bool, what: &str, r: std::result::Result<(), String>) -> Resu
     }
 }
 
+/// Figures of the triplet method, for `--stats`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct TripletReport {
+    pub tiles: usize,
+    pub rounds: u64,
+    pub triplets_created: u64,
+    pub triplets_refined: u64,
+    pub exact_sums: u64,
+    pub samples: u64,
+    pub shadow_rays: u64,
+    pub cache_entries_peak: usize,
+    pub cache_capacity: usize,
+    pub cache_hits: u64,
+    pub cache_misses: u64,
+    pub cache_evictions: u64,
+    pub cache_hit_rate: f64,
+    pub pixels_refined: u64,
+    pub pixels_converged: u64,
+    pub pixels_at_cut_limit: u64,
+    pub mean_cut: f64,
+    pub max_cut: u64,
+    pub z: f64,
+    pub dark_floor: f64,
+    pub samples_per_triplet: u32,
+    pub sigma_floor: f64,
+    pub split: &'static str,
+    pub sharing: bool,
+}
+
 /// Renders `world` with its method.
 pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let prof = Profiler::new();
     let (w, h) = (world.render.width, world.render.height);
     let pixels = w * h;
+    let window = opts.crop.unwrap_or(Window::full(w, h));
+    if window.x0 >= window.x1 || window.y0 >= window.y1 || window.x1 > w || window.y1 > h {
+        return Err(Error::usage(format!(
+            "--crop {},{},{},{}: must be a non-empty window inside the {w}x{h} image",
+            window.x0, window.y0, window.x1, window.y1
+        )));
+    }
     let bvh = prof.stage("bvh", world.tris.len(), || {
         let b = Bvh::build(&world.tris, world.diagonal());
         let n = b.len();
@@ -121,30 +165,35 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         (r, n)
     });
     check(opts.validate, "vpls", vpls.validate())?;
-    let shading: ShadingTable = prof.stage("shading", pixels as usize, || {
-        let t = stages::shading::run(world, &bvh, 0, pixels);
-        let n = t.len();
-        (t, n)
-    });
-    check(opts.validate, "shading", shading.validate())?;
-    let (irr, irr_report) = prof.stage("irradiance", shading.len(), || {
-        let r = stages::irradiance::run(world, std::slice::from_ref(&shading));
+
+    // Culling needs the translucent points of the whole view (never of one window, so that
+    // windows merge into the same image), gathered band by band.
+    let bands = bands(world, opts.triplet.tile_pixels);
+    let mut visible = VisiblePoints::default();
+    let mut counts = Counts::default();
+    for &(first, count) in &bands {
+        let t = prof.stage("shading", count as usize, || {
+            let t = stages::shading::run(world, &bvh, first, count);
+            let n = t.len();
+            (t, n)
+        });
+        check(opts.validate, "shading", t.validate())?;
+        count_shading(&t, &mut counts);
+        visible.add(&t);
+    }
+    let (irr, irr_report) = prof.stage("irradiance", visible.len(), || {
+        let r = stages::irradiance::run(world, &visible);
         let n = r.0.len();
         (r, n)
     });
+    drop(visible);
     check(opts.validate, "irradiance", irr.validate())?;
 
-    let window = opts.crop.unwrap_or(Window::full(w, h));
-    if window.x0 >= window.x1 || window.y0 >= window.y1 || window.x1 > w || window.y1 > h {
-        return Err(Error::usage(format!(
-            "--crop {},{},{},{}: must be a non-empty window inside the {w}x{h} image",
-            window.x0, window.y0, window.x1, window.y1
-        )));
-    }
     let mut film = Film::new(w as usize, h as usize);
-    let mut shadow_rays = 0u64;
+    let mut triplet_report = None;
     match world.method.method {
-        Method::Reference | Method::Triplet | Method::JensenBuhler => {
+        Method::Reference | Method::JensenBuhler => {
+            let shading = stages::shading::run(world, &bvh, 0, pixels);
             let bar = progress_bar(
                 opts.progress,
                 (irr.len() + shading.len()) as u64,
@@ -156,33 +205,40 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 let n = r.0.len();
                 (r, n)
             });
-            shadow_rays += rays;
-            shadow_rays += prof.stage("reference", shading.len(), || {
+            counts.shadow_rays += rays;
+            counts.shadow_rays += prof.stage("reference", shading.len(), || {
                 let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);
                 (r, pixels as usize)
             });
             bar.finish_and_clear();
         }
+        Method::Triplet => {
+            let report = render_triplet(
+                world,
+                opts,
+                &prof,
+                &bvh,
+                &vpls,
+                &irr,
+                &vpl_report,
+                &bands,
+                &window,
+                &mut film,
+            )?;
+            counts.shadow_rays += report.shadow_rays;
+            triplet_report = Some(report);
+        }
     }
     check(opts.validate, "film", film.validate())?;
 
     let kinds = vpls.count_by_kind();
-    let count_kind = |k: ShadingKind| shading.kind.iter().filter(|s| **s == k).count();
-    let counts = Counts {
-        triangles: world.tris.len(),
-        vpls: vpls.len(),
-        vpls_surface: kinds[0],
-        vpls_point: kinds[1],
-        vpls_directional: kinds[2],
-        irradiance_points_generated: irr_report.generated,
-        irradiance_points: irr.len(),
-        shading_points: shading.len(),
-        shading_translucent: count_kind(ShadingKind::Translucent),
-        shading_diffuse: count_kind(ShadingKind::Diffuse),
-        shading_emitter: count_kind(ShadingKind::Emitter),
-        shading_background: count_kind(ShadingKind::Background),
-        shadow_rays,
-    };
+    counts.triangles = world.tris.len();
+    counts.vpls = vpls.len();
+    counts.vpls_surface = kinds[0];
+    counts.vpls_point = kinds[1];
+    counts.vpls_directional = kinds[2];
+    counts.irradiance_points_generated = irr_report.generated;
+    counts.irradiance_points = irr.len();
     let seconds = prof.elapsed();
     let stats = FrameStats {
         tricut_version: env!("CARGO_PKG_VERSION"),
@@ -194,9 +250,12 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         seed: world.render.seed,
         threads: rayon::current_num_threads(),
         clamp: world.vpls.clamp,
+        epsilon: world.method.epsilon,
+        alpha: world.method.alpha,
         counts,
         vpl: vpl_report,
         irradiance: irr_report,
+        triplet: triplet_report,
         warnings: world.warnings.clone(),
         stages: prof
             .stages()
@@ -210,6 +269,239 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         stats,
         profiler: prof,
     })
+}
+
+/// Tiles: bands of whole rows with about `tile_pixels` pixels, as `(first pixel, count)`.
+fn bands(world: &World, tile_pixels: u32) -> Vec<(u32, u32)> {
+    let (w, h) = (world.render.width, world.render.height);
+    let rows = (tile_pixels / w).max(1);
+    (0..h.div_ceil(rows))
+        .map(|b| (b * rows * w, (rows.min(h - b * rows)) * w))
+        .collect()
+}
+
+fn count_shading(t: &ShadingTable, c: &mut Counts) {
+    for k in &t.kind {
+        match k {
+            ShadingKind::Translucent => c.shading_translucent += 1,
+            ShadingKind::Diffuse => c.shading_diffuse += 1,
+            ShadingKind::Emitter => c.shading_emitter += 1,
+            ShadingKind::Background => c.shading_background += 1,
+        }
+    }
+    c.shading_points += t.len();
+}
+
+/// The triplet method (DESIGN.md §2, §4): trees for the frame, then per tile, rounds of
+/// heap → bounds → samples → visibility → estimate until every pixel is done.
+#[allow(clippy::too_many_arguments)]
+fn render_triplet(
+    world: &World,
+    opts: &FrameOptions,
+    prof: &Profiler,
+    bvh: &Bvh,
+    vpls: &crate::tables::vpl::VplTable,
+    irr: &crate::tables::irradiance::IrradianceTable,
+    vpl_report: &stages::vpls::VplReport,
+    bands: &[(u32, u32)],
+    window: &Window,
+    film: &mut Film,
+) -> Result<TripletReport> {
+    let settings = &opts.triplet;
+    let c2 = world.vpls.clamp * world.vpls.clamp;
+    let (lights, irr_trees) = prof.stage("trees", vpls.len() + irr.len(), || {
+        let r = stages::trees::run(vpls, irr);
+        let n = r.0.nodes.len() + r.1.nodes.len();
+        (r, n)
+    });
+    if opts.validate {
+        check(true, "light trees", lights.validate())?;
+        check(true, "irradiance trees", irr_trees.validate())?;
+    }
+    // Radiance scale of the scene: the lights' power spread over the bounding sphere, seen on
+    // a white diffuse surface. The dark-pixel floor is a fraction of it (window-independent).
+    let r_s = vpl_report.scene_radius.max(1e-30);
+    let scale = vpl_report.light_power / (4.0 * std::f64::consts::PI * std::f64::consts::PI * r_s * r_s);
+    let stop = stages::estimate::StopRule {
+        z: normal_quantile(0.5 * (1.0 + world.method.alpha)),
+        epsilon: world.method.epsilon,
+        floor: world.method.epsilon * settings.dark_floor * scale,
+    };
+    let mut report = TripletReport {
+        z: stop.z,
+        dark_floor: stop.floor,
+        samples_per_triplet: settings.samples,
+        sigma_floor: settings.sigma_floor,
+        split: match settings.split {
+            SplitRule::Diagonal => "diagonal",
+            SplitRule::ChildBound => "child-bound",
+        },
+        sharing: settings.share,
+        cache_capacity: settings.cache_capacity,
+        ..TripletReport::default()
+    };
+    let mut cache = PairCache::new(settings.cache_capacity);
+    let width = world.render.width;
+    let in_window = bands
+        .iter()
+        .filter(|(first, count)| {
+            let (y0, y1) = (first / width, (first + count) / width);
+            y1 > window.y0 && y0 < window.y1
+        })
+        .count();
+    let bar = progress_bar(opts.progress, window.pixels(), "triplet");
+    let mut cut_total = 0u64;
+    for &(first, count) in bands {
+        let (y0, y1) = (first / width, (first + count) / width);
+        if !(y1 > window.y0 && y0 < window.y1) {
+            continue;
+        }
+        report.tiles += 1;
+        let shading = prof.stage("shading", count as usize, || {
+            let t = stages::shading::run(world, bvh, first, count);
+            let n = t.len();
+            (t, n)
+        });
+        let (trees, mut weight) = prof.stage("trees", shading.len(), || {
+            // Rows of pixels outside the window get no tree, hence no triplets.
+            let (_, mut weight) = stages::trees::run_tile(world, &shading);
+            for p in 0..shading.pixels() {
+                if !window.contains(first + p as u32, width) {
+                    for s in shading.pixel_rows(p) {
+                        weight[s] = 0.0;
+                    }
+                }
+            }
+            let trees = crate::tables::tree::build_shading_trees(&shading, &weight);
+            let n = trees.nodes.len();
+            ((trees, weight), n)
+        });
+        let pixel_count = shading.pixels();
+        let mut tile = Tile {
+            shading,
+            trees,
+            weight: std::mem::take(&mut weight),
+            triplets: TripletTable::default(),
+            cuts: vec![PixelCut::default(); pixel_count],
+        };
+        if opts.validate {
+            check(true, "shading trees", tile.trees.validate(&tile.shading, &tile.weight))?;
+        }
+        loop {
+            let new = prof.stage("heap", tile.cuts.len(), || {
+                let r = stages::heap::run(world, settings, &lights, &irr_trees, &mut tile, c2);
+                let n = r.len();
+                (r, n)
+            });
+            if new.is_empty() {
+                break;
+            }
+            report.rounds += 1;
+            cache.tick();
+            prof.stage("bounds", new.len(), || {
+                stages::bounds::run(world, settings, &lights, &irr_trees, &mut tile, new.clone(), c2);
+                ((), new.len())
+            });
+            let req = prof.stage("samples", new.len(), || {
+                let r = stages::samples::run(
+                    world,
+                    settings,
+                    bvh,
+                    &lights,
+                    &irr_trees,
+                    &tile,
+                    new.clone(),
+                    &mut cache,
+                    c2,
+                );
+                let n = r.samples.len();
+                (r, n)
+            });
+            let vis = prof.stage("visibility", req.missing.len() + req.diffuse_rays.len(), || {
+                let v = stages::visibility::run(world, bvh, &lights, &irr_trees, &req.missing, &req.diffuse_rays, c2);
+                let n = v.rays as usize;
+                (v, n)
+            });
+            report.samples += req.samples.len() as u64;
+            report.shadow_rays += vis.rays;
+            for (key, value) in req.missing.iter().zip(&vis.values) {
+                cache.insert(*key, *value);
+            }
+            prof.stage("estimate", new.len(), || {
+                stages::estimate::run(
+                    world,
+                    settings,
+                    &lights,
+                    &irr_trees,
+                    &mut tile,
+                    new.clone(),
+                    &req.samples,
+                    &cache,
+                    &vis.diffuse,
+                    c2,
+                    &stop,
+                );
+                ((), new.len())
+            });
+            cache.evict();
+        }
+        if opts.validate {
+            check(true, "triplets", tile.triplets.validate())?;
+        }
+        // Film: direct radiance, exact sums and the cut's estimates.
+        for p in 0..tile.shading.pixels() {
+            let gp = first as usize + p;
+            if !window.contains(gp as u32, width) {
+                film.converged[gp] = 0.0;
+                continue;
+            }
+            let cut = &tile.cuts[p];
+            let mut rgb = cut.exact_sum;
+            for s in tile.shading.pixel_rows(p) {
+                let wt = f64::from(tile.shading.weight[s]);
+                for c in 0..3 {
+                    rgb[c] += wt * f64::from(tile.shading.direct[s][c]);
+                }
+            }
+            for entry in cut.heap.iter() {
+                let est = tile.triplets.est[entry.id as usize];
+                for c in 0..3 {
+                    rgb[c] += est[c];
+                }
+            }
+            film.rgb[gp] = rgb;
+            let half = stop.z * cut.var.sqrt();
+            film.relerr[gp] = if half == 0.0 {
+                0.0
+            } else if cut.lum > 0.0 {
+                (half / cut.lum).min(1e30) as f32
+            } else {
+                1e30
+            };
+            film.cut[gp] = cut.size() as f32;
+            film.converged[gp] = if cut.at_limit { 0.0 } else { 1.0 };
+            cut_total += cut.size() as u64;
+            report.max_cut = report.max_cut.max(cut.size() as u64);
+            if cut.size() > 0 {
+                report.pixels_refined += 1;
+            }
+            report.pixels_converged += u64::from(!cut.at_limit);
+            report.pixels_at_cut_limit += u64::from(cut.at_limit);
+            report.triplets_refined += u64::from(cut.refined);
+            report.exact_sums += u64::from(cut.exact_count);
+        }
+        report.triplets_created += tile.triplets.len() as u64;
+        bar.inc(window.pixels().min(u64::from(count)));
+    }
+    bar.finish_and_clear();
+    let _ = in_window;
+    report.mean_cut = cut_total as f64 / window.pixels().max(1) as f64;
+    report.cache_entries_peak = cache.peak;
+    report.cache_hits = cache.hits;
+    report.cache_misses = cache.misses;
+    report.cache_evictions = cache.evictions;
+    report.cache_hit_rate = cache.hits as f64 / (cache.hits + cache.misses).max(1) as f64;
+    Ok(report)
 }
 
 /// Writes the stats JSON atomically.

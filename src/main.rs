@@ -10,6 +10,7 @@ use tricut::error::{Error, Result};
 use tricut::frame::{self, FrameOptions};
 use tricut::scene::{self, Overrides};
 use tricut::stages::film::FilmOutputs;
+use tricut::tables::triplet::{SplitRule, TripletSettings};
 
 #[derive(Parser)]
 #[command(
@@ -106,6 +107,83 @@ struct RenderArgs {
     quiet: bool,
     #[command(flatten)]
     overrides: OverrideArgs,
+    #[command(flatten)]
+    triplet: TripletArgs,
+}
+
+/// Settings of the triplet method that are not scene keys.
+#[derive(Args, Clone)]
+struct TripletArgs {
+    /// Samples per triplet n_j.
+    #[arg(long, default_value_t = TripletSettings::default().samples)]
+    samples: u32,
+    /// sigma_j = max(sample std, SIGMA_FLOOR * e_j).
+    #[arg(long, default_value_t = TripletSettings::default().sigma_floor)]
+    sigma_floor: f64,
+    /// Split rule: diagonal (Multidimensional Lightcuts) or child-bound (smallest sum of the
+    /// children's squared bounds).
+    #[arg(long, default_value = "diagonal")]
+    split: String,
+    /// Give every pixel its own (L, I) sample streams instead of sharing them.
+    #[arg(long)]
+    no_share: bool,
+    /// (L, I) sample cache capacity, entries.
+    #[arg(long, default_value_t = TripletSettings::default().cache_capacity)]
+    cache_capacity: usize,
+    /// Pixels per tile (bands of whole rows).
+    #[arg(long, default_value_t = TripletSettings::default().tile_pixels)]
+    tile_pixels: u32,
+    /// Each round pops max(1, cut size / POP_DIVISOR) triplets per pixel.
+    #[arg(long, default_value_t = TripletSettings::default().pop_divisor)]
+    pop_divisor: u32,
+    /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale.
+    #[arg(long, default_value_t = TripletSettings::default().dark_floor)]
+    dark_floor: f64,
+}
+
+impl TripletArgs {
+    fn settings(&self) -> Result<TripletSettings> {
+        let split = match self.split.as_str() {
+            "diagonal" => SplitRule::Diagonal,
+            "child-bound" => SplitRule::ChildBound,
+            other => {
+                return Err(Error::usage(format!(
+                    "--split {other}: expected diagonal or child-bound"
+                )));
+            }
+        };
+        if self.samples == 0 || self.samples > 1 << 16 {
+            return Err(Error::usage(format!(
+                "--samples {}: must be in [1, 65536]",
+                self.samples
+            )));
+        }
+        if !(self.sigma_floor.is_finite() && self.sigma_floor >= 0.0) {
+            return Err(Error::usage(format!(
+                "--sigma-floor {}: must be a number >= 0",
+                self.sigma_floor
+            )));
+        }
+        if !(self.dark_floor.is_finite() && self.dark_floor >= 0.0) {
+            return Err(Error::usage(format!(
+                "--dark-floor {}: must be a number >= 0",
+                self.dark_floor
+            )));
+        }
+        if self.tile_pixels == 0 || self.pop_divisor == 0 {
+            return Err(Error::usage("--tile-pixels and --pop-divisor must be at least 1"));
+        }
+        Ok(TripletSettings {
+            samples: self.samples,
+            sigma_floor: self.sigma_floor,
+            split,
+            share: !self.no_share,
+            cache_capacity: self.cache_capacity,
+            tile_pixels: self.tile_pixels,
+            pop_divisor: self.pop_divisor,
+            dark_floor: self.dark_floor,
+        })
+    }
 }
 
 #[derive(Args)]
@@ -166,6 +244,7 @@ fn render(args: &RenderArgs) -> Result<()> {
             progress: !args.quiet,
             validate: cfg!(debug_assertions),
             crop: args.crop,
+            triplet: args.triplet.settings()?,
         },
     )?;
     let outputs = FilmOutputs {

@@ -6,7 +6,19 @@ use glam::Vec3;
 use crate::kernels::geometry::geometry_term;
 use crate::physics::fresnel_transmittance;
 use crate::tables::bvh::Bvh;
-use crate::tables::vpl::VplTable;
+use crate::tables::vpl::{VplKind, VplTable};
+
+/// The shadow ray from receiver `x` (normal `n`) toward VPL `k` of `kind` at `y` (normal
+/// `n_k`), `w` the unit direction toward the light (from [`geometry_term`]).
+#[inline]
+#[must_use]
+pub fn shadow_ray(bvh: &Bvh, kind: VplKind, y: Vec3, n_k: Vec3, x: Vec3, n: Vec3, w: Vec3) -> (Vec3, Vec3, f32) {
+    match kind {
+        VplKind::Directional => bvh.toward(x, n, w),
+        VplKind::Surface => bvh.segment(x, n, y, n_k),
+        VplKind::Point => bvh.segment(x, n, y, Vec3::ZERO),
+    }
+}
 
 /// Light gathered at `x` (normal `n`) from every VPL; `eta = Some(η)` weighs each VPL by the
 /// Fresnel transmittance of its receiver cosine (translucent receivers), `None` does not
@@ -26,11 +38,7 @@ pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>,
         if !(ft > 0.0) {
             continue;
         }
-        let (o, d, tmax) = match kind {
-            crate::tables::vpl::VplKind::Directional => bvh.toward(x, n, w),
-            crate::tables::vpl::VplKind::Surface => bvh.segment(x, n, y, vpls.normal(k)),
-            crate::tables::vpl::VplKind::Point => bvh.segment(x, n, y, Vec3::ZERO),
-        };
+        let (o, d, tmax) = shadow_ray(bvh, kind, y, vpls.normal(k), x, n, w);
         rays += 1;
         if bvh.unoccluded(o, d, tmax) {
             let f = f64::from(g * ft);

@@ -2,6 +2,8 @@
 //! geometry term of DESIGN.md §1 and the cluster bounds of §2.2.
 
 pub mod bounds;
+pub mod cut;
 pub mod gather;
 pub mod geometry;
+pub mod normal;
 pub mod subsurface;

@@ -1,8 +1,8 @@
 //! Stage `irradiance`: places irradiance points on the translucent surfaces the camera sees
 //! (DESIGN.md §1 and §2.6).
 //!
-//! Reads: the world (translucent objects, their triangles and materials) and the shading
-//! tables of the whole frame (culling needs every visible point, so it runs before any tile).
+//! Reads: the world (translucent objects, their triangles and materials) and the visible
+//! translucent shading points of the whole frame (culling needs every visible point, so it runs before any tile).
 //! Writes: the irradiance table and the culling report.
 //!
 //! Placement: `irradiance.count` points are split among the translucent objects by area;
@@ -26,7 +26,7 @@ use crate::rng::{Rng, domain};
 use crate::scene::{MaterialKind, World};
 use crate::stages::sampling::{build_cdf, triangle_barycentric};
 use crate::tables::irradiance::IrradianceTable;
-use crate::tables::shading::{ShadingKind, ShadingTable};
+use crate::tables::shading::VisiblePoints;
 
 /// Relative dipole tail left out by culling (DESIGN.md §2.6).
 pub const TAIL_FRACTION: f64 = 1e-3;
@@ -148,7 +148,7 @@ impl VisibleCells {
 
 /// Runs the stage.
 #[must_use]
-pub fn run(world: &World, shading: &[ShadingTable]) -> (IrradianceTable, IrradianceReport) {
+pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, IrradianceReport) {
     let mut table = IrradianceTable {
         ranges: vec![(0, 0); world.objects.len()],
         ..IrradianceTable::default()
@@ -168,16 +168,6 @@ pub fn run(world: &World, shading: &[ShadingTable]) -> (IrradianceTable, Irradia
     let total_area: f64 = translucent.iter().map(|&o| world.objects[o].area).sum();
     let budget = world.irradiance_count as usize;
 
-    // Visible shading points per translucent object.
-    let mut visible: HashMap<u32, Vec<Vec3>> = HashMap::new();
-    for t in shading {
-        for s in 0..t.len() {
-            if t.kind[s] == ShadingKind::Translucent {
-                visible.entry(t.object[s]).or_default().push(t.position(s));
-            }
-        }
-    }
-
     for &o in &translucent {
         let obj = &world.objects[o];
         let MaterialKind::Translucent { dipole, .. } = &world.materials[obj.material as usize].kind else {
@@ -188,7 +178,7 @@ pub fn run(world: &World, shading: &[ShadingTable]) -> (IrradianceTable, Irradia
         let begin = table.len() as u32;
         let mut kept = 0;
         let mut generated = 0;
-        if let Some(points) = visible.get(&(o as u32)).filter(|_| n > 0 && radius > 0.0) {
+        if let Some(points) = visible.by_object.get(&(o as u32)).filter(|_| n > 0 && radius > 0.0) {
             let mut pts = Vec::with_capacity(n);
             generate_object(world, o, n, &mut pts);
             generated = pts.len();

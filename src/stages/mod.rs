@@ -2,11 +2,17 @@
 //! others (`&mut` or its return value); stages never call each other — they meet in tables,
 //! and `crate::frame` calls them in order through the profiler.
 
+pub mod bounds;
+pub mod estimate;
 pub mod film;
 pub mod gather;
+pub mod heap;
 pub mod irradiance;
 pub mod reference;
+pub mod samples;
 pub mod shading;
+pub mod trees;
+pub mod visibility;
 pub mod vpls;
 
 pub(crate) mod sampling;

@@ -3,11 +3,13 @@
 //! each other.
 
 pub mod bvh;
+pub mod cache;
 pub mod film;
 pub mod irradiance;
 pub mod shading;
 pub mod tree;
 pub mod triangles;
+pub mod triplet;
 pub mod vpl;
 
 /// Checks that a column has the table's length; used by every `validate()`.

@@ -15,6 +15,39 @@ pub enum ShadingKind {
     Emitter = 3,
 }
 
+/// Positions of the translucent shading points of a frame, per object: what irradiance
+/// culling needs (DESIGN.md §2.6), gathered tile by tile so the whole frame's shading table
+/// never has to be held at once.
+#[derive(Debug, Clone, Default)]
+pub struct VisiblePoints {
+    pub by_object: std::collections::BTreeMap<u32, Vec<Vec3>>,
+}
+
+impl VisiblePoints {
+    /// Adds the translucent points of `table`.
+    pub fn add(&mut self, table: &ShadingTable) {
+        for s in 0..table.len() {
+            if table.kind[s] == ShadingKind::Translucent {
+                self.by_object
+                    .entry(table.object[s])
+                    .or_default()
+                    .push(table.position(s));
+            }
+        }
+    }
+
+    /// Number of points.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.by_object.values().map(Vec::len).sum()
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// Shading points as columns, sorted by pixel; `pixel_start[p] .. pixel_start[p + 1]` are
 /// the rows of pixel `p - first_pixel` of the table's pixel range.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -1,0 +1,170 @@
+//! Stage `estimate`: `Î_j` and `σ̂_j²` of the round's new triplets from their samples, then
+//! each pixel's sums and its stopping test (DESIGN.md §2.3–2.4).
+//!
+//! `f = R_d(|x_i − x_s|) · H(k, i)` for a translucent sample and `ρ/π · Φ_k/lum(Φ_k) · G · V`
+//! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)`; `σ̂_j = max(sample std of the mean,
+//! sigma_floor · e_j)` — never the sample variance alone, which lets a pixel whose few samples
+//! all missed stop black. Exactly summed triplets have σ = 0. A pixel's `Î_p` and `Σ σ̂_j²`
+//! are summed anew from its cut every round (never updated by subtracting parents), and it is
+//! done when `z_{(1+α)/2} sqrt(Σ σ̂_j²) ≤ max(ε Î_p, floor)` or its heap is empty.
+//!
+//! Reads: the samples, the cache, the diffuse visibility, the trees. Writes: the triplets'
+//! `est` and `var`, the pixels' cuts.
+
+use std::ops::Range;
+
+use rayon::prelude::*;
+
+use crate::kernels::geometry::geometry_term;
+use crate::physics::{luminance, luminance_f64};
+use crate::scene::{MaterialKind, World};
+use crate::tables::cache::PairCache;
+use crate::tables::tree::{IrradianceTrees, LightTrees};
+use crate::tables::triplet::{CutEntry, NO_NODE, SampleTable, Tile, TripletSettings};
+
+/// The stopping rule's constants.
+#[derive(Debug, Clone, Copy)]
+pub struct StopRule {
+    /// `z_{(1+α)/2}`.
+    pub z: f64,
+    pub epsilon: f64,
+    /// Absolute floor of the interval half-width (dark pixels).
+    pub floor: f64,
+}
+
+/// Runs the stage.
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    world: &World,
+    settings: &TripletSettings,
+    lights: &LightTrees,
+    irr: &IrradianceTrees,
+    tile: &mut Tile,
+    new: Range<usize>,
+    samples: &SampleTable,
+    cache: &PairCache,
+    diffuse_vis: &[u8],
+    c2: f32,
+    stop: &StopRule,
+) {
+    let tile_ref = &*tile;
+    let t = &tile_ref.triplets;
+    let v = &lights.vpls;
+    let first = new.start;
+    let results: Vec<([f64; 3], f64)> = new
+        .clone()
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|j| {
+            let (b, e) = samples.ranges[j - first];
+            if b == e {
+                return ([0.0; 3], 0.0);
+            }
+            let dipole = match (t.i[j] != NO_NODE)
+                .then(|| &world.materials[world.objects[t.object[j] as usize].material as usize].kind)
+            {
+                Some(MaterialKind::Translucent { dipole, .. }) => Some(dipole),
+                _ => None,
+            };
+            let mut sum = [0.0f64; 3];
+            let mut lum_sum = 0.0f64;
+            let mut lum_sq = 0.0f64;
+            for r in b as usize..e as usize {
+                let row = samples.s[r] as usize;
+                let f: [f32; 3] = match (samples.key[r], dipole) {
+                    (Some(key), Some(d)) => {
+                        let Some(val) = cache.peek(&key) else { continue };
+                        let xi = irr.points.position(val.i as usize);
+                        let r2 = xi.distance_squared(tile_ref.shading.position(row));
+                        let rd = d.rd(r2);
+                        [rd[0] * val.h[0], rd[1] * val.h[1], rd[2] * val.h[2]]
+                    }
+                    _ => {
+                        let ray = samples.ray[r];
+                        if ray == u32::MAX || diffuse_vis[ray as usize] == 0 {
+                            [0.0; 3]
+                        } else {
+                            let k = samples.k[r] as usize;
+                            let MaterialKind::Diffuse { albedo } =
+                                world.materials[tile_ref.shading.material[row] as usize].kind
+                            else {
+                                continue;
+                            };
+                            let x = tile_ref.shading.position(row);
+                            let n = tile_ref.shading.normal(row);
+                            let (g, _, _) =
+                                geometry_term(v.kind[k], v.position(k), v.normal(k), v.cos_spot[k], x, n, c2);
+                            let phi = v.phi[k];
+                            let s = g / (luminance(phi) * std::f32::consts::PI);
+                            [albedo[0] * phi[0] * s, albedo[1] * phi[1] * s, albedo[2] * phi[2] * s]
+                        }
+                    }
+                };
+                let fw = if t.exact[j] { samples.exact_weight[r] } else { 1.0 };
+                for c in 0..3 {
+                    sum[c] += fw * f64::from(f[c]);
+                }
+                let l = f64::from(luminance(f));
+                lum_sum += l;
+                lum_sq += l * l;
+            }
+            if t.exact[j] {
+                return (sum, 0.0);
+            }
+            let n = f64::from(e - b);
+            let w = t.weight[j];
+            let mean = sum.map(|s| w * s / n);
+            let var_f = if n > 1.0 {
+                ((lum_sq - lum_sum * lum_sum / n) / (n - 1.0)).max(0.0)
+            } else {
+                0.0
+            };
+            let sd = w * (var_f / n).sqrt();
+            let sigma = sd.max(settings.sigma_floor * t.e[j]);
+            (mean, sigma * sigma)
+        })
+        .collect();
+    for (j, (est, var)) in new.clone().zip(results) {
+        tile.triplets.est[j] = est;
+        tile.triplets.var[j] = var;
+    }
+    // Into the cuts, in triplet order.
+    for j in new {
+        let t = &tile.triplets;
+        let cut = &mut tile.cuts[t.pixel[j] as usize];
+        if !(t.bound[j] > 0.0) {
+            continue; // U_j = 0: contributes nothing, dropped
+        }
+        if t.exact[j] {
+            for c in 0..3 {
+                cut.exact_sum[c] += t.est[j][c];
+            }
+            cut.exact_count += 1;
+        } else {
+            cut.heap.push(CutEntry {
+                e: t.e[j],
+                key: (t.l[j], t.i[j], t.stream(j), t.kind[j] as u8),
+                id: j as u32,
+            });
+        }
+    }
+    // Every pixel's sums from its cut, and the stopping test.
+    let triplets = &tile.triplets;
+    tile.cuts.par_iter_mut().for_each(|cut| {
+        if cut.done {
+            return;
+        }
+        let mut lum = luminance_f64(cut.exact_sum);
+        let mut var = 0.0;
+        for entry in cut.heap.iter() {
+            let j = entry.id as usize;
+            lum += luminance_f64(triplets.est[j]);
+            var += triplets.var[j];
+        }
+        cut.lum = lum;
+        cut.var = var;
+        if cut.heap.is_empty() || stop.z * var.sqrt() <= (stop.epsilon * lum).max(stop.floor) {
+            cut.done = true;
+        }
+    });
+}

@@ -1,0 +1,243 @@
+//! Stage `heap`: seeds each pixel's cut with the root triplets and, in every later round,
+//! pops the triplets with the largest bound `e_j` from each pixel that is not done and
+//! splits one cluster of each (DESIGN.md §2.4).
+//!
+//! Reads: the light and irradiance trees, the tile's shading trees, the pixels' cuts.
+//! Writes: the pixels' cuts (popped parents leave them) and new triplet rows (the children,
+//! whose bounds the `bounds` stage fills). Returns the range of new triplet ids.
+//!
+//! Each pixel pops `max(1, cut size / pop_divisor)` triplets: a number that depends only on
+//! its own state, never on other pixels or the tiling.
+
+use std::ops::Range;
+
+use rayon::prelude::*;
+
+use crate::kernels::bounds::box_distance2;
+use crate::kernels::cut::{Clusters, triplet_bound};
+use crate::scene::{MaterialKind, World};
+use crate::tables::tree::{IrradianceTrees, LightTrees, NodeTable};
+use crate::tables::triplet::{NO_NODE, SplitRule, Tile, TripletSettings};
+use crate::tables::vpl::VplKind;
+
+/// A child triplet to create.
+#[derive(Debug, Clone, Copy)]
+struct Child {
+    pixel: u32,
+    kind: VplKind,
+    l: u32,
+    i: u32,
+    s: u32,
+    s_root: u32,
+    object: u32,
+}
+
+/// Which cluster to split.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Which {
+    L,
+    I,
+    S,
+}
+
+fn dist(a: &NodeTable, i: u32, b: &NodeTable, j: u32, floor: f32) -> f32 {
+    box_distance2(a.box_min(i), a.box_max(i), b.box_min(j), b.box_max(j))
+        .sqrt()
+        .max(floor)
+}
+
+/// The Multidimensional Lightcuts heuristic: the splittable cluster whose box diagonal is
+/// largest relative to its distance to the other clusters. Directional light clusters are
+/// boxes of directions, whose diagonal is already an angle-like size.
+fn split_by_diagonal(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, c: &Child, floor: f32) -> Option<Which> {
+    let (ln, sn) = (&lights.nodes, &tile.trees.nodes);
+    let mut best: Option<(f32, Which)> = None;
+    let mut consider = |score: f32, w: Which| {
+        if best.is_none_or(|(b, _)| score > b) {
+            best = Some((score, w));
+        }
+    };
+    let other_for_l = if c.i == NO_NODE { (sn, c.s) } else { (&irr.nodes, c.i) };
+    if !ln.is_leaf(c.l) {
+        let score = if c.kind == VplKind::Directional {
+            ln.diag(c.l)
+        } else {
+            ln.diag(c.l) / dist(ln, c.l, other_for_l.0, other_for_l.1, floor)
+        };
+        consider(score, Which::L);
+    }
+    if c.i != NO_NODE && !irr.nodes.is_leaf(c.i) {
+        let to_s = dist(&irr.nodes, c.i, sn, c.s, floor);
+        let to_l = if c.kind == VplKind::Directional {
+            to_s
+        } else {
+            dist(&irr.nodes, c.i, ln, c.l, floor)
+        };
+        consider(irr.nodes.diag(c.i) / to_s.min(to_l), Which::I);
+    }
+    if !sn.is_leaf(c.s) {
+        let to = if c.i == NO_NODE {
+            if c.kind == VplKind::Directional {
+                floor
+            } else {
+                dist(sn, c.s, ln, c.l, floor)
+            }
+        } else {
+            dist(sn, c.s, &irr.nodes, c.i, floor)
+        };
+        consider(sn.diag(c.s) / to, Which::S);
+    }
+    best.map(|b| b.1)
+}
+
+fn children_of(c: &Child, w: Which, lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile) -> Option<[Child; 2]> {
+    let (a, b) = match w {
+        Which::L => lights.nodes.children(c.l)?,
+        Which::I => irr.nodes.children(c.i)?,
+        Which::S => tile.trees.nodes.children(c.s)?,
+    };
+    let with = |n: u32| match w {
+        Which::L => Child { l: n, ..*c },
+        Which::I => Child { i: n, ..*c },
+        Which::S => Child { s: n, ..*c },
+    };
+    Some([with(a), with(b)])
+}
+
+/// `Σ e_child²` of splitting `c` at `w`.
+fn child_bound_cost(
+    world: &World,
+    settings: &TripletSettings,
+    lights: &LightTrees,
+    irr: &IrradianceTrees,
+    tile: &Tile,
+    c: &Child,
+    w: Which,
+    c2: f32,
+) -> Option<f64> {
+    let kids = children_of(c, w, lights, irr, tile)?;
+    let mut sum = 0.0;
+    for k in &kids {
+        let dipole =
+            match (k.i != NO_NODE).then(|| &world.materials[world.objects[k.object as usize].material as usize].kind) {
+                Some(MaterialKind::Translucent { dipole, .. }) => Some(dipole),
+                _ => None,
+            };
+        let clusters = Clusters {
+            kind: k.kind,
+            lights: &lights.nodes,
+            l: k.l,
+            irr: dipole.map(|d| (&irr.nodes, k.i, d)),
+            shading: &tile.trees.nodes,
+            s: k.s,
+            w: tile.shading_weight(k.s),
+            rho_max: tile.rho_max(world, k.s),
+        };
+        let e = triplet_bound(&clusters, c2, settings.samples).2;
+        sum += e * e;
+    }
+    Some(sum)
+}
+
+/// Seeds the cut of every pixel: (root L_κ, root I_o, S_p,o) for each light kind κ and each
+/// translucent object o the pixel sees, and (root L_κ, S_p,d) for its diffuse points.
+fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &mut Tile) -> Range<usize> {
+    let start = tile.triplets.len();
+    for p in 0..tile.trees.pixel_roots.len() {
+        let (b, e) = tile.trees.pixel_roots[p];
+        for r in b..e {
+            let root = tile.trees.roots[r as usize];
+            for kind in VplKind::ALL {
+                let Some(l) = lights.roots[kind as usize] else { continue };
+                if root.object == u32::MAX {
+                    tile.triplets
+                        .push(p as u32, kind, l, NO_NODE, root.node, root.node, u32::MAX);
+                } else if let Some(Some(i)) = irr.roots.get(root.object as usize) {
+                    tile.triplets
+                        .push(p as u32, kind, l, *i, root.node, root.node, root.object);
+                }
+            }
+        }
+    }
+    start..tile.triplets.len()
+}
+
+/// Runs the stage: seeds the cuts on the first call, pops and splits afterwards.
+pub fn run(
+    world: &World,
+    settings: &TripletSettings,
+    lights: &LightTrees,
+    irr: &IrradianceTrees,
+    tile: &mut Tile,
+    c2: f32,
+) -> Range<usize> {
+    if tile.triplets.is_empty() {
+        return seed(lights, irr, tile);
+    }
+    let floor = 1e-6 * world.diagonal().max(f32::MIN_POSITIVE);
+    let divisor = settings.samples.max(1).max(settings.pop_divisor) as usize;
+    let max_cut = world.method.max_cut as usize;
+    // Pop in parallel over pixels (each pixel touches only its own cut), then append the
+    // children in pixel order so triplet ids are deterministic.
+    let mut cuts = std::mem::take(&mut tile.cuts);
+    let tile_ref = &*tile;
+    let children: Vec<Vec<Child>> = cuts
+        .par_iter_mut()
+        .enumerate()
+        .map(|(p, cut)| {
+            let mut out = Vec::new();
+            if cut.done {
+                return out;
+            }
+            let pops = (cut.heap.len() / divisor).max(1);
+            for _ in 0..pops {
+                if cut.size() + 1 > max_cut {
+                    cut.done = true;
+                    cut.at_limit = true;
+                    break;
+                }
+                let Some(top) = cut.heap.pop() else { break };
+                let j = top.id as usize;
+                let t = &tile_ref.triplets;
+                let c = Child {
+                    pixel: p as u32,
+                    kind: t.kind[j],
+                    l: t.l[j],
+                    i: t.i[j],
+                    s: t.s[j],
+                    s_root: t.s_root[j],
+                    object: t.object[j],
+                };
+                let which = match settings.split {
+                    SplitRule::Diagonal => split_by_diagonal(lights, irr, tile_ref, &c, floor),
+                    SplitRule::ChildBound => [Which::L, Which::I, Which::S]
+                        .into_iter()
+                        .filter_map(|w| {
+                            child_bound_cost(world, settings, lights, irr, tile_ref, &c, w, c2).map(|cost| (cost, w))
+                        })
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                        .map(|x| x.1),
+                };
+                match which.and_then(|w| children_of(&c, w, lights, irr, tile_ref)) {
+                    Some(kids) => {
+                        cut.refined += 1;
+                        out.extend(kids);
+                    }
+                    None => {
+                        // All three clusters are leaves: such a triplet is summed exactly
+                        // and never reaches the heap; keep it if it somehow does.
+                        cut.heap.push(top);
+                        break;
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    tile.cuts = cuts;
+    let start = tile.triplets.len();
+    for c in children.into_iter().flatten() {
+        tile.triplets.push(c.pixel, c.kind, c.l, c.i, c.s, c.s_root, c.object);
+    }
+    start..tile.triplets.len()
+}

@@ -1,0 +1,325 @@
+//! The triplet tables of one tile (DESIGN.md §2.3–2.4): every triplet (light cluster,
+//! irradiance cluster, shading cluster) or diffuse pair (light cluster, shading cluster) ever
+//! created for the tile's pixels, and each pixel's cut.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use crate::tables::vpl::VplKind;
+
+/// Irradiance node id of a diffuse pair (which has no irradiance cluster).
+pub const NO_NODE: u32 = u32::MAX;
+
+/// Triplets as columns. Ids are row indices; rows are only appended (a split parent stays
+/// in the table but leaves its pixel's cut).
+#[derive(Debug, Clone, Default)]
+pub struct TripletTable {
+    /// Tile-local pixel.
+    pub pixel: Vec<u32>,
+    pub kind: Vec<VplKind>,
+    /// Light node.
+    pub l: Vec<u32>,
+    /// Irradiance node, [`NO_NODE`] for a diffuse pair.
+    pub i: Vec<u32>,
+    /// Shading node (tile-local shading tree).
+    pub s: Vec<u32>,
+    /// Root of the shading tree that `s` belongs to; `s − s_root` is the sample stream `t`.
+    pub s_root: Vec<u32>,
+    /// Translucent object, or `u32::MAX` for a diffuse pair.
+    pub object: Vec<u32>,
+    /// `A_j W_j I_j` (W_j, A_j, I_j the clusters' weights; A_j = 1 for pairs).
+    pub weight: Vec<f64>,
+    /// `U_j`: every sample value's luminance lies in [0, U_j].
+    pub bound: Vec<f32>,
+    /// `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`.
+    pub e: Vec<f64>,
+    /// Summed exactly (σ = 0) rather than sampled.
+    pub exact: Vec<bool>,
+    /// `Î_j`, RGB.
+    pub est: Vec<[f64; 3]>,
+    /// `σ̂_j²` on luminance.
+    pub var: Vec<f64>,
+}
+
+impl TripletTable {
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.pixel.len()
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.pixel.is_empty()
+    }
+
+    /// Appends a triplet with its bound fields zeroed (the bounds stage fills them).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(&mut self, pixel: u32, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
+        let id = self.len() as u32;
+        self.pixel.push(pixel);
+        self.kind.push(kind);
+        self.l.push(l);
+        self.i.push(i);
+        self.s.push(s);
+        self.s_root.push(s_root);
+        self.object.push(object);
+        self.weight.push(0.0);
+        self.bound.push(0.0);
+        self.e.push(0.0);
+        self.exact.push(false);
+        self.est.push([0.0; 3]);
+        self.var.push(0.0);
+        id
+    }
+
+    /// Sample stream `t` of triplet `j`: the position of its shading node in its pixel's tree.
+    #[inline]
+    #[must_use]
+    pub fn stream(&self, j: usize) -> u32 {
+        self.s[j] - self.s_root[j]
+    }
+
+    /// Checks one length for all columns and that every value is finite and non-negative.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.len();
+        for (c, len) in [
+            ("kind", self.kind.len()),
+            ("l", self.l.len()),
+            ("i", self.i.len()),
+            ("s", self.s.len()),
+            ("s_root", self.s_root.len()),
+            ("object", self.object.len()),
+            ("weight", self.weight.len()),
+            ("bound", self.bound.len()),
+            ("e", self.e.len()),
+            ("exact", self.exact.len()),
+            ("est", self.est.len()),
+            ("var", self.var.len()),
+        ] {
+            super::check_len("triplets", c, len, n)?;
+        }
+        for j in 0..n {
+            let ok = self.weight[j].is_finite()
+                && self.weight[j] >= 0.0
+                && self.bound[j].is_finite()
+                && self.bound[j] >= 0.0
+                && self.e[j].is_finite()
+                && self.e[j] >= 0.0
+                && self.var[j].is_finite()
+                && self.var[j] >= 0.0
+                && self.est[j].iter().all(|v| v.is_finite() && *v >= 0.0);
+            if !ok {
+                return Err(format!(
+                    "triplet {j}: weight {} bound {} e {} est {:?} var {} must be finite and >= 0",
+                    self.weight[j], self.bound[j], self.e[j], self.est[j], self.var[j]
+                ));
+            }
+            if self.s[j] < self.s_root[j] {
+                return Err(format!(
+                    "triplet {j}: shading node {} below its root {}",
+                    self.s[j], self.s_root[j]
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A heap entry: a triplet of the cut keyed by its bound `e_j`. Ties are broken by the
+/// triplet's clusters and stream, which are the same whatever tile the pixel is in (ids
+/// are not), so a pixel's cut does not depend on the tiling.
+#[derive(Debug, Clone, Copy)]
+pub struct CutEntry {
+    pub e: f64,
+    pub key: (u32, u32, u32, u8),
+    pub id: u32,
+}
+
+impl PartialEq for CutEntry {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for CutEntry {}
+impl PartialOrd for CutEntry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for CutEntry {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.e.total_cmp(&other.e).then(self.key.cmp(&other.key))
+    }
+}
+
+/// One pixel's state during refinement.
+#[derive(Debug, Clone, Default)]
+pub struct PixelCut {
+    /// The sampled triplets of the cut, a max-heap on `e_j`.
+    pub heap: BinaryHeap<CutEntry>,
+    /// Σ Î_j of the triplets summed exactly (they left the heap with σ = 0).
+    pub exact_sum: [f64; 3],
+    /// Number of exactly summed triplets in the cut.
+    pub exact_count: u32,
+    /// Î_p and Σ σ̂_j² (luminance), recomputed from the cut after each round.
+    pub lum: f64,
+    pub var: f64,
+    /// Refinement stopped: converged, or at the cut limit.
+    pub done: bool,
+    /// Stopped because the cut reached its limit, not its error.
+    pub at_limit: bool,
+    /// Triplets split so far.
+    pub refined: u32,
+}
+
+impl PixelCut {
+    /// Cut size: sampled plus exactly summed triplets.
+    #[must_use]
+    pub fn size(&self) -> usize {
+        self.heap.len() + self.exact_count as usize
+    }
+}
+
+/// How the heap stage chooses which cluster of a popped triplet to split (DESIGN.md §2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SplitRule {
+    /// The cluster whose box diagonal is largest relative to its distance to the other
+    /// clusters (the Multidimensional Lightcuts heuristic): the default.
+    Diagonal,
+    /// The split whose two children have the smallest `Σ e_child²` (measured worse in the
+    /// prototype; kept for the benchmark).
+    ChildBound,
+}
+
+/// Settings of the triplet method that are not scene keys.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TripletSettings {
+    /// Samples per triplet, `n_j`.
+    pub samples: u32,
+    /// `σ̂_j = max(sample std, sigma_floor · e_j)` (DESIGN.md §2.3, third policy).
+    pub sigma_floor: f64,
+    pub split: SplitRule,
+    /// Share (L, I) sample streams across pixels (DESIGN.md §2.5); off gives every pixel
+    /// its own streams (the same estimator, without the sharing).
+    pub share: bool,
+    /// Cache capacity in entries.
+    pub cache_capacity: usize,
+    /// Pixels per tile (tiles are bands of whole rows, at least one row).
+    pub tile_pixels: u32,
+    /// Each round pops `max(1, cut size / pop_divisor)` triplets per pixel.
+    pub pop_divisor: u32,
+    /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale
+    /// (DESIGN.md §2.4 "an absolute floor for dark pixels").
+    pub dark_floor: f64,
+}
+
+impl Default for TripletSettings {
+    fn default() -> Self {
+        Self {
+            samples: 4,
+            sigma_floor: 0.1,
+            split: SplitRule::Diagonal,
+            share: true,
+            cache_capacity: 1 << 22,
+            tile_pixels: 4096,
+            pop_divisor: 32,
+            dark_floor: 1e-3,
+        }
+    }
+}
+
+/// The sample requests of one round: row `r` is sample `m` of triplet `triplet[r]`, with
+/// shading row `s[r]` and either a cache key (translucent triplets) or a VPL `k[r]` and a
+/// shadow ray `ray[r]` of the round's diffuse batch (diffuse pairs).
+#[derive(Debug, Clone, Default)]
+pub struct SampleTable {
+    pub triplet: Vec<u32>,
+    pub s: Vec<u32>,
+    pub key: Vec<Option<crate::tables::cache::SampleKey>>,
+    pub k: Vec<u32>,
+    pub ray: Vec<u32>,
+    /// For exactly summed triplets: the combination's weight `w_s A_i lum(Φ_k)`; 0 for
+    /// sampled rows.
+    pub exact_weight: Vec<f64>,
+    /// `[begin, end)` rows per new triplet, in the order of the round's new triplets.
+    pub ranges: Vec<(u32, u32)>,
+}
+
+impl SampleTable {
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.triplet.len()
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.triplet.is_empty()
+    }
+}
+
+/// One tile in flight: its shading points and trees, its triplets and its pixels' cuts.
+/// Only the tiles in flight hold these, so memory is bounded by the tile size.
+#[derive(Debug, Clone, Default)]
+pub struct Tile {
+    pub shading: crate::tables::shading::ShadingTable,
+    pub trees: crate::tables::tree::ShadingTrees,
+    /// Sampling weight per shading row (see `stages::trees::run_tile`).
+    pub weight: Vec<f64>,
+    pub triplets: TripletTable,
+    pub cuts: Vec<PixelCut>,
+}
+
+impl Tile {
+    /// `W` of shading node `n`: the sum of its rows' weights, summed here in row order
+    /// rather than read from the tile-wide prefix, whose rounding depends on where the pixel
+    /// sits in the tile (the image must not depend on the tiling).
+    #[must_use]
+    pub fn shading_weight(&self, n: u32) -> f64 {
+        let (b, e) = (self.trees.nodes.begin[n as usize], self.trees.nodes.end[n as usize]);
+        (b..e).map(|j| self.weight[self.trees.order[j as usize] as usize]).sum()
+    }
+
+    /// Draws a shading row of node `n` with probability `weight / W` from uniform `u`, by
+    /// a scan in row order (a node holds at most the pixel's `spp` rows).
+    #[must_use]
+    pub fn sample_shading(&self, n: u32, u: f64) -> u32 {
+        let (b, e) = (self.trees.nodes.begin[n as usize], self.trees.nodes.end[n as usize]);
+        let target = u * self.shading_weight(n);
+        let mut acc = 0.0;
+        let mut last = self.trees.order[b as usize];
+        for j in b..e {
+            let row = self.trees.order[j as usize];
+            let w = self.weight[row as usize];
+            if w > 0.0 {
+                last = row;
+                acc += w;
+                if target < acc {
+                    return row;
+                }
+            }
+        }
+        last
+    }
+
+    /// Largest `ρ_c/π` over the diffuse rows of shading node `n` (the `ρ/π` factor of a
+    /// diffuse pair's bound).
+    #[must_use]
+    pub fn rho_max(&self, world: &crate::scene::World, n: u32) -> f32 {
+        self.shading_rows(n)
+            .map(
+                |row| match world.materials[self.shading.material[row as usize] as usize].kind {
+                    crate::scene::MaterialKind::Diffuse { albedo } => {
+                        albedo[0].max(albedo[1]).max(albedo[2]) / std::f32::consts::PI
+                    }
+                    _ => 0.0,
+                },
+            )
+            .fold(0.0, f32::max)
+    }
+
+    /// The shading rows of node `n`.
+    pub fn shading_rows(&self, n: u32) -> impl Iterator<Item = u32> + '_ {
+        let (b, e) = (self.trees.nodes.begin[n as usize], self.trees.nodes.end[n as usize]);
+        (b..e).map(move |j| self.trees.order[j as usize])
+    }
+}
