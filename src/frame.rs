@@ -1,10 +1,13 @@
 //! The schedule: the stages of a frame in order, each through the profiler (DESIGN.md §4).
 //!
-//!     load ─► bvh ─► vpls ─► shading ─► irradiance ─► gather ─► reference ─► film
+//! ```text
+//! load ─► bvh ─► vpls ─► shading (culling pass) ─► irradiance ─┬─► gather ─► reference ─► film
+//!                                                               └─► trees ─► per tile: shading ─► trees
+//!                                                                   ─► rounds of heap ─► bounds ─► samples
+//!                                                                   ─► visibility ─► cache ─► estimate ─► film
+//! ```
 //!
 //! No stage calls another; this file is the only place that knows their order.
-
-use std::path::Path;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
@@ -424,9 +427,14 @@ fn render_triplet(
             });
             report.samples += req.samples.len() as u64;
             report.shadow_rays += vis.rays;
-            for (key, value) in req.missing.iter().zip(&vis.values) {
-                cache.insert(*key, *value);
-            }
+            let mut req = req;
+            prof.stage("cache", req.missing.len(), || {
+                for ((key, slot), value) in req.missing.iter().zip(&vis.values) {
+                    cache.insert(*key, *value);
+                    req.values[*slot as usize] = *value;
+                }
+                ((), cache.len())
+            });
             prof.stage("estimate", new.len(), || {
                 stages::estimate::run(
                     world,
@@ -436,14 +444,17 @@ fn render_triplet(
                     &mut tile,
                     new.clone(),
                     &req.samples,
-                    &cache,
+                    &req.values,
                     &vis.diffuse,
                     c2,
                     &stop,
                 );
                 ((), new.len())
             });
-            cache.evict();
+            prof.stage("cache", cache.len(), || {
+                cache.evict();
+                ((), cache.len())
+            });
         }
         if opts.validate {
             check(true, "triplets", tile.triplets.validate())?;
@@ -504,10 +515,9 @@ fn render_triplet(
     Ok(report)
 }
 
-/// Writes the stats JSON atomically.
-pub fn write_stats(path: &Path, stats: &FrameStats) -> Result<()> {
-    let text = serde_json::to_string_pretty(stats).map_err(|e| Error::io(path, e))?;
-    crate::output::write_atomic_bytes(path, text.as_bytes())
+/// The stats as pretty-printed JSON.
+pub fn stats_json(stats: &FrameStats) -> std::result::Result<String, serde_json::Error> {
+    serde_json::to_string_pretty(stats)
 }
 
 /// The text of `tricut info`: what the scene holds, and what a render will cost, estimated

@@ -213,9 +213,21 @@ fn default_output(scene: &Path) -> PathBuf {
     PathBuf::from(format!("{stem}.exr"))
 }
 
+/// Checks an output path before any work is done: a render must not run for minutes and
+/// then fail on a directory that does not exist.
 fn check_output_path(p: &Path, what: &str) -> Result<()> {
     if p.as_os_str().is_empty() || p.is_dir() {
         return Err(Error::usage(format!("{what} {}: not a file path", p.display())));
+    }
+    let parent = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        return Err(Error::io(
+            p,
+            format!("{what}: directory {} does not exist", parent.display()),
+        ));
     }
     Ok(())
 }
@@ -252,10 +264,17 @@ fn render(args: &RenderArgs) -> Result<()> {
         png: args.png.clone(),
         exposure: args.exposure,
     };
-    tricut::stages::film::run(&frame.film, &outputs)?;
+    // Every output is staged first and all are renamed together: a failure on any of them
+    // leaves none behind and every earlier file untouched.
+    let mut staged = tricut::output::Staged::new();
+    tricut::stages::film::run(&frame.film, &outputs, &mut staged)?;
     if let Some(p) = &args.stats {
-        frame::write_stats(p, &frame.stats)?;
+        let text = frame::stats_json(&frame.stats).map_err(|e| Error::io(p, e))?;
+        staged.stage(p, |tmp| {
+            std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e))
+        })?;
     }
+    staged.commit()?;
     if !args.quiet {
         eprint!("{}", frame.profiler.table(frame.stats.seconds));
         eprintln!(

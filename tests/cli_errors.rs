@@ -472,3 +472,31 @@ fn failed_render_leaves_existing_outputs_byte_identical() {
     }
     assert_eq!(entries.len() + 1, entries_with_bad.len());
 }
+
+#[test]
+fn render_with_unwritable_stats_path_fails_and_writes_no_output() {
+    // An output path that cannot be written (its directory does not exist) is bad input like any
+    // other: the render fails, and it must not leave some of its outputs behind.
+    for (flag, target) in [("--stats", "missing/stats.json"), ("--png", "missing/preview.png")] {
+        let dir = TempDir::new("cli-unwritable");
+        let scene = dir.write("scene.toml", BASE);
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "render".into(),
+            scene.into(),
+            "-q".into(),
+            "-o".into(),
+            dir.join("out.exr").into(),
+            flag.into(),
+            dir.join(target).into(),
+        ];
+        if flag == "--stats" {
+            args.extend(["--png".into(), dir.join("out.png").into()]);
+        }
+        let out = run_tricut(&args);
+        let err = stderr_of(&out);
+        assert_eq!(out.status.code(), Some(1), "{flag}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains(target), "{flag}: the message should name {target}: {err}");
+        assert_eq!(dir.entries(), ["scene.toml"], "{flag}: outputs were left behind");
+    }
+}

@@ -111,10 +111,11 @@ fn check_slab(preset_name: &str) {
     let radius = dipole.tail_radius(1e-3);
     // The box must cover the disc of radius R around the shading point: beyond it the missing
     // surface is bounded by the culling tail (tail(half) < tail(R)). The shading point is within
-    // 0.03 mm of the centre (the pixel footprint at 60 mm and 0.05°); a margin of 4 mm makes the
-    // half-width a whole number of mm (81 for skim milk, R = 76.01 mm; 39 for marble, R = 34.4 mm) and leaves room for both.
+    // 0.03 mm of the centre (the pixel footprint at 60 mm and 0.05°); a margin of 4 mm, rounded
+    // up to a whole mm, leaves room for that: 81 mm for skim milk (R = 76.01 mm), 39 mm for
+    // marble (R = 34.43 mm).
     let half = (radius + 4.0).ceil();
-    // 4,000,000 points: on skim milk's 160 mm box the top face's spacing is 0.12 mm, a quarter
+    // 4,000,000 points: on skim milk's 162 mm box the top face's spacing is 0.12 mm, a quarter
     // of the blue channel's z_r = 0.52 mm, the shortest length of either profile (marble's
     // smaller box gets 0.06 mm against its z_r = 0.33 mm). Measured: seed 1 within 0.1% of the
     // closed form in every channel of both materials, seeds 1-4 within 0.35% (skim milk, blue).
@@ -165,6 +166,12 @@ fn check_slab(preset_name: &str) {
             );
             assert!(e.abs() <= 0.01, "{preset_name} seed {seed} channel {c}: {e:.3e} > 1%");
         }
+        // The mean of the 4 seeds has σ/2: a bias (e.g. a missing factor near 1) shows here first.
+        let tol_mean = 3.0 * sigma / n.sqrt() + tail[c] + 2e-5;
+        assert!(
+            mean.abs() <= tol_mean,
+            "{preset_name} channel {c}: mean relative error {mean:.3e} > {tol_mean:.3e}"
+        );
     }
 }
 
@@ -270,6 +277,51 @@ fn scene_without_translucent_material_creates_no_irradiance_points() {
     assert!(counts["shading_diffuse"].as_u64().unwrap() > 0, "{counts}");
 }
 
+#[test]
+fn translucent_object_out_of_view_generates_no_irradiance_points() {
+    // DESIGN.md §2.6: points are generated only on translucent objects the camera sees. A marble
+    // sphere behind the camera, a diffuse floor in view.
+    let text = r#"[render]
+width = 8
+height = 8
+spp = 1
+[camera]
+eye = [0.0, 1.0, 4.0]
+target = [0.0, 0.5, 0.0]
+[vpls]
+count = 8
+bounces = 0
+[irradiance]
+count = 512
+[method]
+name = "reference"
+[[materials]]
+name = "marble"
+type = "translucent"
+preset = "marble"
+[[materials]]
+name = "floor"
+type = "diffuse"
+[[shapes]]
+sphere = { center = [0.0, 0.5, 8.0], radius = 0.5 }
+material = "marble"
+[[shapes]]
+quad = { center = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = [4.0, 4.0] }
+material = "floor"
+[[lights]]
+type = "point"
+position = [0.0, 3.0, 1.0]
+"#;
+    let world = tricut::scene::load_scene_str(text, std::path::Path::new("away.toml"), &Overrides::default()).unwrap();
+    assert!(world.has_translucent());
+    let frame = render_world(&world);
+    let counts = &frame.stats.counts;
+    assert_eq!(counts.shading_translucent, 0);
+    assert!(counts.shading_diffuse > 0);
+    assert_eq!((counts.irradiance_points_generated, counts.irradiance_points), (0, 0));
+    assert!(frame.film.rgb.iter().any(|p| p[0] > 0.0), "the floor is lit");
+}
+
 /// Every position of a scene moved by `by` on all three axes.
 fn translate_scene(text: &str, by: f64) -> String {
     let mut t = parse(text);
@@ -352,7 +404,7 @@ fn bunny_translated_far_from_origin_renders_like_untranslated() {
         })
         .collect();
     let edges = edge.iter().filter(|e| **e).count();
-    // The bunny, the floor's far edge and the horizon: about 12% of this 64×64 view. A fifth
+    // The bunny, the floor's far edge and the horizon: about 13% of this 64×64 view. A fifth
     // would mean the edge test is exempting interior pixels.
     assert!(
         edges * 5 < edge.len(),
@@ -652,5 +704,22 @@ fn emitter_quad_seen_from_front_shows_radiance_and_from_back_black() {
             // Four samples of weight 1/4 each: exact in binary floating point.
             assert_eq!(*v, want, "normal z {normal_z}, pixel {p}");
         }
+    }
+}
+
+#[test]
+fn environment_seen_directly_shows_its_radiance() {
+    // No geometry: every camera ray escapes and sees the constant environment (DESIGN.md §1,
+    // background radiance in the shading table's `direct`).
+    let text = "[render]\nwidth = 4\nheight = 3\nspp = 4\n\
+                [camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 0.0]\n\
+                [vpls]\ncount = 16\n[method]\nname = \"reference\"\n\
+                [[lights]]\ntype = \"environment\"\nradiance = [0.2, 0.3, 0.4]\n";
+    let world = tricut::scene::load_scene_str(text, std::path::Path::new("env.toml"), &Overrides::default()).unwrap();
+    let film = render_world(&world).film;
+    // The radiance is stored as f32; four samples of weight 1/4 sum it exactly.
+    let want = [0.2f32, 0.3, 0.4].map(f64::from);
+    for (p, v) in film.rgb.iter().enumerate() {
+        assert_eq!(*v, want, "pixel {p}");
     }
 }

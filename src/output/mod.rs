@@ -84,6 +84,55 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
     Ok(())
 }
 
+/// Several files written as one: each is written in full to its temporary name by
+/// [`Staged::stage`], and only [`Staged::commit`] renames them all into place, so a render
+/// whose last output fails (an unwritable `--stats` path, say) leaves none of its outputs
+/// behind and every earlier file untouched. Dropping without committing removes the
+/// temporary files.
+#[derive(Default)]
+pub struct Staged {
+    files: Vec<(TempFile, PathBuf)>,
+}
+
+impl Staged {
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Writes `path`'s future contents to a temporary file beside it (flushed to disk).
+    ///
+    /// # Errors
+    /// The error of `write`, or an I/O error naming `path`.
+    pub fn stage(&mut self, path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+        let temp = TempFile {
+            path: temp_path_for(path)?,
+            armed: true,
+        };
+        write(&temp.path)?;
+        fs::OpenOptions::new()
+            .write(true)
+            .open(&temp.path)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| Error::io(path, format!("cannot flush the written file: {e}")))?;
+        self.files.push((temp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// Renames every staged file onto its target.
+    ///
+    /// # Errors
+    /// An I/O error naming the file whose rename failed (files renamed before it stay).
+    pub fn commit(self) -> Result<()> {
+        for (temp, path) in self.files {
+            fs::rename(&temp.path, &path)
+                .map_err(|e| Error::io(&path, format!("cannot move the written file into place: {e}")))?;
+            temp.keep();
+        }
+        Ok(())
+    }
+}
+
 /// Writes `bytes` to the file `path` atomically (see [`write_atomic`]).
 ///
 /// Reads: `bytes`. Writes: the file `path`, replacing any previous file only on success.

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use crate::kernels::geometry::geometry_term;
 use crate::physics::{luminance, luminance_f64};
 use crate::scene::{MaterialKind, World};
-use crate::tables::cache::PairCache;
+use crate::tables::cache::SampleValue;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::triplet::{CutEntry, NO_NODE, SampleTable, Tile, TripletSettings};
 
@@ -42,7 +42,7 @@ pub fn run(
     tile: &mut Tile,
     new: Range<usize>,
     samples: &SampleTable,
-    cache: &PairCache,
+    values: &[SampleValue],
     diffuse_vis: &[u8],
     c2: f32,
     stop: &StopRule,
@@ -71,9 +71,9 @@ pub fn run(
             let mut lum_sq = 0.0f64;
             for r in b as usize..e as usize {
                 let row = samples.s[r] as usize;
-                let f: [f32; 3] = match (samples.key[r], dipole) {
-                    (Some(key), Some(d)) => {
-                        let Some(val) = cache.peek(&key) else { continue };
+                let f: [f32; 3] = match (samples.value[r], dipole) {
+                    (v, Some(d)) if v != u32::MAX => {
+                        let val = values[v as usize];
                         let xi = irr.points.position(val.i as usize);
                         let r2 = xi.distance_squared(tile_ref.shading.position(row));
                         let rd = d.rd(r2);
@@ -128,19 +128,22 @@ pub fn run(
         tile.triplets.est[j] = est;
         tile.triplets.var[j] = var;
     }
-    // Into the cuts, in triplet order.
+    // Into the cuts, in triplet order; the running sums gain the children (the heap stage
+    // took the popped parents out).
     for j in new {
         let t = &tile.triplets;
         let cut = &mut tile.cuts[t.pixel[j] as usize];
         if !(t.bound[j] > 0.0) {
             continue; // U_j = 0: contributes nothing, dropped
         }
+        cut.lum += luminance_f64(t.est[j]);
         if t.exact[j] {
             for c in 0..3 {
                 cut.exact_sum[c] += t.est[j][c];
             }
             cut.exact_count += 1;
         } else {
+            cut.var += t.var[j];
             cut.heap.push(CutEntry {
                 e: t.e[j],
                 key: (t.l[j], t.i[j], t.stream(j), t.kind[j] as u8),
@@ -148,23 +151,33 @@ pub fn run(
             });
         }
     }
-    // Every pixel's sums from its cut, and the stopping test.
+    // The stopping test. The running sums only say when to look: a stop is accepted only on
+    // sums made anew from the cut, which are also made every `RESUM_ROUNDS` rounds so the
+    // running ones never drift far (a parent's variance can be 1e14 times the final one).
     let triplets = &tile.triplets;
     tile.cuts.par_iter_mut().for_each(|cut| {
         if cut.done {
             return;
         }
-        let mut lum = luminance_f64(cut.exact_sum);
-        let mut var = 0.0;
-        for entry in cut.heap.iter() {
-            let j = entry.id as usize;
-            lum += luminance_f64(triplets.est[j]);
-            var += triplets.var[j];
-        }
-        cut.lum = lum;
-        cut.var = var;
-        if cut.heap.is_empty() || stop.z * var.sqrt() <= (stop.epsilon * lum).max(stop.floor) {
-            cut.done = true;
+        cut.since_exact += 1;
+        let passes = |lum: f64, var: f64| stop.z * var.max(0.0).sqrt() <= (stop.epsilon * lum).max(stop.floor);
+        if cut.heap.is_empty() || passes(cut.lum, cut.var) || cut.var < 0.0 || cut.since_exact >= RESUM_ROUNDS {
+            let mut lum = luminance_f64(cut.exact_sum);
+            let mut var = 0.0;
+            for entry in cut.heap.iter() {
+                let j = entry.id as usize;
+                lum += luminance_f64(triplets.est[j]);
+                var += triplets.var[j];
+            }
+            cut.lum = lum;
+            cut.var = var;
+            cut.since_exact = 0;
+            if cut.heap.is_empty() || passes(lum, var) {
+                cut.done = true;
+            }
         }
     });
 }
+
+/// Rounds between sums made anew from a pixel's cut.
+pub const RESUM_ROUNDS: u32 = 8;

@@ -1,12 +1,13 @@
 //! Stage `film`: writes the frame's outputs — an EXR with the beauty and the AOV layers
 //! `relerr`, `cut` and `converged`, and on request a tone-mapped sRGB PNG preview
-//! (DESIGN.md §5). Every file is written to a temporary name and renamed.
+//! (DESIGN.md §5). Every file is written to a temporary name and renamed, all together.
 //!
 //! Reads: the film. Writes: files.
 
 use std::path::PathBuf;
 
 use crate::error::Result;
+use crate::output::Staged;
 use crate::output::exr::{Aov, write_exr};
 use crate::output::png::{auto_exposure, write_png_preview};
 use crate::tables::film::Film;
@@ -20,8 +21,9 @@ pub struct FilmOutputs {
     pub exposure: Option<f32>,
 }
 
-/// Runs the stage; returns the number of files written.
-pub fn run(film: &Film, out: &FilmOutputs) -> Result<usize> {
+/// Runs the stage: stages the files in `staged` (the caller commits them together with its
+/// other outputs); returns the number of files staged.
+pub fn run(film: &Film, out: &FilmOutputs, staged: &mut Staged) -> Result<usize> {
     let rgb = film.rgb_f32();
     let mut written = 0;
     if let Some(path) = &out.exr {
@@ -39,12 +41,14 @@ pub fn run(film: &Film, out: &FilmOutputs) -> Result<usize> {
                 values: &film.converged,
             },
         ];
-        write_exr(path, film.width, film.height, &rgb, &aovs)?;
+        staged.stage(path, |tmp| write_exr(tmp, film.width, film.height, &rgb, &aovs))?;
         written += 1;
     }
     if let Some(path) = &out.png {
         let exposure = out.exposure.unwrap_or_else(|| auto_exposure(&rgb));
-        write_png_preview(path, film.width, film.height, &rgb, exposure)?;
+        staged.stage(path, |tmp| {
+            write_png_preview(tmp, film.width, film.height, &rgb, exposure)
+        })?;
         written += 1;
     }
     Ok(written)

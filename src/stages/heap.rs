@@ -93,6 +93,7 @@ fn split_by_diagonal(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, c:
 fn children_of(c: &Child, w: Which, lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile) -> Option<[Child; 2]> {
     let (a, b) = match w {
         Which::L => lights.nodes.children(c.l)?,
+        Which::I if c.i == NO_NODE => return None,
         Which::I => irr.nodes.children(c.i)?,
         Which::S => tile.trees.nodes.children(c.s)?,
     };
@@ -199,6 +200,9 @@ pub fn run(
                 let Some(top) = cut.heap.pop() else { break };
                 let j = top.id as usize;
                 let t = &tile_ref.triplets;
+                // The parent leaves the running sums; its children join them in `estimate`.
+                cut.lum -= crate::physics::luminance_f64(t.est[j]);
+                cut.var -= t.var[j];
                 let c = Child {
                     pixel: p as u32,
                     kind: t.kind[j],
@@ -226,6 +230,8 @@ pub fn run(
                     None => {
                         // All three clusters are leaves: such a triplet is summed exactly
                         // and never reaches the heap; keep it if it somehow does.
+                        cut.lum += crate::physics::luminance_f64(t.est[j]);
+                        cut.var += t.var[j];
                         cut.heap.push(top);
                         break;
                     }

@@ -12,15 +12,16 @@
 //! table, the list of cache keys to compute this round (deduplicated across every pixel of
 //! the tile), and the diffuse shadow rays.
 
-use std::collections::HashSet;
 use std::ops::Range;
+
+use rayon::prelude::*;
 
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
 use crate::rng::{Rng, domain, hash_key};
 use crate::scene::World;
 use crate::tables::bvh::{Bvh, ShadowRays};
-use crate::tables::cache::{PairCache, SampleKey};
+use crate::tables::cache::{PairCache, SampleKey, SampleValue, WordMap};
 use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
 use crate::tables::triplet::{NO_NODE, SampleTable, Tile, TripletSettings};
 
@@ -28,10 +29,27 @@ use crate::tables::triplet::{NO_NODE, SampleTable, Tile, TripletSettings};
 #[derive(Debug, Default)]
 pub struct Requests {
     pub samples: SampleTable,
-    /// Cache keys not yet known, in first-request order.
-    pub missing: Vec<SampleKey>,
+    /// The round's (k, i, H) values, indexed by the sample table's `value` column: cache hits
+    /// are filled in here, the entries of `missing` by the visibility stage.
+    pub values: Vec<SampleValue>,
+    /// Cache keys not yet known, with their slot in `values`, in first-request order.
+    pub missing: Vec<(SampleKey, u32)>,
     /// Shadow rays of the diffuse samples.
     pub diffuse_rays: ShadowRays,
+}
+
+/// The sample rows of a chunk of triplets before the keys are resolved against the cache;
+/// `end[q]` is the end of the q-th triplet's rows (one allocation per chunk, not per
+/// triplet: per-triplet vectors made allocation the largest cost of this stage).
+#[derive(Default)]
+struct Rows {
+    end: Vec<u32>,
+    s: Vec<u32>,
+    key: Vec<Option<SampleKey>>,
+    k: Vec<u32>,
+    weight: Vec<f64>,
+    rays: ShadowRays,
+    ray: Vec<u32>,
 }
 
 /// The pixel's own random stream for sample `m` of triplet (L, I, t).
@@ -68,7 +86,111 @@ pub fn pair_stream(seed: u64, key: &SampleKey) -> Rng {
     }
 }
 
-/// Runs the stage.
+/// Appends the rows of triplet `j` to `out`.
+#[allow(clippy::too_many_arguments)]
+fn triplet_rows(
+    world: &World,
+    settings: &TripletSettings,
+    bvh: &Bvh,
+    lights: &LightTrees,
+    irr: &IrradianceTrees,
+    tile: &Tile,
+    j: usize,
+    c2: f32,
+    out: &mut Rows,
+) {
+    let t = &tile.triplets;
+    if !(t.bound[j] > 0.0) {
+        out.end.push(out.s.len() as u32);
+        return;
+    }
+    let seed = world.render.seed;
+    let n = settings.samples;
+    let pixel = tile.shading.first_pixel + t.pixel[j];
+    let (l, i, s, tt) = (t.l[j], t.i[j], t.s[j], t.stream(j));
+    let (ln, inodes) = (&lights.nodes, &irr.nodes);
+    let (lb, le) = (ln.begin[l as usize], ln.end[l as usize]);
+    let push = |out: &mut Rows, row: u32, key: Option<SampleKey>, k: u32, w: f64, ray: u32| {
+        out.s.push(row);
+        out.key.push(key);
+        out.k.push(k);
+        out.weight.push(w);
+        out.ray.push(ray);
+    };
+    if i != NO_NODE {
+        let (ib, ie) = (inodes.begin[i as usize], inodes.end[i as usize]);
+        if t.exact[j] {
+            for k in lb..le {
+                let lum_k = lights.prefix[k as usize + 1] - lights.prefix[k as usize];
+                for ip in ib..ie {
+                    let a_i = irr.prefix[ip as usize + 1] - irr.prefix[ip as usize];
+                    for row in tile.shading_rows(s) {
+                        let w = lum_k * a_i * tile.weight[row as usize];
+                        if w > 0.0 {
+                            push(out, row, Some(SampleKey::Exact { k, i: ip }), k, w, u32::MAX);
+                        }
+                    }
+                }
+            }
+        } else {
+            let shared_pixel = if settings.share { u32::MAX } else { pixel };
+            for m in 0..n {
+                let key = SampleKey::Stream {
+                    l,
+                    i,
+                    t: tt,
+                    m,
+                    pixel: shared_pixel,
+                };
+                let mut rng = pixel_stream(seed, pixel, l, i, tt, m);
+                let row = tile.sample_shading(s, rng.next_f64());
+                push(out, row, Some(key), 0, 0.0, u32::MAX);
+            }
+        }
+    } else {
+        let v = &lights.vpls;
+        let diffuse = |out: &mut Rows, k: u32, row: u32, w: f64| {
+            let x = tile.shading.position(row as usize);
+            let nrm = tile.shading.normal(row as usize);
+            let (y, nk) = (v.position(k as usize), v.normal(k as usize));
+            let (g, _, dir) = geometry_term(v.kind[k as usize], y, nk, v.cos_spot[k as usize], x, nrm, c2);
+            let ray = if g > 0.0 {
+                let (o, d, tmax) = shadow_ray(bvh, v.kind[k as usize], y, nk, x, nrm, dir);
+                out.rays.push(o, d, tmax);
+                out.rays.len() as u32 - 1
+            } else {
+                u32::MAX
+            };
+            out.s.push(row);
+            out.key.push(None);
+            out.k.push(k);
+            out.weight.push(w);
+            out.ray.push(ray);
+        };
+        if t.exact[j] {
+            for k in lb..le {
+                let lum_k = lights.prefix[k as usize + 1] - lights.prefix[k as usize];
+                for row in tile.shading_rows(s) {
+                    let w = lum_k * tile.weight[row as usize];
+                    if w > 0.0 {
+                        diffuse(out, k, row, w);
+                    }
+                }
+            }
+        } else {
+            for m in 0..n {
+                let mut rng = pixel_stream(seed, pixel, l, NO_NODE, tt, m);
+                let k = sample_in_range(&lights.prefix, lb, le, rng.next_f64());
+                let row = tile.sample_shading(s, rng.next_f64());
+                diffuse(out, k, row, 0.0);
+            }
+        }
+    }
+    out.end.push(out.s.len() as u32);
+}
+
+/// Runs the stage: rows per triplet in parallel, then the keys resolved against the cache
+/// and deduplicated in triplet order (serial: a hash lookup per row).
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     world: &World,
@@ -81,103 +203,77 @@ pub fn run(
     cache: &mut PairCache,
     c2: f32,
 ) -> Requests {
-    let seed = world.render.seed;
-    let n = settings.samples;
+    // Chunks of 512 triplets: one allocation set per chunk, enough work per rayon task.
+    const CHUNK: usize = 512;
+    let starts: Vec<usize> = new.clone().step_by(CHUNK).collect();
+    let chunks: Vec<Rows> = starts
+        .into_par_iter()
+        .map(|b| {
+            let mut rows = Rows::default();
+            for j in b..(b + CHUNK).min(new.end) {
+                triplet_rows(world, settings, bvh, lights, irr, tile, j, c2, &mut rows);
+            }
+            rows
+        })
+        .collect();
     let mut out = Requests::default();
-    let mut asked: HashSet<SampleKey> = HashSet::new();
-    let t = &tile.triplets;
-    let first_pixel = tile.shading.first_pixel;
-    let (ln, inodes) = (&lights.nodes, &irr.nodes);
-    let mut want = |key: SampleKey, out: &mut Requests| {
-        if cache.get(&key).is_none() && asked.insert(key) {
-            out.missing.push(key);
-        }
-    };
-    for j in new {
-        let begin = out.samples.len() as u32;
-        if t.bound[j] > 0.0 {
-            let pixel = first_pixel + t.pixel[j];
-            let (l, i, s, tt) = (t.l[j], t.i[j], t.s[j], t.stream(j));
-            let (lb, le) = (ln.begin[l as usize], ln.end[l as usize]);
-            if t.i[j] != NO_NODE {
-                let (ib, ie) = (inodes.begin[i as usize], inodes.end[i as usize]);
-                if t.exact[j] {
-                    for k in lb..le {
-                        let lum_k = lights.prefix[k as usize + 1] - lights.prefix[k as usize];
-                        for ip in ib..ie {
-                            let a_i = irr.prefix[ip as usize + 1] - irr.prefix[ip as usize];
-                            for row in tile.shading_rows(s) {
-                                let w = lum_k * a_i * tile.weight[row as usize];
-                                if w > 0.0 {
-                                    let key = SampleKey::Exact { k, i: ip };
-                                    want(key, &mut out);
-                                    push_row(&mut out.samples, j, row, Some(key), k, u32::MAX, w);
+    let mut round: WordMap<SampleKey, u32> = WordMap::default();
+    let mut j = new.start;
+    for r in chunks {
+        let ray_base = out.diffuse_rays.len() as u32;
+        let mut q = 0usize;
+        for &end in &r.end {
+            let begin = out.samples.len() as u32;
+            while q < end as usize {
+                let value = match r.key[q] {
+                    None => u32::MAX,
+                    Some(key) => match round.get(&key) {
+                        Some(&v) => {
+                            cache.hits += 1;
+                            v
+                        }
+                        None => {
+                            let slot = out.values.len() as u32;
+                            match cache.get(&key) {
+                                Some(v) => out.values.push(v),
+                                None => {
+                                    out.values.push(SampleValue {
+                                        k: 0,
+                                        i: 0,
+                                        h: [0.0; 3],
+                                    });
+                                    out.missing.push((key, slot));
                                 }
                             }
+                            round.insert(key, slot);
+                            slot
                         }
-                    }
-                } else {
-                    for m in 0..n {
-                        let key = SampleKey::Stream {
-                            l,
-                            i,
-                            t: tt,
-                            m,
-                            pixel: if settings.share { u32::MAX } else { pixel },
-                        };
-                        let mut rng = pixel_stream(seed, pixel, l, i, tt, m);
-                        let row = tile.sample_shading(s, rng.next_f64());
-                        want(key, &mut out);
-                        push_row(&mut out.samples, j, row, Some(key), 0, u32::MAX, 0.0);
-                    }
-                }
-            } else {
-                let diffuse = |k: u32, row: u32, w: f64, out: &mut Requests| {
-                    let x = tile.shading.position(row as usize);
-                    let nrm = tile.shading.normal(row as usize);
-                    let v = &lights.vpls;
-                    let (y, nk) = (v.position(k as usize), v.normal(k as usize));
-                    let (g, _, dir) = geometry_term(v.kind[k as usize], y, nk, v.cos_spot[k as usize], x, nrm, c2);
-                    let ray = if g > 0.0 {
-                        let (o, d, tmax) = shadow_ray(bvh, v.kind[k as usize], y, nk, x, nrm, dir);
-                        out.diffuse_rays.push(o, d, tmax);
-                        out.diffuse_rays.len() as u32 - 1
-                    } else {
-                        u32::MAX
-                    };
-                    push_row(&mut out.samples, j, row, None, k, ray, w);
+                    },
                 };
-                if t.exact[j] {
-                    for k in lb..le {
-                        let lum_k = lights.prefix[k as usize + 1] - lights.prefix[k as usize];
-                        for row in tile.shading_rows(s) {
-                            let w = lum_k * tile.weight[row as usize];
-                            if w > 0.0 {
-                                diffuse(k, row, w, &mut out);
-                            }
-                        }
-                    }
+                let sm = &mut out.samples;
+                sm.triplet.push(j as u32);
+                sm.s.push(r.s[q]);
+                sm.value.push(value);
+                sm.k.push(r.k[q]);
+                sm.ray.push(if r.ray[q] == u32::MAX {
+                    u32::MAX
                 } else {
-                    for m in 0..n {
-                        let mut rng = pixel_stream(seed, pixel, l, NO_NODE, tt, m);
-                        let k = sample_in_range(&lights.prefix, lb, le, rng.next_f64());
-                        let row = tile.sample_shading(s, rng.next_f64());
-                        diffuse(k, row, 0.0, &mut out);
-                    }
-                }
+                    r.ray[q] + ray_base
+                });
+                sm.exact_weight.push(r.weight[q]);
+                q += 1;
             }
+            out.samples.ranges.push((begin, out.samples.len() as u32));
+            j += 1;
         }
-        out.samples.ranges.push((begin, out.samples.len() as u32));
+        let dr = &mut out.diffuse_rays;
+        dr.ox.extend(&r.rays.ox);
+        dr.oy.extend(&r.rays.oy);
+        dr.oz.extend(&r.rays.oz);
+        dr.dx.extend(&r.rays.dx);
+        dr.dy.extend(&r.rays.dy);
+        dr.dz.extend(&r.rays.dz);
+        dr.tmax.extend(&r.rays.tmax);
     }
     out
-}
-
-#[inline]
-fn push_row(s: &mut SampleTable, j: usize, row: u32, key: Option<SampleKey>, k: u32, ray: u32, w: f64) {
-    s.triplet.push(j as u32);
-    s.s.push(row);
-    s.key.push(key);
-    s.k.push(k);
-    s.ray.push(ray);
-    s.exact_weight.push(w);
 }

@@ -36,7 +36,7 @@ pub fn run(
     bvh: &Bvh,
     lights: &LightTrees,
     irr: &IrradianceTrees,
-    missing: &[SampleKey],
+    missing: &[(SampleKey, u32)],
     diffuse_rays: &ShadowRays,
     c2: f32,
 ) -> Visibility {
@@ -47,7 +47,7 @@ pub fn run(
     let prepared: Vec<(u32, u32, [f32; 3], Option<(glam::Vec3, glam::Vec3, f32)>)> = missing
         .par_iter()
         .with_min_len(256)
-        .map(|key| {
+        .map(|(key, _)| {
             let (k, i) = match *key {
                 SampleKey::Exact { k, i } => (k, i),
                 SampleKey::Stream { l, i, .. } => {

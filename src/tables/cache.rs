@@ -4,6 +4,55 @@
 //! function of its key, so evicting one and recomputing it later gives the same bits.
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A fast hasher for small integer keys: a multiply-rotate over the words, finished with the
+/// SplitMix64 mixer. The standard SipHash made hashing the largest cost of the samples and
+/// estimate stages (bunny, ε = 0.02: 108 s of 250 s in those two stages before this change).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct WordHasher(u64);
+
+impl Hasher for WordHasher {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+
+    #[inline]
+    fn write_u8(&mut self, v: u8) {
+        self.write_u64(u64::from(v));
+    }
+
+    #[inline]
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(u64::from(v));
+    }
+
+    #[inline]
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(23) ^ v).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+
+    #[inline]
+    fn write_usize(&mut self, v: usize) {
+        self.write_u64(v as u64);
+    }
+
+    #[inline]
+    fn write_isize(&mut self, v: isize) {
+        self.write_u64(v as u64);
+    }
+
+    #[inline]
+    fn finish(&self) -> u64 {
+        crate::rng::mix64(self.0)
+    }
+}
+
+/// `HashMap` with [`WordHasher`].
+pub type WordMap<K, V> = HashMap<K, V, BuildHasherDefault<WordHasher>>;
 
 /// What a cached sample is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -33,7 +82,7 @@ struct Slot {
 /// A bounded map from [`SampleKey`] to [`SampleValue`] with least-recently-used eviction.
 #[derive(Debug, Clone)]
 pub struct PairCache {
-    map: HashMap<SampleKey, Slot>,
+    map: WordMap<SampleKey, Slot>,
     capacity: usize,
     clock: u64,
     pub hits: u64,
@@ -48,7 +97,7 @@ impl PairCache {
     #[must_use]
     pub fn new(capacity: usize) -> Self {
         Self {
-            map: HashMap::new(),
+            map: WordMap::default(),
             capacity,
             clock: 0,
             hits: 0,
@@ -112,15 +161,18 @@ impl PairCache {
         self.peak = self.peak.max(self.map.len());
     }
 
-    /// Evicts the least recently used entries until at most `capacity` remain (entries of
-    /// the current round are never evicted: the estimate stage still has to read them).
+    /// Evicts the least recently used entries once the cache is over capacity, down to 3/4
+    /// of it, so the age sort runs once per quarter-capacity of new entries rather than every
+    /// round (sorting every round took half the frame time on the bunny at capacity). Entries
+    /// of the current round are never evicted: the estimate stage still has to read them.
     pub fn evict(&mut self) {
         if self.map.len() <= self.capacity {
             return;
         }
+        let target = self.capacity - self.capacity / 4;
         let mut ages: Vec<(u64, SampleKey)> = self.map.iter().map(|(k, s)| (s.last_used, *k)).collect();
         ages.sort_unstable();
-        let excess = self.map.len() - self.capacity;
+        let excess = self.map.len() - target;
         for (age, key) in ages.into_iter().take(excess) {
             if age == self.clock {
                 break;

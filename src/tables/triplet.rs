@@ -168,6 +168,9 @@ pub struct PixelCut {
     pub done: bool,
     /// Stopped because the cut reached its limit, not its error.
     pub at_limit: bool,
+    /// Rounds since `lum` and `var` were last summed anew from the cut (between those
+    /// sums they are kept up to date by adding children and subtracting popped parents).
+    pub since_exact: u32,
     /// Triplets split so far.
     pub refined: u32,
 }
@@ -228,14 +231,15 @@ impl Default for TripletSettings {
     }
 }
 
-/// The sample requests of one round: row `r` is sample `m` of triplet `triplet[r]`, with
-/// shading row `s[r]` and either a cache key (translucent triplets) or a VPL `k[r]` and a
-/// shadow ray `ray[r]` of the round's diffuse batch (diffuse pairs).
+/// The sample requests of one round: row `r` is a sample of triplet `triplet[r]`, with
+/// shading row `s[r]` and either the index `value[r]` of its (k, i, H) in the round's value
+/// list (translucent triplets) or a VPL `k[r]` and a shadow ray `ray[r]` of the round's
+/// diffuse batch (diffuse pairs; `value[r] = u32::MAX`).
 #[derive(Debug, Clone, Default)]
 pub struct SampleTable {
     pub triplet: Vec<u32>,
     pub s: Vec<u32>,
-    pub key: Vec<Option<crate::tables::cache::SampleKey>>,
+    pub value: Vec<u32>,
     pub k: Vec<u32>,
     pub ray: Vec<u32>,
     /// For exactly summed triplets: the combination's weight `w_s A_i lum(Φ_k)`; 0 for
