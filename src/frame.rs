@@ -123,6 +123,8 @@ pub struct TripletReport {
     pub rounds: u64,
     pub triplets_created: u64,
     pub triplets_refined: u64,
+    /// Largest triplet table of a tile (rows are reused once their triplet leaves the cut).
+    pub peak_triplet_rows: u64,
     pub exact_sums: u64,
     pub samples: u64,
     pub shadow_rays: u64,
@@ -311,6 +313,12 @@ fn render_triplet(
     film: &mut Film,
 ) -> Result<TripletReport> {
     let settings = &opts.triplet;
+    if settings.samples == 0 || !(settings.sigma_floor >= 0.0) || settings.tile_pixels == 0 {
+        return Err(Error::usage(format!(
+            "triplet settings: samples = {} must be >= 1, sigma_floor = {} >= 0, tile_pixels = {} >= 1",
+            settings.samples, settings.sigma_floor, settings.tile_pixels
+        )));
+    }
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let (lights, irr_trees) = prof.stage("trees", vpls.len() + irr.len(), || {
         let r = stages::trees::run(vpls, irr);
@@ -402,21 +410,11 @@ fn render_triplet(
             report.rounds += 1;
             cache.tick();
             prof.stage("bounds", new.len(), || {
-                stages::bounds::run(world, settings, &lights, &irr_trees, &mut tile, new.clone(), c2);
+                stages::bounds::run(world, settings, &lights, &irr_trees, &mut tile, &new, c2);
                 ((), new.len())
             });
             let req = prof.stage("samples", new.len(), || {
-                let r = stages::samples::run(
-                    world,
-                    settings,
-                    bvh,
-                    &lights,
-                    &irr_trees,
-                    &tile,
-                    new.clone(),
-                    &mut cache,
-                    c2,
-                );
+                let r = stages::samples::run(world, settings, bvh, &lights, &irr_trees, &tile, &new, &mut cache, c2);
                 let n = r.samples.len();
                 (r, n)
             });
@@ -442,7 +440,7 @@ fn render_triplet(
                     &lights,
                     &irr_trees,
                     &mut tile,
-                    new.clone(),
+                    &new,
                     &req.samples,
                     &req.values,
                     &vis.diffuse,
@@ -501,7 +499,8 @@ fn render_triplet(
             report.triplets_refined += u64::from(cut.refined);
             report.exact_sums += u64::from(cut.exact_count);
         }
-        report.triplets_created += tile.triplets.len() as u64;
+        report.triplets_created += tile.triplets.created;
+        report.peak_triplet_rows = report.peak_triplet_rows.max(tile.triplets.len() as u64);
         bar.inc(window.pixels().min(u64::from(count)));
     }
     bar.finish_and_clear();

@@ -10,8 +10,6 @@
 //! `kernels::bounds` evaluate them in lanes (packed SSE, checked in the assembly; they give
 //! the same bits as the scalar kernels of `kernels::cut`).
 
-use std::ops::Range;
-
 use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_bounds_batch};
 use crate::kernels::cut::bound_e;
 use crate::scene::{MaterialKind, World};
@@ -26,12 +24,13 @@ pub fn run(
     lights: &LightTrees,
     irr: &IrradianceTrees,
     tile: &mut Tile,
-    new: Range<usize>,
+    new: &[u32],
     c2: f32,
 ) {
     let n = settings.samples;
     // Cluster weights and the exact-sum test (scalar: a few loads per triplet).
-    for j in new.clone() {
+    for &j in new {
+        let j = j as usize;
         let t = &tile.triplets;
         let (l, i, s) = (t.l[j], t.i[j], t.s[j]);
         let w = tile.shading_weight(s);
@@ -48,7 +47,8 @@ pub fn run(
     }
     // Geometric bounds in lanes, one group per (kind, object).
     let mut groups: Vec<((u8, u32), Vec<u32>)> = Vec::new();
-    for j in new.clone() {
+    for &j in new {
+        let j = j as usize;
         let key = (tile.triplets.kind[j] as u8, tile.triplets.object[j]);
         match groups.iter_mut().find(|g| g.0 == key) {
             Some(g) => g.1.push(j as u32),

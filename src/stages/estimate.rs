@@ -11,8 +11,6 @@
 //! Reads: the samples, the cache, the diffuse visibility, the trees. Writes: the triplets'
 //! `est` and `var`, the pixels' cuts.
 
-use std::ops::Range;
-
 use rayon::prelude::*;
 
 use crate::kernels::geometry::geometry_term;
@@ -40,7 +38,7 @@ pub fn run(
     lights: &LightTrees,
     irr: &IrradianceTrees,
     tile: &mut Tile,
-    new: Range<usize>,
+    new: &[u32],
     samples: &SampleTable,
     values: &[SampleValue],
     diffuse_vis: &[u8],
@@ -50,13 +48,13 @@ pub fn run(
     let tile_ref = &*tile;
     let t = &tile_ref.triplets;
     let v = &lights.vpls;
-    let first = new.start;
     let results: Vec<([f64; 3], f64)> = new
-        .clone()
-        .into_par_iter()
+        .par_iter()
+        .enumerate()
         .with_min_len(64)
-        .map(|j| {
-            let (b, e) = samples.ranges[j - first];
+        .map(|(q, &j)| {
+            let j = j as usize;
+            let (b, e) = samples.ranges[q];
             if b == e {
                 return ([0.0; 3], 0.0);
             }
@@ -124,17 +122,19 @@ pub fn run(
             (mean, sigma * sigma)
         })
         .collect();
-    for (j, (est, var)) in new.clone().zip(results) {
+    for (&j, (est, var)) in new.iter().zip(results) {
+        let j = j as usize;
         tile.triplets.est[j] = est;
         tile.triplets.var[j] = var;
     }
     // Into the cuts, in triplet order; the running sums gain the children (the heap stage
     // took the popped parents out).
-    for j in new {
-        let t = &tile.triplets;
+    for &j in new {
+        let (j, t) = (j as usize, &tile.triplets);
         let cut = &mut tile.cuts[t.pixel[j] as usize];
         if !(t.bound[j] > 0.0) {
-            continue; // U_j = 0: contributes nothing, dropped
+            tile.triplets.release(j as u32); // U_j = 0: contributes nothing, dropped
+            continue;
         }
         cut.lum += luminance_f64(t.est[j]);
         if t.exact[j] {
@@ -142,6 +142,7 @@ pub fn run(
                 cut.exact_sum[c] += t.est[j][c];
             }
             cut.exact_count += 1;
+            tile.triplets.release(j as u32); // summed: it has left the heap for good
         } else {
             cut.var += t.var[j];
             cut.heap.push(CutEntry {

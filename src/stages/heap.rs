@@ -9,8 +9,6 @@
 //! Each pixel pops `max(1, cut size / pop_divisor)` triplets: a number that depends only on
 //! its own state, never on other pixels or the tiling.
 
-use std::ops::Range;
-
 use rayon::prelude::*;
 
 use crate::kernels::bounds::box_distance2;
@@ -106,6 +104,7 @@ fn children_of(c: &Child, w: Which, lights: &LightTrees, irr: &IrradianceTrees, 
 }
 
 /// `Σ e_child²` of splitting `c` at `w`.
+#[allow(clippy::too_many_arguments)]
 fn child_bound_cost(
     world: &World,
     settings: &TripletSettings,
@@ -142,8 +141,8 @@ fn child_bound_cost(
 
 /// Seeds the cut of every pixel: (root L_κ, root I_o, S_p,o) for each light kind κ and each
 /// translucent object o the pixel sees, and (root L_κ, S_p,d) for its diffuse points.
-fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &mut Tile) -> Range<usize> {
-    let start = tile.triplets.len();
+fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &mut Tile) -> Vec<u32> {
+    let mut new = Vec::new();
     for p in 0..tile.trees.pixel_roots.len() {
         let (b, e) = tile.trees.pixel_roots[p];
         for r in b..e {
@@ -151,16 +150,20 @@ fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &mut Tile) -> Range<us
             for kind in VplKind::ALL {
                 let Some(l) = lights.roots[kind as usize] else { continue };
                 if root.object == u32::MAX {
-                    tile.triplets
-                        .push(p as u32, kind, l, NO_NODE, root.node, root.node, u32::MAX);
+                    new.push(
+                        tile.triplets
+                            .push(p as u32, kind, l, NO_NODE, root.node, root.node, u32::MAX),
+                    );
                 } else if let Some(Some(i)) = irr.roots.get(root.object as usize) {
-                    tile.triplets
-                        .push(p as u32, kind, l, *i, root.node, root.node, root.object);
+                    new.push(
+                        tile.triplets
+                            .push(p as u32, kind, l, *i, root.node, root.node, root.object),
+                    );
                 }
             }
         }
     }
-    start..tile.triplets.len()
+    new
 }
 
 /// Runs the stage: seeds the cuts on the first call, pops and splits afterwards.
@@ -171,28 +174,31 @@ pub fn run(
     irr: &IrradianceTrees,
     tile: &mut Tile,
     c2: f32,
-) -> Range<usize> {
-    if tile.triplets.is_empty() {
+) -> Vec<u32> {
+    if tile.triplets.created == 0 {
         return seed(lights, irr, tile);
     }
     let floor = 1e-6 * world.diagonal().max(f32::MIN_POSITIVE);
-    let divisor = settings.samples.max(1).max(settings.pop_divisor) as usize;
+    let divisor = settings.pop_divisor.max(1) as usize;
     let max_cut = world.method.max_cut as usize;
     // Pop in parallel over pixels (each pixel touches only its own cut), then append the
     // children in pixel order so triplet ids are deterministic.
     let mut cuts = std::mem::take(&mut tile.cuts);
     let tile_ref = &*tile;
-    let children: Vec<Vec<Child>> = cuts
+    let children: Vec<(Vec<Child>, Vec<u32>)> = cuts
         .par_iter_mut()
         .enumerate()
         .map(|(p, cut)| {
             let mut out = Vec::new();
+            let mut parents = Vec::new();
             if cut.done {
-                return out;
+                return (out, parents);
             }
             let pops = (cut.heap.len() / divisor).max(1);
-            for _ in 0..pops {
-                if cut.size() + 1 > max_cut {
+            for n in 0..pops {
+                // Each split adds one triplet to the cut (two children for one parent), and
+                // this round's 2n children join it only in `estimate`: count them here.
+                if cut.size() + 2 * n + 1 > max_cut {
                     cut.done = true;
                     cut.at_limit = true;
                     break;
@@ -226,6 +232,7 @@ pub fn run(
                     Some(kids) => {
                         cut.refined += 1;
                         out.extend(kids);
+                        parents.push(top.id);
                     }
                     None => {
                         // All three clusters are leaves: such a triplet is summed exactly
@@ -237,13 +244,20 @@ pub fn run(
                     }
                 }
             }
-            out
+            (out, parents)
         })
         .collect();
     tile.cuts = cuts;
-    let start = tile.triplets.len();
-    for c in children.into_iter().flatten() {
-        tile.triplets.push(c.pixel, c.kind, c.l, c.i, c.s, c.s_root, c.object);
+    // Parents first (their rows are free for their children), then the children, in pixel
+    // order: the ids a pixel gets depend on the tile, but nothing it computes depends on ids.
+    let mut new = Vec::new();
+    for (kids, parents) in children {
+        for id in parents {
+            tile.triplets.release(id);
+        }
+        for c in kids {
+            new.push(tile.triplets.push(c.pixel, c.kind, c.l, c.i, c.s, c.s_root, c.object));
+        }
     }
-    start..tile.triplets.len()
+    new
 }

@@ -12,8 +12,6 @@
 //! table, the list of cache keys to compute this round (deduplicated across every pixel of
 //! the tile), and the diffuse shadow rays.
 
-use std::ops::Range;
-
 use rayon::prelude::*;
 
 use crate::kernels::gather::shadow_ray;
@@ -199,30 +197,30 @@ pub fn run(
     lights: &LightTrees,
     irr: &IrradianceTrees,
     tile: &Tile,
-    new: Range<usize>,
+    new: &[u32],
     cache: &mut PairCache,
     c2: f32,
 ) -> Requests {
     // Chunks of 512 triplets: one allocation set per chunk, enough work per rayon task.
     const CHUNK: usize = 512;
-    let starts: Vec<usize> = new.clone().step_by(CHUNK).collect();
-    let chunks: Vec<Rows> = starts
-        .into_par_iter()
-        .map(|b| {
+    let chunks: Vec<Rows> = new
+        .par_chunks(CHUNK)
+        .map(|ids| {
             let mut rows = Rows::default();
-            for j in b..(b + CHUNK).min(new.end) {
-                triplet_rows(world, settings, bvh, lights, irr, tile, j, c2, &mut rows);
+            for &j in ids {
+                triplet_rows(world, settings, bvh, lights, irr, tile, j as usize, c2, &mut rows);
             }
             rows
         })
         .collect();
     let mut out = Requests::default();
     let mut round: WordMap<SampleKey, u32> = WordMap::default();
-    let mut j = new.start;
+    let mut ids = new.iter();
     for r in chunks {
         let ray_base = out.diffuse_rays.len() as u32;
         let mut q = 0usize;
         for &end in &r.end {
+            let j = *ids.next().expect("one row range per new triplet");
             let begin = out.samples.len() as u32;
             while q < end as usize {
                 let value = match r.key[q] {
@@ -251,7 +249,7 @@ pub fn run(
                     },
                 };
                 let sm = &mut out.samples;
-                sm.triplet.push(j as u32);
+                sm.triplet.push(j);
                 sm.s.push(r.s[q]);
                 sm.value.push(value);
                 sm.k.push(r.k[q]);
@@ -264,7 +262,6 @@ pub fn run(
                 q += 1;
             }
             out.samples.ranges.push((begin, out.samples.len() as u32));
-            j += 1;
         }
         let dr = &mut out.diffuse_rays;
         dr.ox.extend(&r.rays.ox);

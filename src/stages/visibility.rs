@@ -29,6 +29,9 @@ pub struct Visibility {
     pub rays: u64,
 }
 
+/// A key's (k, i), its `H` before visibility, and its shadow ray if `H` is non-zero.
+type Prepared = (u32, u32, [f32; 3], Option<(glam::Vec3, glam::Vec3, f32)>);
+
 /// Runs the stage.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
@@ -44,7 +47,7 @@ pub fn run(
     let v = &lights.vpls;
     let pts = &irr.points;
     // (k, i, H without V, ray) per key.
-    let prepared: Vec<(u32, u32, [f32; 3], Option<(glam::Vec3, glam::Vec3, f32)>)> = missing
+    let prepared: Vec<Prepared> = missing
         .par_iter()
         .with_min_len(256)
         .map(|(key, _)| {

@@ -39,6 +39,11 @@ pub struct TripletTable {
     pub est: Vec<[f64; 3]>,
     /// `σ̂_j²` on luminance.
     pub var: Vec<f64>,
+    /// Rows of split parents, reused for new triplets: the table holds the live cut, not its
+    /// history (the history was 2–3× the cut and dominated a tile's memory).
+    pub free: Vec<u32>,
+    /// Triplets created over the table's life.
+    pub created: u64,
 }
 
 impl TripletTable {
@@ -52,9 +57,33 @@ impl TripletTable {
         self.pixel.is_empty()
     }
 
-    /// Appends a triplet with its bound fields zeroed (the bounds stage fills them).
+    /// Frees a row whose triplet left its cut (a split parent, a dropped or exact triplet).
+    pub fn release(&mut self, id: u32) {
+        self.free.push(id);
+    }
+
+    /// Adds a triplet with its bound fields zeroed (the bounds stage fills them), in a freed
+    /// row if there is one.
     #[allow(clippy::too_many_arguments)]
     pub fn push(&mut self, pixel: u32, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
+        self.created += 1;
+        if let Some(id) = self.free.pop() {
+            let j = id as usize;
+            self.pixel[j] = pixel;
+            self.kind[j] = kind;
+            self.l[j] = l;
+            self.i[j] = i;
+            self.s[j] = s;
+            self.s_root[j] = s_root;
+            self.object[j] = object;
+            self.weight[j] = 0.0;
+            self.bound[j] = 0.0;
+            self.e[j] = 0.0;
+            self.exact[j] = false;
+            self.est[j] = [0.0; 3];
+            self.var[j] = 0.0;
+            return id;
+        }
         let id = self.len() as u32;
         self.pixel.push(pixel);
         self.kind.push(kind);
