@@ -652,5 +652,36 @@ pub fn describe(world: &World) -> String {
         nd * nv,
         nt * ni
     );
+    // Triplet work: render a scaled-down probe (at most 24×24 pixels, the same spp, ε, VPL
+    // and irradiance counts) with the triplet method and scale its per-pixel figures by the
+    // pixel count. Cut sizes depend mostly on ε and the scene, little on resolution.
+    let pscale = (24.0 / f64::from(r.width.max(r.height))).min(1.0);
+    let mut tp = world.clone();
+    tp.render.width = ((f64::from(r.width) * pscale).round() as u32).max(1);
+    tp.render.height = ((f64::from(r.height) * pscale).round() as u32).max(1);
+    tp.method.method = Method::Triplet;
+    match render(&tp, &FrameOptions::default()) {
+        Ok(f) => {
+            if let Some(t) = &f.stats.triplet {
+                let k = f64::from(r.width) * f64::from(r.height)
+                    / (f64::from(tp.render.width) * f64::from(tp.render.height));
+                let _ = writeln!(
+                    s,
+                    "triplet      ~{:.3e} triplets, ~{:.3e} samples, ~{:.3e} shadow rays, mean cut {:.0} (probe {}x{}: {:.2} s, x{:.0} pixels)",
+                    t.triplets_created as f64 * k,
+                    t.samples as f64 * k,
+                    t.shadow_rays as f64 * k,
+                    t.mean_cut,
+                    tp.render.width,
+                    tp.render.height,
+                    f.stats.seconds,
+                    k
+                );
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(s, "triplet      no estimate: the probe render failed: {e}");
+        }
+    }
     s
 }

@@ -65,23 +65,9 @@ fn temp_path_for(path: &Path) -> Result<PathBuf> {
 /// # Errors
 /// The error of `write`, or an I/O error naming `path` if the flush or the rename fails.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let temp = TempFile {
-        path: temp_path_for(path)?,
-        armed: true,
-    };
-    write(&temp.path)?;
-    // Flush before the rename: otherwise a crash soon after could leave `path` naming a file
-    // whose data never reached the disk (the rename is journaled before the data on ext4).
-    // `write(true)` because Windows needs write access to flush; it does not truncate.
-    fs::OpenOptions::new()
-        .write(true)
-        .open(&temp.path)
-        .and_then(|f| f.sync_all())
-        .map_err(|e| Error::io(path, format!("cannot flush the written file: {e}")))?;
-    fs::rename(&temp.path, path)
-        .map_err(|e| Error::io(path, format!("cannot move the written file into place: {e}")))?;
-    temp.keep();
-    Ok(())
+    let mut staged = Staged::new();
+    staged.stage(path, write)?;
+    staged.commit()
 }
 
 /// Several files written as one: each is written in full to its temporary name by

@@ -145,11 +145,8 @@ pub fn run(
             tile.triplets.release(j as u32); // summed: it has left the heap for good
         } else {
             cut.var += t.var[j];
-            cut.heap.push(CutEntry {
-                e: t.e[j],
-                key: (t.l[j], t.i[j], t.stream(j), t.kind[j] as u8),
-                id: j as u32,
-            });
+            cut.heap
+                .push(CutEntry::new(t.e[j], t.l[j], t.i[j], t.stream(j), t.kind[j], j as u32));
         }
     }
     // The stopping test. The running sums only say when to look: a stop is accepted only on

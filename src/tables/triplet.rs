@@ -154,14 +154,25 @@ impl TripletTable {
     }
 }
 
-/// A heap entry: a triplet of the cut keyed by its bound `e_j`. Ties are broken by the
-/// triplet's clusters and stream, which are the same whatever tile the pixel is in (ids
-/// are not), so a pixel's cut does not depend on the tiling.
+/// A heap entry: a triplet of the cut keyed by its bound `e_j`. Ties are broken by a 32-bit
+/// hash of the triplet's clusters and stream, which are the same whatever tile the pixel is
+/// in (ids are not), so a pixel's cut does not depend on the tiling. 16 bytes: the heaps of a
+/// tile are the refinement's largest working set (popping was memory-bound at 32 bytes).
 #[derive(Debug, Clone, Copy)]
 pub struct CutEntry {
     pub e: f64,
-    pub key: (u32, u32, u32, u8),
+    pub tie: u32,
     pub id: u32,
+}
+
+impl CutEntry {
+    /// The entry of triplet `id` with bound `e` and clusters `(l, i, t, kind)`.
+    #[inline]
+    #[must_use]
+    pub fn new(e: f64, l: u32, i: u32, t: u32, kind: VplKind, id: u32) -> Self {
+        let tie = crate::rng::hash_key(&[u64::from(l), u64::from(i), u64::from(t), kind as u64]) as u32;
+        Self { e, tie, id }
+    }
 }
 
 impl PartialEq for CutEntry {
@@ -177,7 +188,7 @@ impl PartialOrd for CutEntry {
 }
 impl Ord for CutEntry {
     fn cmp(&self, other: &Self) -> Ordering {
-        self.e.total_cmp(&other.e).then(self.key.cmp(&other.key))
+        self.e.total_cmp(&other.e).then(self.tie.cmp(&other.tie))
     }
 }
 
