@@ -19,7 +19,9 @@ use crate::kernels::geometry::geometry_term;
 use crate::rng::{Rng, domain, hash_key};
 use crate::scene::World;
 use crate::tables::bvh::{Bvh, ShadowRays};
-use crate::tables::cache::{PairCache, SampleKey, SampleValue, WordMap};
+use std::hash::BuildHasher;
+
+use crate::tables::cache::{PairCache, SampleKey, SampleValue, WordHasher, WordMap};
 use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
 use crate::tables::triplet::{NO_NODE, SampleTable, Tile, TripletSettings};
 
@@ -214,7 +216,10 @@ pub fn run(
         })
         .collect();
     let mut out = Requests::default();
+    let rows_total: usize = chunks.iter().map(|r| r.s.len()).sum();
     let mut round: WordMap<SampleKey, u32> = WordMap::default();
+    round.reserve(rows_total / 4);
+    let mut uniq: Vec<SampleKey> = Vec::new();
     let mut ids = new.iter();
     for r in chunks {
         let ray_base = out.diffuse_rays.len() as u32;
@@ -223,30 +228,14 @@ pub fn run(
             let j = *ids.next().expect("one row range per new triplet");
             let begin = out.samples.len() as u32;
             while q < end as usize {
+                // Rows of one key share a slot of the round's values; the cache is asked
+                // once per key, below.
                 let value = match r.key[q] {
                     None => u32::MAX,
-                    Some(key) => match round.get(&key) {
-                        Some(&v) => {
-                            cache.hits += 1;
-                            v
-                        }
-                        None => {
-                            let slot = out.values.len() as u32;
-                            match cache.get(&key) {
-                                Some(v) => out.values.push(v),
-                                None => {
-                                    out.values.push(SampleValue {
-                                        k: 0,
-                                        i: 0,
-                                        h: [0.0; 3],
-                                    });
-                                    out.missing.push((key, slot));
-                                }
-                            }
-                            round.insert(key, slot);
-                            slot
-                        }
-                    },
+                    Some(key) => *round.entry(key).or_insert_with(|| {
+                        uniq.push(key);
+                        uniq.len() as u32 - 1
+                    }),
                 };
                 let sm = &mut out.samples;
                 sm.triplet.push(j);
@@ -271,6 +260,34 @@ pub fn run(
         dr.dy.extend(&r.rays.dy);
         dr.dz.extend(&r.rays.dz);
         dr.tmax.extend(&r.rays.tmax);
+    }
+    // The round's distinct keys against the cache, in the order of their hashes: the probes
+    // then walk the cache's table in address order instead of jumping (at millions of
+    // entries each random probe missed the CPU caches; this was most of the stage's time).
+    let keyed = out.samples.value.iter().filter(|v| **v != u32::MAX).count() as u64;
+    cache.hits += keyed - uniq.len() as u64;
+    let hasher = std::hash::BuildHasherDefault::<WordHasher>::default();
+    let mask = cache.bucket_mask();
+    let mut order: Vec<(u64, u32)> = uniq
+        .iter()
+        .enumerate()
+        .map(|(q, k)| (hasher.hash_one(k) & mask, q as u32))
+        .collect();
+    order.sort_unstable();
+    out.values = vec![
+        SampleValue {
+            k: 0,
+            i: 0,
+            h: [0.0; 3]
+        };
+        uniq.len()
+    ];
+    for (_, q) in order {
+        let key = uniq[q as usize];
+        match cache.get(&key) {
+            Some(v) => out.values[q as usize] = v,
+            None => out.missing.push((key, q)),
+        }
     }
     out
 }

@@ -122,6 +122,15 @@ impl PairCache {
         self.capacity
     }
 
+    /// The mask the table applies to a key's hash to find its bucket (hashbrown, behind
+    /// `std`'s map, keeps a power-of-two number of buckets at most 7/8 full and probes from
+    /// `hash & mask`), so keys sorted by `hash & mask` are probed in address order.
+    #[must_use]
+    pub fn bucket_mask(&self) -> u64 {
+        let buckets = (self.map.capacity() * 8).div_ceil(7).max(1).next_power_of_two();
+        buckets as u64 - 1
+    }
+
     /// Starts a new round: entries touched from now on are younger than all before.
     pub fn tick(&mut self) {
         self.clock += 1;
