@@ -1,0 +1,153 @@
+//! Bench group `bounds`: the cluster-bound kernels of the `bounds` stage,
+//! `kernels::bounds::pair_bounds_batch` (per VPL kind) and `rd_bounds_batch`, against the scalar
+//! `pair_bound` / `rd_bound` loop they replaced, writing into the same output columns.
+//!
+//! Input: cluster trees over 4096 random points each — one light tree per VPL kind, and two
+//! irradiance trees (receivers, and the shading side of R_d^u) — and 2^16 node pairs drawn
+//! uniformly over the node tables, as in the figures of `kernels/bounds.rs` (which used 2^20
+//! pairs). The two forms give the same bits (checked once here). Throughput is in node pairs.
+
+mod common;
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
+use tricut::kernels::bounds::{pair_bound, pair_bounds_batch, rd_bound, rd_bounds_batch};
+use tricut::physics::{Dipole, find_preset};
+use tricut::rng::Rng;
+use tricut::tables::tree::{IrradianceTrees, LightTrees, build_irradiance_trees, build_light_trees};
+use tricut::tables::vpl::VplKind;
+
+/// Points per tree.
+const TREE_POINTS: usize = 4096;
+/// Node pairs per batch.
+const PAIRS: usize = 1 << 16;
+/// Squared clamping distance c²: c is 1% of the 10-unit cube the points are in.
+const C2: f32 = 0.01;
+
+/// Trees, node pairs and output columns.
+struct Inputs {
+    lights: Vec<(VplKind, LightTrees)>,
+    irr: IrradianceTrees,
+    shade: IrradianceTrees,
+    dipole: Dipole,
+    /// Light-tree node of each pair (one list serves the three trees: all have `2·4096 − 1`
+    /// nodes), receiver node, shading node.
+    l_ids: Vec<u32>,
+    r_ids: Vec<u32>,
+    s_ids: Vec<u32>,
+    g: Vec<f32>,
+    cos: Vec<f32>,
+    rd: Vec<f32>,
+}
+
+impl Inputs {
+    fn new() -> Self {
+        let lights: Vec<(VplKind, LightTrees)> = VplKind::ALL
+            .iter()
+            .map(|&kind| {
+                let vpls = common::random_vpls(TREE_POINTS, Some(kind), kind as u64);
+                (kind, build_light_trees(&vpls))
+            })
+            .collect();
+        let irr = build_irradiance_trees(&common::random_points(TREE_POINTS, 0));
+        let shade = build_irradiance_trees(&common::random_points(TREE_POINTS, 1));
+        let nodes = irr.nodes.len() as u32;
+        assert!(lights.iter().all(|(_, t)| t.nodes.len() as u32 == nodes) && shade.nodes.len() as u32 == nodes);
+        let mut r = Rng::new(common::SEED, common::domain::IDS, 0);
+        let mut ids = || (0..PAIRS).map(|_| r.below(nodes)).collect::<Vec<u32>>();
+        let (l_ids, r_ids, s_ids) = (ids(), ids(), ids());
+        let marble = find_preset("marble").expect("the marble preset");
+        Self {
+            lights,
+            irr,
+            shade,
+            dipole: Dipole::from_preset(marble, 4.0).expect("marble at 4 mm per unit"),
+            l_ids,
+            r_ids,
+            s_ids,
+            g: vec![0.0; PAIRS],
+            cos: vec![0.0; PAIRS],
+            rd: vec![0.0; PAIRS],
+        }
+    }
+
+    fn pair_batch(&mut self, light: usize) {
+        let (kind, t) = &self.lights[light];
+        let (l, r) = (&self.l_ids, &self.r_ids);
+        pair_bounds_batch(*kind, &t.nodes, l, &self.irr.nodes, r, C2, &mut self.g, &mut self.cos);
+    }
+
+    fn pair_scalar(&mut self, light: usize) {
+        let (kind, t) = &self.lights[light];
+        for k in 0..PAIRS {
+            let b = pair_bound(*kind, &t.nodes, self.l_ids[k], &self.irr.nodes, self.r_ids[k], C2);
+            (self.g[k], self.cos[k]) = (b.g, b.cos_recv);
+        }
+    }
+
+    fn rd_batch(&mut self) {
+        let (i, s) = (&self.irr.nodes, &self.shade.nodes);
+        rd_bounds_batch(&self.dipole, i, &self.r_ids, s, &self.s_ids, &mut self.rd);
+    }
+
+    fn rd_scalar(&mut self) {
+        let (i, s) = (&self.irr.nodes, &self.shade.nodes);
+        for k in 0..PAIRS {
+            self.rd[k] = rd_bound(&self.dipole, i, self.r_ids[k], s, self.s_ids[k]);
+        }
+    }
+
+    /// The bits of the output columns, to compare the two forms.
+    fn outputs(&self) -> Vec<u32> {
+        self.g
+            .iter()
+            .chain(&self.cos)
+            .chain(&self.rd)
+            .map(|v| v.to_bits())
+            .collect()
+    }
+}
+
+fn bounds(c: &mut Criterion) {
+    let mut inputs = Inputs::new();
+    for light in 0..inputs.lights.len() {
+        inputs.pair_batch(light);
+        let batch = inputs.outputs();
+        inputs.pair_scalar(light);
+        assert!(
+            batch == inputs.outputs(),
+            "pair bounds of {:?}: batch != scalar",
+            inputs.lights[light].0
+        );
+    }
+    inputs.rd_batch();
+    let batch = inputs.outputs();
+    inputs.rd_scalar();
+    assert!(batch == inputs.outputs(), "rd bounds: batch != scalar");
+
+    let mut g = c.benchmark_group("bounds");
+    g.throughput(Throughput::Elements(PAIRS as u64));
+    // A batch takes 1.4–4.5 ms: flat sampling (linear sampling's 465 batches need up to 2 s),
+    // 30 samples in 1 s are 220+ batches. 8 benches of 0.3 s warm-up, 1 s measurement and
+    // ~0.5 s analysis: the group runs ~15 s (24 s with 0.5 s + 1.5 s).
+    g.sample_size(30).sampling_mode(SamplingMode::Flat);
+    g.warm_up_time(Duration::from_millis(300));
+    g.measurement_time(Duration::from_secs(1));
+    for light in 0..inputs.lights.len() {
+        let name = inputs.lights[light].0.name();
+        g.bench_function(format!("pair/{name}/batch"), |b| {
+            b.iter(|| black_box(&mut inputs).pair_batch(light));
+        });
+        g.bench_function(format!("pair/{name}/scalar"), |b| {
+            b.iter(|| black_box(&mut inputs).pair_scalar(light));
+        });
+    }
+    g.bench_function("rd/batch", |b| b.iter(|| black_box(&mut inputs).rd_batch()));
+    g.bench_function("rd/scalar", |b| b.iter(|| black_box(&mut inputs).rd_scalar()));
+    g.finish();
+}
+
+criterion_group!(benches, bounds);
+criterion_main!(benches);
