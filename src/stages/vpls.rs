@@ -7,8 +7,10 @@
 //! Budget: point, spot and directional lights become one VPL each (N coincident VPLs of
 //! I/N would only multiply the work). With `bounces = 0` the rest of `vpls.count` goes to the
 //! area and environment lights in proportion to their power; otherwise half of it does and
-//! the other half is filled with indirect VPLs from light paths, each path leaving its light
-//! with flux `total power / paths started`.
+//! the other half is filled with indirect VPLs from light paths (all of it when there is no
+//! area or environment light), each path leaving its light with flux
+//! `total power / paths started`. The count is a budget: it is exceeded only when there are
+//! more point, spot and directional lights than `vpls.count`.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -358,10 +360,16 @@ pub fn run(world: &World, bvh: &Bvh) -> (VplTable, VplReport) {
         .iter()
         .any(|o| matches!(world.materials[o.material as usize].kind, MaterialKind::Diffuse { .. }));
     let rest = budget.saturating_sub(singles);
-    let indirect_target = if world.vpls.bounces > 0 && has_diffuse {
-        rest / 2
-    } else {
-        0
+    let sampled_direct = src
+        .emitters
+        .iter()
+        .any(|e| matches!(e, Emitter::Area { .. } | Emitter::Environment { .. }));
+    // Without area or environment lights the direct VPLs are fixed (one per point, spot and
+    // directional light), so the whole rest of the budget goes to indirect light.
+    let indirect_target = match (world.vpls.bounces > 0 && has_diffuse, sampled_direct) {
+        (false, _) => 0,
+        (true, true) => rest / 2,
+        (true, false) => rest,
     };
     let direct_budget = rest - indirect_target;
     let sampled: Vec<f64> = src

@@ -247,7 +247,9 @@ pub struct TripletSettings {
     pub share: bool,
     /// Cache capacity in entries.
     pub cache_capacity: usize,
-    /// Pixels per tile (tiles are bands of whole rows, at least one row).
+    /// Pixels per tile (tiles are bands of whole rows, at least one row). 1024: on the bunny
+    /// (128², ε = 0.02, 2026-12-14) the same time as 4096 (78.6 s vs 77.4 s median) at half the
+    /// peak RSS (1.08 GB vs 2.03 GB), with the image bit for bit the same.
     pub tile_pixels: u32,
     /// Each round pops `max(1, cut size / pop_divisor)` triplets per pixel.
     pub pop_divisor: u32,
@@ -264,7 +266,7 @@ impl Default for TripletSettings {
             split: SplitRule::Diagonal,
             share: true,
             cache_capacity: 1 << 22,
-            tile_pixels: 4096,
+            tile_pixels: 1024,
             pop_divisor: 32,
             dark_floor: 1e-3,
         }
