@@ -239,7 +239,12 @@ pub enum SplitRule {
 pub struct TripletSettings {
     /// Samples per triplet, `n_j`.
     pub samples: u32,
-    /// `σ̂_j = max(sample std, sigma_floor · e_j)` (DESIGN.md §2.3, third policy).
+    /// `σ̂_j = max(sample std, sigma_floor · e_j)` (DESIGN.md §2.3, third policy). 0.2, not
+    /// the prototype's 0.1: measured 2026-12-14 at ε = 0.05 on the slab (16², 2 spp, seeds
+    /// 1–10) the fraction of lit pixels within ε is 0.896 / 0.945 / 0.979 for 0.1 / 0.2 / 0.3,
+    /// with mean signed error −1.3% / −1.0% / −0.7% (4 samples miss a peaked R_d and stop
+    /// early); on the bunny (64², ε = 0.02) 0.2 costs 1.2× the time and 1.35× the rays of 0.1
+    /// for 0.992 instead of 0.966 within ε, and 0.3 costs 2.3× the time.
     pub sigma_floor: f64,
     pub split: SplitRule,
     /// Share (L, I) sample streams across pixels (DESIGN.md §2.5); off gives every pixel
@@ -262,7 +267,7 @@ impl Default for TripletSettings {
     fn default() -> Self {
         Self {
             samples: 4,
-            sigma_floor: 0.1,
+            sigma_floor: 0.2,
             split: SplitRule::Diagonal,
             share: true,
             cache_capacity: 1 << 22,
