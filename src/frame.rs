@@ -399,6 +399,14 @@ fn render_triplet(
             check(true, "shading trees", tile.trees.validate(&tile.shading, &tile.weight))?;
         }
         loop {
+            // Reclaim dead rows once they are the majority: the table stays within twice the
+            // live cut, and compaction costs O(rows) at most every other doubling.
+            if tile.triplets.dead_count > 4096 && 2 * tile.triplets.dead_count > tile.triplets.len() {
+                prof.stage("compact", tile.triplets.len(), || {
+                    tile.triplets.compact(&mut tile.cuts);
+                    ((), tile.triplets.len())
+                });
+            }
             let new = prof.stage("heap", tile.cuts.len(), || {
                 let r = stages::heap::run(world, settings, &lights, &irr_trees, &mut tile, c2);
                 let n = r.len();

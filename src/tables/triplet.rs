@@ -39,9 +39,12 @@ pub struct TripletTable {
     pub est: Vec<[f64; 3]>,
     /// `σ̂_j²` on luminance.
     pub var: Vec<f64>,
-    /// Rows of split parents, reused for new triplets: the table holds the live cut, not its
-    /// history (the history was 2–3× the cut and dominated a tile's memory).
-    pub free: Vec<u32>,
+    /// Rows whose triplet left its cut (split parents, exact and dropped triplets). New
+    /// triplets are appended, so the rows a round writes and reads are contiguous; `compact`
+    /// reclaims the dead rows. (Reusing dead rows in place kept the table small but scattered
+    /// every round's rows over it.)
+    pub dead: Vec<bool>,
+    pub dead_count: usize,
     /// Triplets created over the table's life.
     pub created: u64,
 }
@@ -57,33 +60,73 @@ impl TripletTable {
         self.pixel.is_empty()
     }
 
-    /// Frees a row whose triplet left its cut (a split parent, a dropped or exact triplet).
+    /// Marks a row whose triplet left its cut (a split parent, a dropped or exact triplet).
     pub fn release(&mut self, id: u32) {
-        self.free.push(id);
+        debug_assert!(!self.dead[id as usize], "triplet {id} released twice");
+        self.dead[id as usize] = true;
+        self.dead_count += 1;
     }
 
-    /// Adds a triplet with its bound fields zeroed (the bounds stage fills them), in a freed
-    /// row if there is one.
+    /// Drops the dead rows and renumbers the live ones in order, rewriting the ids in the
+    /// pixels' heaps. A heap rebuilt from its own (valid) array is left as it was — heapify
+    /// swaps only where a child is larger — so pops and sums are unchanged, bit for bit.
+    pub fn compact(&mut self, cuts: &mut [PixelCut]) {
+        let n = self.len();
+        let mut remap = vec![u32::MAX; n];
+        let mut next = 0usize;
+        for j in 0..n {
+            if self.dead[j] {
+                continue;
+            }
+            remap[j] = next as u32;
+            if next != j {
+                self.pixel[next] = self.pixel[j];
+                self.kind[next] = self.kind[j];
+                self.l[next] = self.l[j];
+                self.i[next] = self.i[j];
+                self.s[next] = self.s[j];
+                self.s_root[next] = self.s_root[j];
+                self.object[next] = self.object[j];
+                self.weight[next] = self.weight[j];
+                self.bound[next] = self.bound[j];
+                self.e[next] = self.e[j];
+                self.exact[next] = self.exact[j];
+                self.est[next] = self.est[j];
+                self.var[next] = self.var[j];
+            }
+            next += 1;
+        }
+        self.pixel.truncate(next);
+        self.kind.truncate(next);
+        self.l.truncate(next);
+        self.i.truncate(next);
+        self.s.truncate(next);
+        self.s_root.truncate(next);
+        self.object.truncate(next);
+        self.weight.truncate(next);
+        self.bound.truncate(next);
+        self.e.truncate(next);
+        self.exact.truncate(next);
+        self.est.truncate(next);
+        self.var.truncate(next);
+        self.dead.clear();
+        self.dead.resize(next, false);
+        self.dead_count = 0;
+        for cut in cuts {
+            let mut entries = std::mem::take(&mut cut.heap).into_vec();
+            for entry in &mut entries {
+                entry.id = remap[entry.id as usize];
+                debug_assert!(entry.id != u32::MAX, "a heap entry pointed at a dead triplet");
+            }
+            cut.heap = BinaryHeap::from(entries);
+        }
+    }
+
+    /// Appends a triplet with its bound fields zeroed (the bounds stage fills them).
     #[allow(clippy::too_many_arguments)]
     pub fn push(&mut self, pixel: u32, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
         self.created += 1;
-        if let Some(id) = self.free.pop() {
-            let j = id as usize;
-            self.pixel[j] = pixel;
-            self.kind[j] = kind;
-            self.l[j] = l;
-            self.i[j] = i;
-            self.s[j] = s;
-            self.s_root[j] = s_root;
-            self.object[j] = object;
-            self.weight[j] = 0.0;
-            self.bound[j] = 0.0;
-            self.e[j] = 0.0;
-            self.exact[j] = false;
-            self.est[j] = [0.0; 3];
-            self.var[j] = 0.0;
-            return id;
-        }
+        self.dead.push(false);
         let id = self.len() as u32;
         self.pixel.push(pixel);
         self.kind.push(kind);
@@ -372,5 +415,53 @@ impl Tile {
     pub fn shading_rows(&self, n: u32) -> impl Iterator<Item = u32> + '_ {
         let (b, e) = (self.trees.nodes.begin[n as usize], self.trees.nodes.end[n as usize]);
         (b..e).map(move |j| self.trees.order[j as usize])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triplet_compact_keeps_heap_order_and_row_data() {
+        let mut t = TripletTable::default();
+        let mut cut = PixelCut::default();
+        let mut r = crate::rng::Rng::new(9, 0, 0);
+        for j in 0..200u32 {
+            let id = t.push(0, VplKind::Surface, j, j + 1, j % 7, 0, 0);
+            t.e[id as usize] = r.next_f64();
+            t.est[id as usize] = [f64::from(j); 3];
+            // Every third row dies; the rest go into the heap.
+            if j % 3 == 0 {
+                t.release(id);
+            } else {
+                cut.heap
+                    .push(CutEntry::new(t.e[id as usize], j, j + 1, j % 7, VplKind::Surface, id));
+            }
+        }
+        let before: Vec<(u64, u32, [f64; 3])> = cut
+            .heap
+            .iter()
+            .map(|c| (c.e.to_bits(), c.tie, t.est[c.id as usize]))
+            .collect();
+        let mut cuts = [cut];
+        t.compact(&mut cuts);
+        assert_eq!(t.len(), 200 - 67);
+        assert_eq!(t.dead_count, 0);
+        let after: Vec<(u64, u32, [f64; 3])> = cuts[0]
+            .heap
+            .iter()
+            .map(|c| (c.e.to_bits(), c.tie, t.est[c.id as usize]))
+            .collect();
+        // Same entries in the same internal order, each still pointing at its own row's data.
+        assert_eq!(before, after);
+        assert!(t.validate().is_ok());
+    }
+
+    #[test]
+    fn triplet_compact_of_empty_table_is_empty() {
+        let mut t = TripletTable::default();
+        t.compact(&mut []);
+        assert!(t.is_empty());
     }
 }
