@@ -216,26 +216,47 @@ pub fn run(
         })
         .collect();
     let mut out = Requests::default();
+    // Rows of one key share a slot of the round's values. The keys are split into two shards
+    // by one bit of their hash, each deduplicated by its own thread (the serial version was
+    // the stage's largest cost); a key's slot is its shard's index, the second shard's after
+    // the first's. Which slot a key gets does not matter: its value is a function of the key.
+    let hasher = std::hash::BuildHasherDefault::<WordHasher>::default();
+    let shard_of = |k: &SampleKey| (hasher.hash_one(k) >> 40) & 1;
     let rows_total: usize = chunks.iter().map(|r| r.s.len()).sum();
-    let mut round: WordMap<SampleKey, u32> = WordMap::default();
-    round.reserve(rows_total / 4);
-    let mut uniq: Vec<SampleKey> = Vec::new();
+    let dedup = |shard: u64| {
+        let mut round: WordMap<SampleKey, u32> = WordMap::default();
+        round.reserve(rows_total / 8);
+        let mut uniq: Vec<SampleKey> = Vec::new();
+        let mut slots: Vec<u32> = Vec::new();
+        for r in &chunks {
+            for key in r.key.iter().flatten() {
+                if shard_of(key) == shard {
+                    slots.push(*round.entry(*key).or_insert_with(|| {
+                        uniq.push(*key);
+                        uniq.len() as u32 - 1
+                    }));
+                }
+            }
+        }
+        (uniq, slots)
+    };
+    let ((mut uniq, slots0), (uniq1, slots1)) = rayon::join(|| dedup(0), || dedup(1));
+    let base1 = uniq.len() as u32;
+    uniq.extend(uniq1);
+    let (mut next0, mut next1) = (slots0.into_iter(), slots1.into_iter());
     let mut ids = new.iter();
-    for r in chunks {
+    for r in &chunks {
         let ray_base = out.diffuse_rays.len() as u32;
         let mut q = 0usize;
         for &end in &r.end {
             let j = *ids.next().expect("one row range per new triplet");
             let begin = out.samples.len() as u32;
             while q < end as usize {
-                // Rows of one key share a slot of the round's values; the cache is asked
-                // once per key, below.
-                let value = match r.key[q] {
+                // The cache is asked once per distinct key, below.
+                let value = match &r.key[q] {
                     None => u32::MAX,
-                    Some(key) => *round.entry(key).or_insert_with(|| {
-                        uniq.push(key);
-                        uniq.len() as u32 - 1
-                    }),
+                    Some(key) if shard_of(key) == 0 => next0.next().expect("a slot per shard-0 row"),
+                    Some(_) => base1 + next1.next().expect("a slot per shard-1 row"),
                 };
                 let sm = &mut out.samples;
                 sm.triplet.push(j);
