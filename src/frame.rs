@@ -353,13 +353,6 @@ fn render_triplet(
     };
     let mut cache = PairCache::new(settings.cache_capacity);
     let width = world.render.width;
-    let in_window = bands
-        .iter()
-        .filter(|(first, count)| {
-            let (y0, y1) = (first / width, (first + count) / width);
-            y1 > window.y0 && y0 < window.y1
-        })
-        .count();
     let bar = progress_bar(opts.progress, window.pixels(), "triplet");
     let mut cut_total = 0u64;
     for &(first, count) in bands {
@@ -512,7 +505,6 @@ fn render_triplet(
         bar.inc(window.pixels().min(u64::from(count)));
     }
     bar.finish_and_clear();
-    let _ = in_window;
     report.mean_cut = cut_total as f64 / window.pixels().max(1) as f64;
     report.cache_entries_peak = cache.peak;
     report.cache_hits = cache.hits;

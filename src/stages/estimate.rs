@@ -5,11 +5,13 @@
 //! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)`; `σ̂_j = max(sample std of the mean,
 //! sigma_floor · e_j)` — never the sample variance alone, which lets a pixel whose few samples
 //! all missed stop black. Exactly summed triplets have σ = 0. A pixel's `Î_p` and `Σ σ̂_j²`
-//! are summed anew from its cut every round (never updated by subtracting parents), and it is
-//! done when `z_{(1+α)/2} sqrt(Σ σ̂_j²) ≤ max(ε Î_p, floor)` or its heap is empty.
+//! are kept running (children added here, popped parents taken out by `heap`) only to say
+//! when to look; they are summed anew from the cut every `RESUM_ROUNDS` rounds and before a
+//! stop is accepted, which is when `z_{(1+α)/2} sqrt(Σ σ̂_j²) ≤ max(ε Î_p, floor)` or the heap
+//! is empty.
 //!
-//! Reads: the samples, the cache, the diffuse visibility, the trees. Writes: the triplets'
-//! `est` and `var`, the pixels' cuts.
+//! Reads: the samples, the round's (k, i, H) values, the diffuse visibility, the trees.
+//! Writes: the triplets' `est` and `var`, the pixels' cuts.
 
 use rayon::prelude::*;
 

@@ -52,19 +52,18 @@ struct Rows {
     ray: Vec<u32>,
 }
 
+/// A random stream keyed by the seed, a domain and some ids.
+#[inline]
+fn keyed_stream(seed: u64, domain: u64, ids: [u32; 5]) -> Rng {
+    let [a, b, c, d, e] = ids.map(u64::from);
+    Rng::from_key(hash_key(&[seed, domain, a, b, c, d, e]))
+}
+
 /// The pixel's own random stream for sample `m` of triplet (L, I, t).
 #[inline]
 #[must_use]
 pub fn pixel_stream(seed: u64, pixel: u32, l: u32, i: u32, t: u32, m: u32) -> Rng {
-    Rng::from_key(hash_key(&[
-        seed,
-        domain::TRIPLET,
-        u64::from(pixel),
-        u64::from(l),
-        u64::from(i),
-        u64::from(t),
-        u64::from(m),
-    ]))
+    keyed_stream(seed, domain::TRIPLET, [pixel, l, i, t, m])
 }
 
 /// The shared stream of sample `m` of stream `t` of the pair (L, I) (`pixel` = `u32::MAX`
@@ -73,15 +72,7 @@ pub fn pixel_stream(seed: u64, pixel: u32, l: u32, i: u32, t: u32, m: u32) -> Rn
 #[must_use]
 pub fn pair_stream(seed: u64, key: &SampleKey) -> Rng {
     match *key {
-        SampleKey::Stream { l, i, t, m, pixel } => Rng::from_key(hash_key(&[
-            seed,
-            domain::PAIR_STREAM,
-            u64::from(l),
-            u64::from(i),
-            u64::from(t),
-            u64::from(m),
-            u64::from(pixel),
-        ])),
+        SampleKey::Stream { l, i, t, m, pixel } => keyed_stream(seed, domain::PAIR_STREAM, [l, i, t, m, pixel]),
         SampleKey::Exact { k, i } => Rng::new(seed, domain::PAIR_STREAM, u64::from(k) << 32 | u64::from(i)),
     }
 }
