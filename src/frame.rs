@@ -21,7 +21,8 @@ use crate::tables::bvh::Bvh;
 use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Window};
 use crate::tables::shading::{ShadingKind, ShadingTable, VisiblePoints};
-use crate::tables::triplet::{PixelCut, SplitRule, Tile, TripletSettings, TripletTable};
+use crate::tables::tree::{IrradianceTrees, LightTrees};
+use crate::tables::triplet::{Pass, PixelCut, SplitRule, Tile, TripletSettings, TripletTable};
 
 /// How to run a frame.
 #[derive(Debug, Clone, Default)]
@@ -351,6 +352,16 @@ fn render_triplet(
         cache_capacity: settings.cache_capacity,
         ..TripletReport::default()
     };
+    let round = Round {
+        world,
+        settings,
+        prof,
+        bvh,
+        lights: &lights,
+        irr_trees: &irr_trees,
+        c2,
+        stop,
+    };
     let mut cache = PairCache::new(settings.cache_capacity);
     let width = world.render.width;
     let bar = progress_bar(opts.progress, window.pixels(), "triplet");
@@ -414,46 +425,15 @@ fn render_triplet(
                 stages::bounds::run(world, settings, &lights, &irr_trees, &mut tile, &new, c2);
                 ((), new.len())
             });
-            let req = prof.stage("samples", new.len(), || {
-                let r = stages::samples::run(world, settings, bvh, &lights, &irr_trees, &tile, &new, &mut cache, c2);
-                let n = r.samples.len();
-                (r, n)
-            });
-            let vis = prof.stage("visibility", req.missing.len() + req.diffuse_rays.len(), || {
-                let v = stages::visibility::run(world, bvh, &lights, &irr_trees, &req.missing, &req.diffuse_rays, c2);
-                let n = v.rays as usize;
-                (v, n)
-            });
-            report.samples += req.samples.len() as u64;
-            report.shadow_rays += vis.rays;
-            let mut req = req;
-            prof.stage("cache", req.missing.len(), || {
-                for ((key, slot), value) in req.missing.iter().zip(&vis.values) {
-                    cache.insert(*key, *value);
-                    req.values[*slot as usize] = *value;
-                }
-                ((), cache.len())
-            });
-            prof.stage("estimate", new.len(), || {
-                stages::estimate::run(
-                    world,
-                    settings,
-                    &lights,
-                    &irr_trees,
-                    &mut tile,
-                    &new,
-                    &req.samples,
-                    &req.values,
-                    &vis.diffuse,
-                    c2,
-                    &stop,
-                );
-                ((), new.len())
-            });
-            prof.stage("cache", cache.len(), || {
-                cache.evict();
-                ((), cache.len())
-            });
+            round.sample_and_estimate(&mut tile, &mut cache, &mut report, &new, Pass::Refine);
+        }
+        if settings.final_samples > 0 {
+            // Every triplet left in a cut is estimated anew from samples drawn after the cut
+            // was fixed (the stage order of a round, without the heap).
+            let ids: Vec<u32> = tile.cuts.iter().flat_map(|c| c.heap.iter().map(|e| e.id)).collect();
+            if !ids.is_empty() {
+                round.sample_and_estimate(&mut tile, &mut cache, &mut report, &ids, Pass::Final);
+            }
         }
         if opts.validate {
             check(true, "triplets", tile.triplets.validate())?;
@@ -512,6 +492,74 @@ fn render_triplet(
     report.cache_evictions = cache.evictions;
     report.cache_hit_rate = cache.hits as f64 / (cache.hits + cache.misses).max(1) as f64;
     Ok(report)
+}
+
+/// What every sampling round of a frame reads.
+struct Round<'a> {
+    world: &'a World,
+    settings: &'a TripletSettings,
+    prof: &'a Profiler,
+    bvh: &'a Bvh,
+    lights: &'a LightTrees,
+    irr_trees: &'a IrradianceTrees,
+    c2: f32,
+    stop: stages::estimate::StopRule,
+}
+
+impl Round<'_> {
+    /// Samples, visibility, cache and estimate for triplets `new` of `tile`.
+    fn sample_and_estimate(
+        &self,
+        tile: &mut Tile,
+        cache: &mut PairCache,
+        report: &mut TripletReport,
+        new: &[u32],
+        pass: Pass,
+    ) {
+        let (world, settings, prof, bvh, c2) = (self.world, self.settings, self.prof, self.bvh, self.c2);
+        let (lights, irr_trees) = (self.lights, self.irr_trees);
+        let req = prof.stage("samples", new.len(), || {
+            let r = stages::samples::run(world, settings, bvh, lights, irr_trees, tile, new, cache, c2, pass);
+            let n = r.samples.len();
+            (r, n)
+        });
+        let vis = prof.stage("visibility", req.missing.len() + req.diffuse_rays.len(), || {
+            let v = stages::visibility::run(world, bvh, lights, irr_trees, &req.missing, &req.diffuse_rays, c2);
+            let n = v.rays as usize;
+            (v, n)
+        });
+        report.samples += req.samples.len() as u64;
+        report.shadow_rays += vis.rays;
+        let mut req = req;
+        prof.stage("cache", req.missing.len(), || {
+            for ((key, slot), value) in req.missing.iter().zip(&vis.values) {
+                cache.insert(*key, *value);
+                req.values[*slot as usize] = *value;
+            }
+            ((), cache.len())
+        });
+        prof.stage("estimate", new.len(), || {
+            stages::estimate::run(
+                world,
+                settings,
+                lights,
+                irr_trees,
+                tile,
+                new,
+                &req.samples,
+                &req.values,
+                &vis.diffuse,
+                c2,
+                &self.stop,
+                pass,
+            );
+            ((), new.len())
+        });
+        prof.stage("cache", cache.len(), || {
+            cache.evict();
+            ((), cache.len())
+        });
+    }
 }
 
 /// The stats as pretty-printed JSON.

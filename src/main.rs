@@ -139,6 +139,10 @@ struct TripletArgs {
     /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale.
     #[arg(long, default_value_t = TripletSettings::default().dark_floor)]
     dark_floor: f64,
+    /// Fresh samples per triplet for the final estimate of each pixel's fixed cut (0: keep
+    /// the refinement's estimates, which optional stopping biases low).
+    #[arg(long, default_value_t = TripletSettings::default().final_samples)]
+    final_samples: u32,
 }
 
 impl TripletArgs {
@@ -152,6 +156,12 @@ impl TripletArgs {
                 )));
             }
         };
+        if self.final_samples > 1 << 16 {
+            return Err(Error::usage(format!(
+                "--final-samples {}: must be in [0, 65536]",
+                self.final_samples
+            )));
+        }
         if self.samples == 0 || self.samples > 1 << 16 {
             return Err(Error::usage(format!(
                 "--samples {}: must be in [1, 65536]",
@@ -182,6 +192,7 @@ impl TripletArgs {
             tile_pixels: self.tile_pixels,
             pop_divisor: self.pop_divisor,
             dark_floor: self.dark_floor,
+            final_samples: self.final_samples,
         })
     }
 }

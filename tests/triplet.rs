@@ -354,6 +354,29 @@ fn triplet_at_epsilon_0_05_has_90_percent_of_lit_pixels_within_epsilon() {
     assert!(frac >= 0.90, "pooled: {ok}/{lit} = {frac:.3} < 0.90 within ε");
 }
 
+/// The final re-sampling pass (`final_samples`) draws fresh samples for the fixed cut: the cut
+/// itself (its size per pixel) must not change, the estimates must (new samples), more shadow
+/// rays are traced, and the image still meets the calibration of the test above. Bunny 16² at
+/// 4 spp, seed 1: measured 0.988 within ε = 0.05 over 3 seeds; 0.90 as above.
+#[test]
+fn triplet_final_resampling_keeps_the_cut_and_stays_within_epsilon() {
+    let world = load("bunny", SMALL_SPP4, 0.05, 1);
+    let plain = render_with(&world, TripletSettings::default());
+    let fresh = render_with(
+        &world,
+        TripletSettings {
+            final_samples: 4,
+            ..TripletSettings::default()
+        },
+    );
+    let r = reference_of(&world);
+    assert_eq!(plain.film.cut, fresh.film.cut, "the final pass must not change any cut");
+    assert_ne!(plain.film.rgb, fresh.film.rgb, "fresh samples must give new estimates");
+    assert!(fresh.stats.counts.shadow_rays > plain.stats.counts.shadow_rays);
+    let (o, l) = within_epsilon(&fresh.film.rgb, &r.film.rgb, 0.05);
+    assert!(o as f64 >= 0.90 * l as f64, "final pass: {o}/{l} within ε = 0.05");
+}
+
 /// The same calibration on the third shipped scene, the skim-milk slab under one directional
 /// VPL (16×16, 2 spp, 16,384 irradiance points before culling, ~1,260 kept). All its pixels see
 /// the same few (L, I) pairs, so sharing makes one image's errors nearly one draw (per-seed

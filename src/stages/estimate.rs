@@ -20,7 +20,7 @@ use crate::physics::{luminance, luminance_f64};
 use crate::scene::{MaterialKind, World};
 use crate::tables::cache::SampleValue;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
-use crate::tables::triplet::{CutEntry, NO_NODE, SampleTable, Tile, TripletSettings};
+use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, SampleTable, Tile, TripletSettings, TripletTable};
 
 /// The stopping rule's constants.
 #[derive(Debug, Clone, Copy)]
@@ -46,6 +46,7 @@ pub fn run(
     diffuse_vis: &[u8],
     c2: f32,
     stop: &StopRule,
+    pass: Pass,
 ) {
     let tile_ref = &*tile;
     let t = &tile_ref.triplets;
@@ -129,6 +130,16 @@ pub fn run(
         tile.triplets.est[j] = est;
         tile.triplets.var[j] = var;
     }
+    if pass == Pass::Final {
+        // The cut stays as it is; its sums are made anew from the fresh estimates.
+        let triplets = &tile.triplets;
+        tile.cuts.par_iter_mut().for_each(|cut| {
+            let (lum, var) = cut_sums(cut, triplets);
+            cut.lum = lum;
+            cut.var = var;
+        });
+        return;
+    }
     // Into the cuts, in triplet order; the running sums gain the children (the heap stage
     // took the popped parents out).
     for &j in new {
@@ -162,13 +173,7 @@ pub fn run(
         cut.since_exact += 1;
         let passes = |lum: f64, var: f64| stop.z * var.max(0.0).sqrt() <= (stop.epsilon * lum).max(stop.floor);
         if cut.heap.is_empty() || passes(cut.lum, cut.var) || cut.var < 0.0 || cut.since_exact >= RESUM_ROUNDS {
-            let mut lum = luminance_f64(cut.exact_sum);
-            let mut var = 0.0;
-            for entry in cut.heap.iter() {
-                let j = entry.id as usize;
-                lum += luminance_f64(triplets.est[j]);
-                var += triplets.var[j];
-            }
+            let (lum, var) = cut_sums(cut, triplets);
             cut.lum = lum;
             cut.var = var;
             cut.since_exact = 0;
@@ -177,6 +182,18 @@ pub fn run(
             }
         }
     });
+}
+
+/// A pixel's luminance and variance summed anew from its cut, in heap order.
+fn cut_sums(cut: &PixelCut, triplets: &TripletTable) -> (f64, f64) {
+    let mut lum = luminance_f64(cut.exact_sum);
+    let mut var = 0.0;
+    for entry in cut.heap.iter() {
+        let j = entry.id as usize;
+        lum += luminance_f64(triplets.est[j]);
+        var += triplets.var[j];
+    }
+    (lum, var)
 }
 
 /// Rounds between sums made anew from a pixel's cut.

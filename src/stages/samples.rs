@@ -23,7 +23,7 @@ use std::hash::BuildHasher;
 
 use crate::tables::cache::{PairCache, SampleKey, SampleValue, WordHasher, WordMap};
 use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
-use crate::tables::triplet::{NO_NODE, SampleTable, Tile, TripletSettings};
+use crate::tables::triplet::{NO_NODE, Pass, SampleTable, Tile, TripletSettings};
 
 /// What the stage produced.
 #[derive(Debug, Default)]
@@ -88,6 +88,7 @@ fn triplet_rows(
     tile: &Tile,
     j: usize,
     c2: f32,
+    pass: Pass,
     out: &mut Rows,
 ) {
     let t = &tile.triplets;
@@ -96,7 +97,11 @@ fn triplet_rows(
         return;
     }
     let seed = world.render.seed;
-    let n = settings.samples;
+    // The final pass draws samples n.. of the same streams: independent of the refinement's.
+    let (m0, n) = match pass {
+        Pass::Refine => (0, settings.samples),
+        Pass::Final => (settings.samples, settings.final_samples),
+    };
     let pixel = tile.shading.first_pixel + t.pixel[j];
     let (l, i, s, tt) = (t.l[j], t.i[j], t.s[j], t.stream(j));
     let (ln, inodes) = (&lights.nodes, &irr.nodes);
@@ -125,7 +130,7 @@ fn triplet_rows(
             }
         } else {
             let shared_pixel = if settings.share { u32::MAX } else { pixel };
-            for m in 0..n {
+            for m in m0..m0 + n {
                 let key = SampleKey::Stream {
                     l,
                     i,
@@ -169,7 +174,7 @@ fn triplet_rows(
                 }
             }
         } else {
-            for m in 0..n {
+            for m in m0..m0 + n {
                 let mut rng = pixel_stream(seed, pixel, l, NO_NODE, tt, m);
                 let k = sample_in_range(&lights.prefix, lb, le, rng.next_f64());
                 let row = tile.sample_shading(s, rng.next_f64());
@@ -193,6 +198,7 @@ pub fn run(
     new: &[u32],
     cache: &mut PairCache,
     c2: f32,
+    pass: Pass,
 ) -> Requests {
     // Chunks of 512 triplets: one allocation set per chunk, enough work per rayon task.
     const CHUNK: usize = 512;
@@ -201,7 +207,7 @@ pub fn run(
         .map(|ids| {
             let mut rows = Rows::default();
             for &j in ids {
-                triplet_rows(world, settings, bvh, lights, irr, tile, j as usize, c2, &mut rows);
+                triplet_rows(world, settings, bvh, lights, irr, tile, j as usize, c2, pass, &mut rows);
             }
             rows
         })

@@ -277,6 +277,14 @@ pub enum SplitRule {
     ChildBound,
 }
 
+/// Which samples a round draws: the refinement's (samples `0..n` of each stream) or the
+/// final estimate's (the next `final_samples`, drawn once a pixel's cut is fixed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pass {
+    Refine,
+    Final,
+}
+
 /// Settings of the triplet method that are not scene keys.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TripletSettings {
@@ -304,6 +312,20 @@ pub struct TripletSettings {
     /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale
     /// (DESIGN.md §2.4 "an absolute floor for dark pixels").
     pub dark_floor: f64,
+    /// Fresh samples per triplet drawn for the final estimate once a pixel's cut is final
+    /// (0: keep the refinement's estimates). The refinement stops when its own samples say
+    /// the interval is tight, so those samples are biased toward a tight, low estimate
+    /// (optional stopping, DESIGN.md §2.4); samples drawn after the cut is fixed are
+    /// independent of that choice, so the final estimate is unbiased for the cut.
+    ///
+    /// Off by default: measured 2026-12-14 (2-core Xeon VM, `tests/triplet.rs` sizes; slab
+    /// 16² 2 spp seeds 1–12, bunny 16² 4 spp and Cornell 20² 1 spp seeds 1–3, σ floor 0.2) it
+    /// takes the bunny's mean signed error from +0.036 ε to +0.009 ε (ε = 0.05) and +0.036 ε
+    /// to −0.002 ε (ε = 0.02), but costs 1.2–1.6× the shadow rays and up to 2× the time,
+    /// while the fraction within ε is ≥ 0.977 either way (0.980 → 0.988 bunny, 0.982 → 0.980
+    /// slab at ε = 0.05). At σ floor 0.1 it lifts the slab from 0.912 to 0.937, still below
+    /// the 0.2 floor without it at a similar cost.
+    pub final_samples: u32,
 }
 
 impl Default for TripletSettings {
@@ -317,6 +339,7 @@ impl Default for TripletSettings {
             tile_pixels: 1024,
             pop_divisor: 32,
             dark_floor: 1e-3,
+            final_samples: 0,
         }
     }
 }
