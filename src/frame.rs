@@ -85,6 +85,11 @@ pub struct StageRow {
     pub name: &'static str,
     #[serde(flatten)]
     pub stats: StageStats,
+    /// Mean wall time of one call, seconds.
+    pub mean_seconds: f64,
+    /// The stage's share of the frame's wall time (stages may nest, e.g. `trees` within a
+    /// tile, so shares need not sum to 1).
+    pub share: f64,
 }
 
 /// A rendered frame.
@@ -266,7 +271,12 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         stages: prof
             .stages()
             .into_iter()
-            .map(|(name, stats)| StageRow { name, stats })
+            .map(|(name, stats)| StageRow {
+                name,
+                mean_seconds: stats.seconds / stats.calls.max(1) as f64,
+                share: if seconds > 0.0 { stats.seconds / seconds } else { 0.0 },
+                stats,
+            })
             .collect(),
         seconds,
     };

@@ -99,6 +99,10 @@ struct RenderArgs {
     /// Write counts, culling figures and per-stage times as JSON here.
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Write one span per stage call in the Chrome trace-event format here (open it in
+    /// Perfetto or chrome://tracing).
+    #[arg(long)]
+    trace: Option<PathBuf>,
     /// Render only the window X0,Y0,X1,Y1 (pixels, half-open); the rest of the image stays 0.
     #[arg(long, value_parser = parse_crop)]
     crop: Option<tricut::tables::film::Window>,
@@ -253,6 +257,9 @@ fn render(args: &RenderArgs) -> Result<()> {
     if let Some(p) = &args.stats {
         check_output_path(p, "--stats")?;
     }
+    if let Some(p) = &args.trace {
+        check_output_path(p, "--trace")?;
+    }
     if let Some(e) = args.exposure
         && !(e.is_finite() && e > 0.0)
     {
@@ -281,6 +288,14 @@ fn render(args: &RenderArgs) -> Result<()> {
     tricut::stages::film::run(&frame.film, &outputs, &mut staged)?;
     if let Some(p) = &args.stats {
         let text = frame::stats_json(&frame.stats).map_err(|e| Error::io(p, e))?;
+        staged.stage(p, |tmp| {
+            std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e))
+        })?;
+    }
+    if let Some(p) = &args.trace {
+        let text = frame
+            .profiler
+            .trace_json(&format!("tricut render {}", args.scene.display()));
         staged.stage(p, |tmp| {
             std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e))
         })?;

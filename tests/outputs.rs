@@ -140,6 +140,14 @@ fn stats_json_is_valid_and_has_the_documented_keys() {
         assert!(names.contains(&stage), "no {stage} stage in {names:?}");
     }
     assert!(stages.iter().all(|s| s["seconds"].as_f64().is_some_and(|t| t >= 0.0)));
+    for s in stages {
+        let (calls, total) = (s["calls"].as_u64().unwrap(), s["seconds"].as_f64().unwrap());
+        let mean = s["mean_seconds"].as_f64().expect("mean_seconds");
+        assert!((mean * calls as f64 - total).abs() <= 1e-9 * total.max(1.0), "{s}");
+        let share = s["share"].as_f64().expect("share");
+        assert!((0.0..=1.0 + 1e-9).contains(&share), "{s}");
+        assert!(s["rows_in"].is_u64() && s["rows_out"].is_u64(), "{s}");
+    }
 
     let objects = v["irradiance"]["objects"].as_array().expect("irradiance.objects[]");
     assert_eq!(objects.len(), 1, "the bunny is the one translucent object");
@@ -150,6 +158,53 @@ fn stats_json_is_valid_and_has_the_documented_keys() {
     assert!(
         tail.iter()
             .all(|t| t.as_f64().is_some_and(|t| t >= 0.0 && t.is_finite()))
+    );
+}
+
+/// `--trace` writes Chrome trace events: one complete (`"X"`) event per stage call, so the
+/// events of each name are as many as the calls `--stats` counts for that stage.
+#[test]
+fn trace_json_has_one_span_per_stage_call() {
+    let dir = TempDir::new("trace");
+    let (stats_path, trace_path) = (dir.join("stats.json"), dir.join("trace.json"));
+    // The triplet method: many calls of each per-round stage, not one.
+    let mut args = render_args(
+        &scene_path("cornell"),
+        &dir,
+        &[
+            "--stats".into(),
+            stats_path.clone().into(),
+            "--trace".into(),
+            trace_path.clone().into(),
+        ],
+    );
+    let method = args
+        .iter()
+        .position(|a| a == "reference")
+        .expect("small args name the method");
+    args[method] = "triplet".into();
+    let out = run_tricut(args);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let stats: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats_path).unwrap()).unwrap();
+    let trace: serde_json::Value = serde_json::from_slice(&std::fs::read(&trace_path).unwrap()).expect("valid JSON");
+    let events = trace["traceEvents"].as_array().expect("traceEvents[]");
+    assert!(
+        stats["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|s| s["name"] == "estimate" && s["calls"].as_u64() > Some(1))
+    );
+    for s in stats["stages"].as_array().unwrap() {
+        let name = s["name"].as_str().unwrap();
+        let spans = events.iter().filter(|e| e["ph"] == "X" && e["name"] == name).count();
+        assert_eq!(spans as u64, s["calls"].as_u64().unwrap(), "stage {name}");
+    }
+    assert!(
+        events
+            .iter()
+            .filter(|e| e["ph"] == "X")
+            .all(|e| e["ts"].as_f64().is_some() && e["dur"].as_f64().is_some_and(|d| d >= 0.0))
     );
 }
 
