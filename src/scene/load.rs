@@ -24,6 +24,7 @@
 //! is allocated for it, so a typo such as `count = 4000000000` is a message, not an
 //! out-of-memory abort hours into a render.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::fmt::{self, Display};
 use std::path::{Path, PathBuf};
@@ -86,7 +87,9 @@ pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<World> {
     }
     let text =
         std::fs::read_to_string(path).map_err(|e| Error::io(path, format!("cannot read the scene file: {e}")))?;
-    load_scene_str(&text, path, overrides)
+    let mut world = load_scene_str(&text, path, overrides)?;
+    world.inputs.insert(0, path.to_path_buf());
+    Ok(world)
 }
 
 /// Loads scene text as if it were the file `path`: mesh and map paths are relative to
@@ -109,6 +112,7 @@ pub fn load_scene_str(text: &str, path: &Path, overrides: &Overrides) -> Result<
         path,
         dir: path.parent().unwrap_or(Path::new("")).to_path_buf(),
         warnings: Vec::new(),
+        inputs: RefCell::new(Vec::new()),
     }
     .load(&file, overrides)
 }
@@ -163,6 +167,8 @@ struct Loader<'a> {
     path: &'a Path,
     dir: PathBuf,
     warnings: Vec<String>,
+    /// Every mesh and map file opened, in order (a `RefCell` because the readers take `&self`).
+    inputs: RefCell<Vec<PathBuf>>,
 }
 
 impl Loader<'_> {
@@ -414,6 +420,7 @@ impl Loader<'_> {
             bounds_min,
             bounds_max,
             warnings: self.warnings,
+            inputs: self.inputs.into_inner(),
         };
         debug_assert!(world.tris.validate().is_ok(), "{:?}", world.tris.validate());
         Ok(world)
@@ -743,6 +750,7 @@ impl Loader<'_> {
                 return Err(self.err(At::Key(&item), "empty path"));
             }
             let full = self.dir.join(obj);
+            self.inputs.borrow_mut().push(full.clone());
             return mesh::read_obj(&full).map_err(|e| self.err(At::Key(&item), e.message));
         }
         if let Some(q) = &s.quad {
@@ -861,6 +869,7 @@ impl Loader<'_> {
             (_, Some(map)) => {
                 let item = format!("{label}: map");
                 let full = self.dir.join(map);
+                self.inputs.borrow_mut().push(full.clone());
                 let img = crate::output::exr::read_exr(&full).map_err(|e| self.err(At::Key(&item), e.message))?;
                 if img.width == 0 || img.height == 0 || img.width.checked_mul(img.height) != Some(img.rgb.len()) {
                     return Err(self.err(
@@ -1527,6 +1536,26 @@ mod tests {
             "{}",
             e.message
         );
+    }
+
+    #[test]
+    fn loaded_world_lists_scene_mesh_and_map_files_as_inputs() {
+        let dir = temp_dir("inputs");
+        crate::output::exr::write_exr(&dir.join("sky.exr"), 1, 1, &[[0.5; 3]], &[]).unwrap();
+        std::fs::write(dir.join("cube.obj"), cube_obj(false)).unwrap();
+        let scene = format!(
+            "{}[[lights]]\ntype = \"environment\"\nmap = \"sky.exr\"\n",
+            diffuse_box("type = \"diffuse\"", "obj = \"cube.obj\"")
+        );
+        let path = dir.join("s.toml");
+        std::fs::write(&path, &scene).unwrap();
+        let w = load_scene(&path, &Overrides::default()).unwrap();
+        assert_eq!(w.inputs, [path.clone(), dir.join("cube.obj"), dir.join("sky.exr")]);
+        // From text, the scene file itself was not read.
+        let w = load_scene_str(&scene, &path, &Overrides::default()).unwrap();
+        assert_eq!(w.inputs, [dir.join("cube.obj"), dir.join("sky.exr")]);
+        // Primitives read no file.
+        assert!(load_text(CAMERA).unwrap().inputs.is_empty());
     }
 
     #[test]

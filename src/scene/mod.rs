@@ -186,6 +186,10 @@ pub struct World {
     pub bounds_max: Vec3,
     /// Harmless problems that were fixed or skipped (degenerate triangles, winding repaired).
     pub warnings: Vec<String>,
+    /// Every file the loader read, in order: the scene file (when loaded by
+    /// [`load_scene`]; [`load_scene_str`] is given its text), then each mesh and environment
+    /// map as its shape or light was built. A cache of rendered images keys on their bytes.
+    pub inputs: Vec<PathBuf>,
 }
 
 impl World {
