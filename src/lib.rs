@@ -3,7 +3,7 @@
 //! Scattering", IEEE TVCG 2022. See DESIGN.md for the physics, the algorithm and the stages.
 //!
 //! Layers import only downward: `physics`, `rng`, `error` → `tables`, `kernels` → `scene`
-//! → `stages` → `frame` → the CLI in `main.rs`.
+//! → `stages` → `frame` → `eval` → the CLI in `main.rs`.
 
 // `!(x > 0.0)` is how this crate says "not a positive number, NaN included"; the lint's
 // suggested `partial_cmp` form hides that intent.
@@ -13,6 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod error;
+pub mod eval;
 pub mod frame;
 pub mod kernels;
 pub mod output;

@@ -1,5 +1,5 @@
-//! The `tricut` command line: `render`, `info`. Only argument handling lives here; the work
-//! is in the library.
+//! The `tricut` command line: `render`, `info`, `compare`, `bench`. Only argument handling
+//! lives here; the work is in the library.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -29,6 +29,57 @@ enum Command {
     Render(RenderArgs),
     /// Print what a scene holds and what rendering it will cost.
     Info(InfoArgs),
+    /// Compare an image against a reference (DESIGN.md §6): relMSE, RMSE, fraction of lit
+    /// pixels within ε, largest relative error, bias; optionally a false-colour heat map.
+    Compare(CompareArgs),
+    /// Run time against error for every method against a cached exact reference, the
+    /// calibration of the triplet method, and a report.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    /// The image to judge (EXR).
+    image: PathBuf,
+    /// The reference (EXR), e.g. a render with --method reference.
+    reference: PathBuf,
+    /// Relative error bound(s) for the within-ε fraction; repeat the flag or give a
+    /// comma-separated list [default: 0.05].
+    #[arg(long, value_delimiter = ',')]
+    epsilon: Vec<f64>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Write a false-colour PNG of the relative luminance error (log scale, with a colour bar).
+    #[arg(long)]
+    heatmap: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Scene files (TOML).
+    #[arg(required = true)]
+    scenes: Vec<PathBuf>,
+    /// Output directory (results, plots, the reference cache in OUT/cache).
+    #[arg(long, default_value = "bench-results")]
+    out: PathBuf,
+    /// Runs per setting (the median time is reported).
+    #[arg(long, default_value_t = 3)]
+    reps: u32,
+    /// Triplet ε sweep, comma-separated [default: 0.005,0.01,0.02,0.05,0.1].
+    #[arg(long, value_delimiter = ',')]
+    epsilons: Vec<f64>,
+    /// Jensen–Buhler max_error sweep, comma-separated [default: 0.002,0.005,0.01,0.02,0.05,0.1,0.2].
+    #[arg(long, value_delimiter = ',')]
+    max_errors: Vec<f64>,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// The Markdown report [default: OUT/BENCHMARKS.md].
+    #[arg(long)]
+    report: Option<PathBuf>,
+    #[command(flatten)]
+    overrides: OverrideArgs,
 }
 
 /// Values that override the scene file.
@@ -301,11 +352,130 @@ fn info(args: &InfoArgs) -> Result<()> {
     Ok(())
 }
 
+fn compare(args: &CompareArgs) -> Result<()> {
+    use tricut::eval::{heatmap, metrics};
+    let epsilons = if args.epsilon.is_empty() {
+        vec![0.05]
+    } else {
+        args.epsilon.clone()
+    };
+    if let Some(e) = epsilons.iter().find(|e| !(e.is_finite() && **e > 0.0)) {
+        return Err(Error::usage(format!("--epsilon {e}: must be a number > 0")));
+    }
+    if let Some(p) = &args.heatmap {
+        check_output_path(p, "--heatmap")?;
+    }
+    let image = tricut::output::exr::read_exr(&args.image)?;
+    let reference = tricut::output::exr::read_exr(&args.reference)?;
+    let (iname, rname) = (args.image.display().to_string(), args.reference.display().to_string());
+    let iv = metrics::ImageView {
+        name: &iname,
+        width: image.width,
+        height: image.height,
+        rgb: &image.rgb,
+    };
+    let rv = metrics::ImageView {
+        name: &rname,
+        width: reference.width,
+        height: reference.height,
+        rgb: &reference.rgb,
+    };
+    let m = metrics::compare(&iv, &rv, &epsilons)?;
+    if let Some(p) = &args.heatmap {
+        let errors = metrics::relative_luminance_errors(&iv, &rv)?;
+        let h = heatmap::draw(image.width, image.height, &errors);
+        tricut::output::png::write_png_rgb8(p, h.width, h.height, &h.rgb8)?;
+    }
+    if args.json {
+        let text = serde_json::to_string_pretty(&m).map_err(|e| Error::usage(format!("JSON: {e}")))?;
+        println!("{text}");
+    } else {
+        print!("{}", metrics::describe(&m, &iname, &rname));
+    }
+    Ok(())
+}
+
+/// Quotes a word for a POSIX shell when it needs it.
+fn shell_word(s: &str) -> String {
+    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c)) {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+fn bench(args: &BenchArgs) -> Result<()> {
+    use tricut::eval::bench::{self, BenchOptions};
+    let list = |v: &[f64], default: &[f64]| if v.is_empty() { default.to_vec() } else { v.to_vec() };
+    let epsilons = list(&args.epsilons, &bench::DEFAULT_EPSILONS);
+    let max_errors = list(&args.max_errors, &bench::DEFAULT_MAX_ERRORS);
+    let report = args.report.clone().unwrap_or_else(|| args.out.join("BENCHMARKS.md"));
+    let overrides = args.overrides.overrides();
+    // The one command that reproduces the run: every setting spelled out, defaults included.
+    let join = |v: &[f64]| v.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
+    let mut words: Vec<String> = vec!["tricut".into(), "bench".into()];
+    words.extend(args.scenes.iter().map(|p| p.display().to_string()));
+    words.extend([
+        "--out".into(),
+        args.out.display().to_string(),
+        "--reps".into(),
+        args.reps.to_string(),
+        "--epsilons".into(),
+        join(&epsilons),
+        "--max-errors".into(),
+        join(&max_errors),
+    ]);
+    if let Some(t) = args.threads {
+        words.extend(["--threads".into(), t.to_string()]);
+    }
+    words.extend(["--report".into(), report.display().to_string()]);
+    let o = &args.overrides;
+    for (flag, v) in [
+        ("--width", o.width.map(|v| v.to_string())),
+        ("--height", o.height.map(|v| v.to_string())),
+        ("--spp", o.spp.map(|v| v.to_string())),
+        ("--seed", o.seed.map(|v| v.to_string())),
+        ("--method", o.method.clone()),
+        ("--epsilon", o.epsilon.map(|v| v.to_string())),
+        ("--alpha", o.alpha.map(|v| v.to_string())),
+        ("--max-cut", o.max_cut.map(|v| v.to_string())),
+        ("--vpls", o.vpls.map(|v| v.to_string())),
+        ("--irradiance-points", o.irradiance_points.map(|v| v.to_string())),
+    ] {
+        if let Some(v) = v {
+            words.extend([flag.to_string(), v]);
+        }
+    }
+    let opts = BenchOptions {
+        out: args.out.clone(),
+        reps: args.reps,
+        epsilons,
+        max_errors,
+        report,
+        overrides,
+        command: words.iter().map(|w| shell_word(w)).collect::<Vec<_>>().join(" "),
+        progress: true,
+    };
+    match args.threads {
+        Some(0) => Err(Error::usage("--threads 0: must be at least 1")),
+        Some(n) => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| Error::usage(format!("--threads {n}: {e}")))?;
+            pool.install(|| bench::run(&args.scenes, &opts)).map(|_| ())
+        }
+        None => bench::run(&args.scenes, &opts).map(|_| ()),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(a) => render(a),
         Command::Info(a) => info(a),
+        Command::Compare(a) => compare(a),
+        Command::Bench(a) => bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

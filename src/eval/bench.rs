@@ -1,0 +1,717 @@
+//! `tricut bench`: run time against error for every method on the same points, against the
+//! same exact reference (DESIGN.md §3, §6), with the calibration of the triplet method.
+//!
+//! For each scene: load it, compute the exact reference (method `reference`) or reuse it from
+//! `OUT/cache/<key>.exr`, then sweep each method's knob — the triplet's ε, Jensen–Buhler's
+//! `max_error` — with `reps` runs per setting, and compare every image with the reference.
+//! The key ([`reference_key`]) is a 64-bit FNV-1a hash of everything that changes the
+//! reference image. Results go to `results.csv`, `results.json`, two SVG plots and a Markdown
+//! report, written together at the end ([`crate::output::Staged`]).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::metrics::{self, ImageView, Metrics};
+use crate::error::{Error, Result};
+use crate::frame::{self, FrameOptions};
+use crate::output::{self, Staged};
+use crate::scene::{self, Method, Overrides, World};
+
+/// The ε at which the report's calibration table is read (DESIGN.md §6's headline table).
+pub const CALIBRATION_EPSILONS: [f64; 3] = [0.01, 0.02, 0.05];
+/// Default sweep of the triplet's ε.
+pub const DEFAULT_EPSILONS: [f64; 5] = [0.005, 0.01, 0.02, 0.05, 0.1];
+/// Default sweep of Jensen–Buhler's `max_error` (the solid-angle criterion `A/d²`).
+pub const DEFAULT_MAX_ERRORS: [f64; 7] = [0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2];
+
+/// 64-bit FNV-1a (Fowler, Noll, Vo; offset basis 14695981039346656037, prime 2⁴⁰ + 2⁸ + 0xb3).
+/// Not cryptographic: it only has to tell different inputs apart by accident, not by design.
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv1a {
+    pub fn bytes(&mut self, b: &[u8]) {
+        for &x in b {
+            self.0 ^= u64::from(x);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    pub fn u64(&mut self, v: u64) {
+        self.bytes(&v.to_le_bytes());
+    }
+
+    /// Length-prefixed, so that ("ab", "c") and ("a", "bc") differ.
+    pub fn field(&mut self, b: &[u8]) {
+        self.u64(b.len() as u64);
+        self.bytes(b);
+    }
+
+    #[must_use]
+    pub fn finish(self) -> u64 {
+        self.0
+    }
+}
+
+/// The cache key of `world`'s exact reference: a hash of tricut's version, the bytes of every
+/// file the loader read ([`World::inputs`]: scene, meshes, environment maps — not their paths,
+/// so an identical copy elsewhere shares the key), every override except the method and its
+/// knobs (the reference ignores them), and the resolved resolution, spp, seed, VPL count,
+/// bounces, clamp and irradiance point count.
+///
+/// A change to tricut's code without a version bump keeps the key: clear `OUT/cache` then.
+///
+/// # Errors
+/// An I/O error naming an input file that can no longer be read.
+pub fn reference_key(world: &World, overrides: &Overrides) -> Result<u64> {
+    let mut h = Fnv1a::default();
+    h.field(b"tricut exact reference, cache format 1");
+    h.field(env!("CARGO_PKG_VERSION").as_bytes());
+    h.u64(world.inputs.len() as u64);
+    for p in &world.inputs {
+        let bytes = std::fs::read(p).map_err(|e| Error::io(p, format!("cannot read for the cache key: {e}")))?;
+        h.field(&bytes);
+    }
+    let mut ov = overrides.clone();
+    ov.method = None;
+    ov.epsilon = None;
+    h.field(format!("{ov:?}").as_bytes());
+    let r = &world.render;
+    for v in [
+        u64::from(r.width),
+        u64::from(r.height),
+        u64::from(r.spp),
+        r.seed,
+        u64::from(world.vpls.count),
+        u64::from(world.vpls.bounces),
+        u64::from(world.vpls.clamp.to_bits()),
+        u64::from(world.irradiance_count),
+    ] {
+        h.u64(v);
+    }
+    Ok(h.finish())
+}
+
+/// The machine a run is on.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Machine {
+    /// `model name` from /proc/cpuinfo, or "unknown".
+    pub cpu: String,
+    /// Logical cores (processor entries of /proc/cpuinfo, else what the OS reports).
+    pub cores: usize,
+}
+
+/// Reads the CPU model and logical core count.
+#[must_use]
+pub fn machine() -> Machine {
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let cpu = info
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split_once(':'))
+        .map_or_else(|| "unknown".to_string(), |(_, v)| v.trim().to_string());
+    let listed = info.lines().filter(|l| l.starts_with("processor")).count();
+    let cores = if listed > 0 {
+        listed
+    } else {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    };
+    Machine { cpu, cores }
+}
+
+/// `git rev-parse --short HEAD` of the source tree tricut was built from (else of the current
+/// directory), with `-dirty` when tracked files differ from it; "unknown" without git.
+#[must_use]
+pub fn commit() -> String {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = if src.is_dir() { src } else { Path::new(".") };
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .arg("-C")
+            .arg(dir)
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "--short", "HEAD"]) {
+        Some(hash) if !hash.is_empty() => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+            if dirty { format!("{hash}-dirty") } else { hash }
+        }
+        _ => "unknown".to_string(),
+    }
+}
+
+/// ISO 8601 UTC of a Unix time in seconds, e.g. `2026-12-14T05:53:50Z`.
+///
+/// The civil date from the day count follows H. Hinnant's `civil_from_days` (the proleptic
+/// Gregorian calendar in 400-year eras of 146097 days), written out here.
+#[must_use]
+pub fn iso_utc(unix_seconds: i64) -> String {
+    let days = unix_seconds.div_euclid(86_400);
+    let secs = unix_seconds.rem_euclid(86_400);
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        secs / 3600,
+        secs / 60 % 60,
+        secs % 60
+    )
+}
+
+/// The current time as [`iso_utc`].
+#[must_use]
+pub fn now_utc() -> String {
+    let s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() as i64);
+    iso_utc(s)
+}
+
+/// How to run a benchmark.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    pub out: PathBuf,
+    pub reps: u32,
+    pub epsilons: Vec<f64>,
+    pub max_errors: Vec<f64>,
+    /// The Markdown report (usually `OUT/BENCHMARKS.md`).
+    pub report: PathBuf,
+    /// Applied to every scene (the method and ε are set by the sweep and must be `None`).
+    pub overrides: Overrides,
+    /// The one command that reproduces this run, for the report.
+    pub command: String,
+    /// Progress lines on stderr.
+    pub progress: bool,
+}
+
+/// The reference of one scene, as stored beside its EXR in the cache.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReferenceInfo {
+    pub seconds: f64,
+    pub date: String,
+    pub machine: Machine,
+    pub threads: usize,
+    pub commit: String,
+    pub version: String,
+    pub shadow_rays: u64,
+    /// Whether this run reused it from the cache (not stored).
+    #[serde(skip_deserializing)]
+    pub cached: bool,
+    /// The EXR in the cache.
+    #[serde(skip_deserializing)]
+    pub exr: PathBuf,
+}
+
+/// One setting of one method, measured `reps` times.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub date: String,
+    pub scene: String,
+    /// `reference`, `triplet` or `jensen-buhler`.
+    pub method: &'static str,
+    /// `epsilon`, `max_error`, or empty for the reference.
+    pub knob_name: &'static str,
+    pub knob: Option<f64>,
+    pub reps: u32,
+    pub time_median: f64,
+    pub time_min: f64,
+    pub time_max: f64,
+    pub relmse: f64,
+    pub rmse: f64,
+    /// Fraction of lit pixels within the row's own ε (triplet only).
+    pub within_own: Option<f64>,
+    /// Fractions within [`CALIBRATION_EPSILONS`].
+    pub within_fixed: [f64; 3],
+    pub max_rel_error: f64,
+    pub bias_rel: f64,
+    pub bias_abs: f64,
+    pub lit: usize,
+    pub shadow_rays: u64,
+    /// Triplet figures.
+    pub samples: Option<u64>,
+    pub triplets: Option<u64>,
+    pub mean_cut: Option<f64>,
+    /// Every rep gave the same image, bit for bit.
+    pub deterministic: bool,
+}
+
+/// Everything measured on one scene.
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneResult {
+    pub scene: String,
+    /// Short name (file stem) for plots and tables.
+    pub name: String,
+    pub key: String,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub seed: u64,
+    pub vpls: u32,
+    pub irradiance_points: u32,
+    pub alpha: f64,
+    pub reference: ReferenceInfo,
+    pub rows: Vec<Row>,
+}
+
+/// A whole run.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchResults {
+    pub date: String,
+    pub machine: Machine,
+    pub commit: String,
+    pub threads: usize,
+    pub version: &'static str,
+    pub command: String,
+    pub reps: u32,
+    pub scenes: Vec<SceneResult>,
+}
+
+fn check_options(opts: &BenchOptions) -> Result<()> {
+    if opts.reps == 0 {
+        return Err(Error::usage("--reps 0: must be at least 1"));
+    }
+    for (flag, list) in [("--epsilons", &opts.epsilons), ("--max-errors", &opts.max_errors)] {
+        if list.is_empty() {
+            return Err(Error::usage(format!("{flag}: give at least one value")));
+        }
+        if let Some(v) = list.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(Error::usage(format!("{flag} {v}: every value must be a number > 0")));
+        }
+    }
+    if let Some(v) = opts.epsilons.iter().find(|v| **v >= 1.0) {
+        return Err(Error::usage(format!("--epsilons {v}: epsilon must be in (0, 1)")));
+    }
+    if opts.overrides.method.is_some() || opts.overrides.epsilon.is_some() {
+        return Err(Error::usage(
+            "bench sweeps the method and its knobs itself: drop --method and --epsilon (use --epsilons)",
+        ));
+    }
+    let parent = opts
+        .report
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if opts.report.as_os_str().is_empty() || opts.report.is_dir() {
+        return Err(Error::usage(format!(
+            "--report {}: not a file path",
+            opts.report.display()
+        )));
+    }
+    if !parent.is_dir() && !parent.starts_with(&opts.out) {
+        return Err(Error::io(
+            &opts.report,
+            format!("--report: directory {} does not exist", parent.display()),
+        ));
+    }
+    Ok(())
+}
+
+/// Sorted copy's median (mean of the middle two for an even count), min and max.
+fn median_min_max(times: &[f64]) -> (f64, f64, f64) {
+    let mut t = times.to_vec();
+    t.sort_by(f64::total_cmp);
+    let n = t.len();
+    let med = if n % 2 == 1 {
+        t[n / 2]
+    } else {
+        0.5 * (t[n / 2 - 1] + t[n / 2])
+    };
+    (med, t[0], t[n - 1])
+}
+
+/// The ε values a row's comparison reports: its own (if any), then the calibration ones.
+fn epsilons_for(own: Option<f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = own.into_iter().collect();
+    for e in CALIBRATION_EPSILONS {
+        if !v.contains(&e) {
+            v.push(e);
+        }
+    }
+    v
+}
+
+fn progress(opts: &BenchOptions, msg: impl std::fmt::Display) {
+    if opts.progress {
+        eprintln!("bench: {msg}");
+    }
+}
+
+/// The reference of `world` from the cache, or rendered now and stored there.
+fn reference(
+    world: &World,
+    key: u64,
+    opts: &BenchOptions,
+    machine_info: &Machine,
+    commit_id: &str,
+) -> Result<(Vec<[f32; 3]>, ReferenceInfo)> {
+    let cache = opts.out.join("cache");
+    let exr = cache.join(format!("{key:016x}.exr"));
+    let side = cache.join(format!("{key:016x}.json"));
+    let (w, h) = (world.render.width as usize, world.render.height as usize);
+    if exr.is_file() && side.is_file() {
+        let img = output::exr::read_exr(&exr);
+        let info = std::fs::read_to_string(&side)
+            .ok()
+            .and_then(|t| serde_json::from_str::<ReferenceInfo>(&t).ok());
+        match (img, info) {
+            (Ok(img), Some(mut info)) if (img.width, img.height) == (w, h) => {
+                progress(
+                    opts,
+                    format_args!(
+                        "{}: reference reused from the cache {} (measured {} s on {})",
+                        world.source.display(),
+                        exr.display(),
+                        info.seconds,
+                        info.date
+                    ),
+                );
+                info.cached = true;
+                info.exr = exr;
+                return Ok((img.rgb, info));
+            }
+            _ => progress(
+                opts,
+                format_args!(
+                    "{}: cache entry {} unreadable; rendering again",
+                    world.source.display(),
+                    exr.display()
+                ),
+            ),
+        }
+    }
+    progress(
+        opts,
+        format_args!(
+            "{}: rendering the exact reference (key {key:016x})",
+            world.source.display()
+        ),
+    );
+    let mut rw = world.clone();
+    rw.method.method = Method::Reference;
+    let t0 = Instant::now();
+    let f = frame::render(&rw, &FrameOptions::default())?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let rgb = f.film.rgb_f32();
+    let info = ReferenceInfo {
+        seconds,
+        date: now_utc(),
+        machine: machine_info.clone(),
+        threads: rayon::current_num_threads(),
+        commit: commit_id.to_string(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        shadow_rays: f.stats.counts.shadow_rays,
+        cached: false,
+        exr: exr.clone(),
+    };
+    std::fs::create_dir_all(&cache).map_err(|e| Error::io(&cache, e))?;
+    let text = serde_json::to_string_pretty(&info).map_err(|e| Error::io(&side, e))?;
+    // The EXR and its sidecar land together: a cache entry is never half there.
+    let mut staged = Staged::new();
+    staged.stage(&exr, |tmp| output::exr::write_exr(tmp, w, h, &rgb, &[]))?;
+    staged.stage(&side, |tmp| {
+        std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(&side, e))
+    })?;
+    staged.commit()?;
+    progress(
+        opts,
+        format_args!(
+            "{}: reference took {seconds:.3} s -> {}",
+            world.source.display(),
+            exr.display()
+        ),
+    );
+    Ok((rgb, info))
+}
+
+/// Runs one method setting `reps` times and compares it with the reference.
+fn measure(
+    world: &World,
+    reference: &ImageView,
+    opts: &BenchOptions,
+    knob: (&'static str, f64),
+    label: &str,
+) -> Result<Row> {
+    let mut times = Vec::with_capacity(opts.reps as usize);
+    let mut first: Option<(Vec<[f32; 3]>, frame::FrameStats)> = None;
+    let mut deterministic = true;
+    for rep in 0..opts.reps {
+        let t0 = Instant::now();
+        let f = frame::render(world, &FrameOptions::default())?;
+        let dt = t0.elapsed().as_secs_f64();
+        times.push(dt);
+        progress(
+            opts,
+            format_args!(
+                "{label}: {} {}={} rep {}/{}: {dt:.3} s",
+                world.method.method.name(),
+                knob.0,
+                knob.1,
+                rep + 1,
+                opts.reps
+            ),
+        );
+        let rgb = f.film.rgb_f32();
+        match &first {
+            None => first = Some((rgb, f.stats)),
+            Some((r0, _)) => {
+                deterministic &= r0
+                    .iter()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .eq(rgb.iter().flatten().map(|v| v.to_bits()));
+            }
+        }
+    }
+    let (rgb, stats) = first.expect("reps >= 1");
+    let own = (world.method.method == Method::Triplet).then_some(knob.1);
+    let eps = epsilons_for(own);
+    let img = ImageView {
+        name: label,
+        width: reference.width,
+        height: reference.height,
+        rgb: &rgb,
+    };
+    let m = metrics::compare(&img, reference, &eps)?;
+    let (time_median, time_min, time_max) = median_min_max(&times);
+    let t = stats.triplet.as_ref();
+    Ok(row(
+        world,
+        &m,
+        (world.method.method.name(), knob.0, Some(knob.1)),
+        opts.reps,
+        (time_median, time_min, time_max),
+        stats.counts.shadow_rays,
+        (
+            t.map(|t| t.samples),
+            t.map(|t| t.triplets_created),
+            t.map(|t| t.mean_cut),
+        ),
+        deterministic,
+    ))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn row(
+    world: &World,
+    m: &Metrics,
+    (method, knob_name, knob): (&'static str, &'static str, Option<f64>),
+    reps: u32,
+    (time_median, time_min, time_max): (f64, f64, f64),
+    shadow_rays: u64,
+    (samples, triplets, mean_cut): (Option<u64>, Option<u64>, Option<f64>),
+    deterministic: bool,
+) -> Row {
+    let own = if method == "triplet" { knob } else { None };
+    Row {
+        date: now_utc(),
+        scene: world.source.display().to_string(),
+        method,
+        knob_name,
+        knob,
+        reps,
+        time_median,
+        time_min,
+        time_max,
+        relmse: m.relmse,
+        rmse: m.rmse,
+        within_own: own.and_then(|e| m.within_fraction(e)),
+        within_fixed: CALIBRATION_EPSILONS.map(|e| m.within_fraction(e).unwrap_or(f64::NAN)),
+        max_rel_error: m.max_rel_error,
+        bias_rel: m.bias_rel,
+        bias_abs: m.bias_abs,
+        lit: m.lit,
+        shadow_rays,
+        samples,
+        triplets,
+        mean_cut,
+        deterministic,
+    }
+}
+
+/// Runs the benchmark over `scenes` and writes every output (see the module doc).
+///
+/// Reads: the scene files and what they name; `OUT/cache`. Writes: `OUT/cache/<key>.exr` and
+/// `.json` for each reference rendered; `OUT/results.csv`, `OUT/results.json`,
+/// `OUT/time_vs_relmse.svg`, `OUT/calibration.svg` and the report, all renamed into place
+/// together once every scene is done.
+///
+/// # Errors
+/// A usage error for bad options (before any work), else the first scene, render or write error.
+pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
+    if scenes.is_empty() {
+        return Err(Error::usage("bench: give at least one scene file"));
+    }
+    check_options(opts)?;
+    // Load every scene first: a typo in the last one is found before minutes of rendering.
+    let mut worlds = Vec::with_capacity(scenes.len());
+    for s in scenes {
+        let w = scene::load_scene(s, &opts.overrides)?;
+        for warning in &w.warnings {
+            eprintln!("warning: {warning}");
+        }
+        worlds.push(w);
+    }
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    if let Some(parent) = opts.report.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    let machine_info = machine();
+    let commit_id = commit();
+    let mut results = BenchResults {
+        date: now_utc(),
+        machine: machine_info.clone(),
+        commit: commit_id.clone(),
+        threads: rayon::current_num_threads(),
+        version: env!("CARGO_PKG_VERSION"),
+        command: opts.command.clone(),
+        reps: opts.reps,
+        scenes: Vec::with_capacity(worlds.len()),
+    };
+    for (k, world) in worlds.iter().enumerate() {
+        let label = format!("[{}/{}] {}", k + 1, worlds.len(), world.source.display());
+        let key = reference_key(world, &opts.overrides)?;
+        let (ref_rgb, ref_info) = reference(world, key, opts, &machine_info, &commit_id)?;
+        let name = world.source.display().to_string();
+        let reference = ImageView {
+            name: &name,
+            width: world.render.width as usize,
+            height: world.render.height as usize,
+            rgb: &ref_rgb,
+        };
+        let m = metrics::compare(&reference, &reference, &epsilons_for(None))?;
+        let mut rows = vec![row(
+            world,
+            &m,
+            ("reference", "", None),
+            1,
+            (ref_info.seconds, ref_info.seconds, ref_info.seconds),
+            ref_info.shadow_rays,
+            (None, None, None),
+            true,
+        )];
+        for &eps in &opts.epsilons {
+            let mut w = world.clone();
+            w.method.method = Method::Triplet;
+            w.method.epsilon = eps;
+            rows.push(measure(&w, &reference, opts, ("epsilon", eps), &label)?);
+        }
+        for &me in &opts.max_errors {
+            let mut w = world.clone();
+            w.method.method = Method::JensenBuhler;
+            w.method.max_error = me;
+            rows.push(measure(&w, &reference, opts, ("max_error", me), &label)?);
+        }
+        results.scenes.push(SceneResult {
+            scene: name.clone(),
+            name: world
+                .source
+                .file_stem()
+                .map_or_else(|| name.clone(), |s| s.to_string_lossy().into_owned()),
+            key: format!("{key:016x}"),
+            width: world.render.width,
+            height: world.render.height,
+            spp: world.render.spp,
+            seed: world.render.seed,
+            vpls: world.vpls.count,
+            irradiance_points: world.irradiance_count,
+            alpha: world.method.alpha,
+            reference: ref_info,
+            rows,
+        });
+    }
+    write_outputs(&results, opts)?;
+    Ok(results)
+}
+
+/// Writes the CSV, JSON, plots and report together.
+fn write_outputs(results: &BenchResults, opts: &BenchOptions) -> Result<()> {
+    let csv_path = opts.out.join("results.csv");
+    let json_path = opts.out.join("results.json");
+    let time_svg = opts.out.join("time_vs_relmse.svg");
+    let cal_svg = opts.out.join("calibration.svg");
+    let csv = super::report::csv(results);
+    let json = serde_json::to_string_pretty(results).map_err(|e| Error::io(&json_path, e))?;
+    let plot_time = super::plot::time_vs_relmse(results).map_err(|e| Error::io(&time_svg, e))?;
+    let plot_cal = super::plot::calibration(results).map_err(|e| Error::io(&cal_svg, e))?;
+    let md = super::report::markdown(results, &opts.report, &time_svg, &cal_svg);
+    let mut staged = Staged::new();
+    for (path, text) in [
+        (&csv_path, &csv),
+        (&json_path, &json),
+        (&time_svg, &plot_time),
+        (&cal_svg, &plot_cal),
+        (&opts.report, &md),
+    ] {
+        staged.stage(path, |tmp| {
+            std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(path, e))
+        })?;
+    }
+    staged.commit()?;
+    progress(
+        opts,
+        format_args!(
+            "wrote {}, {}, {}, {}, {}",
+            csv_path.display(),
+            json_path.display(),
+            time_svg.display(),
+            cal_svg.display(),
+            opts.report.display()
+        ),
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv1a_matches_published_test_vectors() {
+        // The FNV authors' test vectors for 64-bit FNV-1a.
+        let h = |s: &[u8]| {
+            let mut f = Fnv1a::default();
+            f.bytes(s);
+            f.finish()
+        };
+        assert_eq!(h(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(h(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(h(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    #[test]
+    fn iso_utc_of_known_instants() {
+        assert_eq!(iso_utc(0), "1970-01-01T00:00:00Z");
+        // 2000-02-29 (a leap day of a century divisible by 400), 12:34:56.
+        assert_eq!(iso_utc(951_827_696), "2000-02-29T12:34:56Z");
+        assert_eq!(iso_utc(1_709_251_199), "2024-02-29T23:59:59Z");
+        assert_eq!(iso_utc(-1), "1969-12-31T23:59:59Z");
+    }
+
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median_min_max(&[3.0, 1.0, 2.0]), (2.0, 1.0, 3.0));
+        assert_eq!(median_min_max(&[4.0, 1.0, 2.0, 3.0]), (2.5, 1.0, 4.0));
+        assert_eq!(median_min_max(&[5.0]), (5.0, 5.0, 5.0));
+    }
+}

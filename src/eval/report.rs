@@ -1,0 +1,408 @@
+//! The text outputs of `tricut bench`: `results.csv` and the Markdown report, with the speed
+//! ratios it states.
+
+use std::fmt::Write;
+use std::path::{Component, Path, PathBuf};
+
+use super::bench::{BenchResults, CALIBRATION_EPSILONS, Row, SceneResult};
+
+/// One CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180).
+fn field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map_or_else(String::new, |v| v.to_string())
+}
+
+/// The CSV header.
+pub const CSV_HEADER: &str = "date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,method,\
+knob_name,knob,reps,time_median_s,time_min_s,time_max_s,relmse,rmse,within_own_epsilon,within_0.01,within_0.02,\
+within_0.05,max_rel_error,bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,\
+reference_cached";
+
+/// `results.csv`: one line per method setting per scene (the reference included), every line
+/// carrying the date, machine, commit, thread count and version.
+#[must_use]
+pub fn csv(r: &BenchResults) -> String {
+    let mut s = String::new();
+    s.push_str(CSV_HEADER);
+    s.push('\n');
+    for sc in &r.scenes {
+        for row in &sc.rows {
+            let cells = [
+                row.date.clone(),
+                r.machine.cpu.clone(),
+                r.machine.cores.to_string(),
+                r.commit.clone(),
+                r.threads.to_string(),
+                r.version.to_string(),
+                sc.scene.clone(),
+                sc.key.clone(),
+                sc.alpha.to_string(),
+                sc.width.to_string(),
+                sc.height.to_string(),
+                sc.spp.to_string(),
+                row.method.to_string(),
+                row.knob_name.to_string(),
+                opt(row.knob),
+                row.reps.to_string(),
+                row.time_median.to_string(),
+                row.time_min.to_string(),
+                row.time_max.to_string(),
+                row.relmse.to_string(),
+                row.rmse.to_string(),
+                opt(row.within_own),
+                row.within_fixed[0].to_string(),
+                row.within_fixed[1].to_string(),
+                row.within_fixed[2].to_string(),
+                row.max_rel_error.to_string(),
+                row.bias_rel.to_string(),
+                row.bias_abs.to_string(),
+                row.lit.to_string(),
+                row.shadow_rays.to_string(),
+                opt(row.samples),
+                opt(row.triplets),
+                opt(row.mean_cut),
+                row.deterministic.to_string(),
+                if row.method == "reference" {
+                    sc.reference.cached.to_string()
+                } else {
+                    String::new()
+                },
+            ];
+            let line: Vec<String> = cells.iter().map(|c| field(c)).collect();
+            s.push_str(&line.join(","));
+            s.push('\n');
+        }
+    }
+    s
+}
+
+/// The result of reading a curve at one relMSE.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AtRelmse {
+    /// The interpolated time.
+    Time(f64),
+    /// Outside the curve's measured relMSE range `[lo, hi]` (no extrapolation).
+    OutOfRange { lo: f64, hi: f64 },
+    /// The curve has no point with relMSE > 0 and time > 0.
+    NoCurve,
+}
+
+/// The time of a method at relMSE `r`, read off its measured `(relMSE, time)` points by linear
+/// interpolation of log time against log relMSE between the two neighbouring points (sorted by
+/// relMSE). Points with relMSE or time ≤ 0 cannot be placed on log axes and are skipped.
+#[must_use]
+pub fn time_at_relmse(points: &[(f64, f64)], r: f64) -> AtRelmse {
+    let mut p: Vec<(f64, f64)> = points.iter().copied().filter(|&(e, t)| e > 0.0 && t > 0.0).collect();
+    if p.is_empty() {
+        return AtRelmse::NoCurve;
+    }
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (lo, hi) = (p[0].0, p[p.len() - 1].0);
+    if !(r >= lo && r <= hi) {
+        return AtRelmse::OutOfRange { lo, hi };
+    }
+    if let Some(&(_, t)) = p.iter().find(|q| q.0 == r) {
+        return AtRelmse::Time(t);
+    }
+    let i = p.iter().position(|q| q.0 > r).expect("r < hi");
+    let (a, b) = (p[i - 1], p[i]);
+    let f = (r.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
+    AtRelmse::Time((a.1.ln() + f * (b.1.ln() - a.1.ln())).exp())
+}
+
+/// The path of `to` relative to the directory `from` (both made absolute and lexically
+/// normalised, with symbolic links of existing parents resolved), with `/` separators.
+#[must_use]
+pub fn relative_link(from: &Path, to: &Path) -> String {
+    let absolute = |p: &Path| -> PathBuf {
+        // Resolve the longest existing ancestor, keep the rest as written.
+        let mut head = p.to_path_buf();
+        let mut tail = Vec::new();
+        loop {
+            if let Ok(c) = head.canonicalize() {
+                let mut out = c;
+                for t in tail.iter().rev() {
+                    out.push(t);
+                }
+                return out;
+            }
+            match (head.file_name().map(|n| n.to_os_string()), head.parent()) {
+                (Some(name), Some(parent)) => {
+                    tail.push(name);
+                    head = if parent.as_os_str().is_empty() {
+                        PathBuf::from(".")
+                    } else {
+                        parent.to_path_buf()
+                    };
+                }
+                _ => return p.to_path_buf(),
+            }
+        }
+    };
+    let norm = |p: PathBuf| -> Vec<String> {
+        let mut v: Vec<String> = Vec::new();
+        for c in p.components() {
+            match c {
+                Component::ParentDir => {
+                    v.pop();
+                }
+                Component::CurDir => {}
+                other => v.push(other.as_os_str().to_string_lossy().into_owned()),
+            }
+        }
+        v
+    };
+    let (f, t) = (norm(absolute(from)), norm(absolute(to)));
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    let mut parts: Vec<String> = vec!["..".to_string(); f.len() - common];
+    parts.extend(t[common..].iter().cloned());
+    parts.join("/")
+}
+
+fn rows<'a>(sc: &'a SceneResult, method: &'a str) -> impl Iterator<Item = &'a Row> + 'a {
+    sc.rows.iter().filter(move |r| r.method == method)
+}
+
+fn pct(v: f64) -> String {
+    if v.is_nan() {
+        "-".to_string()
+    } else {
+        format!("{:.2}%", 100.0 * v)
+    }
+}
+
+/// The triplet row at the largest ε whose calibration holds (fraction within ε ≥ α).
+#[must_use]
+pub fn largest_calibrated(sc: &SceneResult) -> Option<&Row> {
+    rows(sc, "triplet")
+        .filter(|r| r.within_own.is_some_and(|w| w >= sc.alpha))
+        .max_by(|a, b| a.knob.unwrap_or(0.0).total_cmp(&b.knob.unwrap_or(0.0)))
+}
+
+/// The Markdown report. `report` is where it will be written; the plots' links are relative
+/// to its directory.
+#[must_use]
+pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path) -> String {
+    let dir = report
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut s = String::new();
+    let _ = writeln!(s, "# tricut benchmarks\n");
+    let _ = writeln!(
+        s,
+        "Run time against error for every method on the same VPLs, irradiance points and shading \
+         points, against the same exact reference (DESIGN.md §3, §6). Error definitions: DESIGN.md §6 \
+         (relMSE with δ = 0.1 × channel mean; within ε over lit pixels).\n"
+    );
+    let _ = writeln!(s, "## How to reproduce\n\n```sh\n{}\n```\n", r.command);
+    let _ = writeln!(s, "| | |\n| --- | --- |");
+    let _ = writeln!(s, "| date (UTC) | {} |", r.date);
+    let _ = writeln!(s, "| machine | {}, {} logical cores |", r.machine.cpu, r.machine.cores);
+    let _ = writeln!(s, "| commit | {} |", r.commit);
+    let _ = writeln!(s, "| threads | {} |", r.threads);
+    let _ = writeln!(s, "| tricut | {} |", r.version);
+    let _ = writeln!(
+        s,
+        "| repetitions | {} per setting (median time; min–max shown) |\n",
+        r.reps
+    );
+    let _ = writeln!(
+        s,
+        "Timings on a shared machine are noisy: compare methods by the ratios of one run, not by \
+         absolute seconds.\n"
+    );
+    let _ = writeln!(s, "![run time against relMSE]({})\n", relative_link(dir, time_svg));
+    let _ = writeln!(s, "![calibration]({})\n", relative_link(dir, cal_svg));
+
+    for sc in &r.scenes {
+        let _ = writeln!(s, "## {}\n", sc.name);
+        let _ = writeln!(
+            s,
+            "`{}`: {}×{}, {} spp, seed {}, {} VPLs, {} irradiance points, α = {}; cache key `{}`.\n",
+            sc.scene, sc.width, sc.height, sc.spp, sc.seed, sc.vpls, sc.irradiance_points, sc.alpha, sc.key
+        );
+        let ri = &sc.reference;
+        if ri.cached {
+            let mut note = String::new();
+            if ri.machine != r.machine || ri.threads != r.threads {
+                note = format!(
+                    " **Measured on another machine or thread count ({}, {} threads): its ratios below do not \
+                     come from one run.**",
+                    ri.machine.cpu, ri.threads
+                );
+            }
+            let _ = writeln!(
+                s,
+                "Reference: {:.3} s, reused from the cache (measured {} at commit {}, {} threads).{note}\n",
+                ri.seconds, ri.date, ri.commit, ri.threads
+            );
+        } else {
+            let _ = writeln!(s, "Reference: {:.3} s, measured in this run.\n", ri.seconds);
+        }
+        let _ = writeln!(
+            s,
+            "| method | knob | median time (s) | min–max (s) | relMSE | within own ε | within 0.01 | within 0.02 | \
+             within 0.05 | max rel. err | rel. bias | shadow rays |"
+        );
+        let _ = writeln!(
+            s,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        );
+        for row in sc.rows.iter().filter(|r| r.method != "reference") {
+            let _ = writeln!(
+                s,
+                "| {} | {} = {} | {:.3} | {:.3}–{:.3} | {:.3e} | {} | {} | {} | {} | {:.3e} | {:+.2e} | {} |{}",
+                row.method,
+                row.knob_name,
+                opt(row.knob),
+                row.time_median,
+                row.time_min,
+                row.time_max,
+                row.relmse,
+                row.within_own.map_or_else(|| "-".to_string(), pct),
+                pct(row.within_fixed[0]),
+                pct(row.within_fixed[1]),
+                pct(row.within_fixed[2]),
+                row.max_rel_error,
+                row.bias_rel,
+                row.shadow_rays,
+                if row.deterministic { "" } else { " **reps differ**" }
+            );
+        }
+        let _ = writeln!(s);
+    }
+
+    let _ = writeln!(s, "## Calibration\n");
+    let _ = writeln!(
+        s,
+        "Fraction of lit pixels whose measured relative luminance error is within ε, for the triplet \
+         method run at that ε, against the confidence level α it was asked for. Rows below α are flagged.\n"
+    );
+    let _ = writeln!(s, "| scene | ε | α | within ε | |");
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
+    for sc in &r.scenes {
+        for eps in CALIBRATION_EPSILONS {
+            let row = rows(sc, "triplet").find(|r| r.knob == Some(eps));
+            let (w, flag) = match row.and_then(|r| r.within_own) {
+                Some(w) if w >= sc.alpha => (pct(w), "holds".to_string()),
+                Some(w) => (pct(w), "**below α**".to_string()),
+                None => ("-".to_string(), "not run (ε not in --epsilons)".to_string()),
+            };
+            let _ = writeln!(s, "| {} | {eps} | {} | {w} | {flag} |", sc.name, sc.alpha);
+        }
+    }
+    let _ = writeln!(s);
+
+    let _ = writeln!(s, "## Speed ratios\n");
+    for sc in &r.scenes {
+        let _ = writeln!(s, "### {}\n", sc.name);
+        match largest_calibrated(sc) {
+            Some(row) => {
+                let _ = writeln!(
+                    s,
+                    "Triplet at ε = {} (the largest ε whose calibration holds: {} ≥ α = {}): {:.3} s against the \
+                     reference's {:.3} s: reference / triplet = **{:.2}×**{}.\n",
+                    opt(row.knob),
+                    row.within_own.map_or_else(|| "-".to_string(), pct),
+                    sc.alpha,
+                    row.time_median,
+                    sc.reference.seconds,
+                    sc.reference.seconds / row.time_median,
+                    if row.time_median > sc.reference.seconds {
+                        " (the triplet method was slower)"
+                    } else {
+                        ""
+                    }
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "No ε of the sweep met its calibration (within ε ≥ α = {}): no speed-up against the \
+                     reference is claimed.\n",
+                    sc.alpha
+                );
+            }
+        }
+        let jb: Vec<(f64, f64)> = rows(sc, "jensen-buhler").map(|r| (r.relmse, r.time_median)).collect();
+        let _ = writeln!(
+            s,
+            "Triplet against Jensen–Buhler at equal measured relMSE (log time interpolated against log \
+             relMSE on the Jensen–Buhler curve; no extrapolation):\n"
+        );
+        let _ = writeln!(
+            s,
+            "| triplet ε | relMSE | triplet time (s) | JB time at that relMSE (s) | JB / triplet |"
+        );
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
+        for row in rows(sc, "triplet") {
+            let (jt, ratio) = if row.relmse > 0.0 {
+                match time_at_relmse(&jb, row.relmse) {
+                    AtRelmse::Time(t) => (format!("{t:.3}"), format!("**{:.2}×**", t / row.time_median)),
+                    AtRelmse::OutOfRange { lo, hi } => {
+                        (format!("out of the JB range [{lo:.3e}, {hi:.3e}]"), "-".to_string())
+                    }
+                    AtRelmse::NoCurve => ("no JB point with relMSE > 0".to_string(), "-".to_string()),
+                }
+            } else {
+                ("triplet relMSE is 0: not on a log axis".to_string(), "-".to_string())
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {:.3e} | {:.3} | {jt} | {ratio} |",
+                opt(row.knob),
+                row.relmse,
+                row.time_median
+            );
+        }
+        let _ = writeln!(s);
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_at_relmse_interpolates_in_log_log() {
+        // t = 1 / sqrt(r): a straight line in log-log, so interpolation is exact.
+        let pts = [(1e-4, 100.0), (1e-2, 10.0), (1.0, 1.0)];
+        match time_at_relmse(&pts, 1e-3) {
+            AtRelmse::Time(t) => assert!((t - 10f64.powf(1.5)).abs() < 1e-9 * t, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(time_at_relmse(&pts, 1e-2), AtRelmse::Time(10.0));
+        assert_eq!(time_at_relmse(&pts, 2.0), AtRelmse::OutOfRange { lo: 1e-4, hi: 1.0 });
+        assert_eq!(time_at_relmse(&[(0.0, 1.0)], 0.5), AtRelmse::NoCurve);
+    }
+
+    #[test]
+    fn relative_link_climbs_and_descends() {
+        let base = std::env::temp_dir().join(format!("tricut-rel-{}", std::process::id()));
+        std::fs::create_dir_all(base.join("a/b")).unwrap();
+        std::fs::create_dir_all(base.join("out")).unwrap();
+        assert_eq!(relative_link(&base.join("out"), &base.join("out/x.svg")), "x.svg");
+        assert_eq!(
+            relative_link(&base.join("a/b"), &base.join("out/x.svg")),
+            "../../out/x.svg"
+        );
+        assert_eq!(relative_link(&base.join("a/b/../b"), &base.join("a/y.svg")), "../y.svg");
+        let _ = std::fs::remove_dir_all(&base);
+    }
+
+    #[test]
+    fn csv_field_quotes_commas_and_quotes() {
+        assert_eq!(field("plain"), "plain");
+        assert_eq!(field("a,b"), "\"a,b\"");
+        assert_eq!(field("say \"x\""), "\"say \"\"x\"\"\"");
+    }
+}
