@@ -2,20 +2,22 @@
 //! estimate lays out labels, the viewer draws them with its own font).
 //!
 //! - `time_vs_relmse.svg`: log-log, median time against relMSE, one curve per method per
-//!   scene, and each scene's reference time as a dashed horizontal line.
+//!   scene (one colour per scene: the triplet thick with dots, Jensen–Buhler thin with
+//!   triangles), and each scene's reference time as a dashed horizontal line.
 //! - `calibration.svg`: the triplet's ε (log) against the measured fraction of lit pixels
 //!   within ε, one curve per scene, with a dashed line at each scene's α.
 //!
 //! Points that a log axis cannot show (relMSE or time ≤ 0: the reference itself, or a method
 //! that reproduced it exactly) are left out; the caption says how many.
 
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 use super::bench::{BenchResults, Row};
 
 const SIZE: (u32, u32) = (900, 600);
 
-/// Series colours, one per (scene, method); chosen to stay apart on white.
+/// Series colours, one per scene; chosen to stay apart on white.
 const COLOURS: [RGBColor; 8] = [
     RGBColor(31, 100, 180),
     RGBColor(220, 100, 20),
@@ -43,9 +45,9 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let a = 10f64.powf(lo.log10().floor());
     let b = 10f64.powf(hi.log10().ceil());
     let b = if b > a { b } else { 10.0 * a };
-    // A hair beyond the decades: plotters labels the decades strictly inside the range, and
-    // 10^floor(log10 x) may round to just above the decade.
-    (a * 0.999, b * 1.001)
+    // A little beyond the decades: plotters labels only the decades inside the range (and
+    // 10^floor(log10 x) may round to just above one), and a point on the frame is half hidden.
+    (a / 1.25, b * 1.25)
 }
 
 /// A tick label: plain decimals in [0.01, 10⁴), else one significant digit in scientific form.
@@ -108,8 +110,10 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
             .y_label_formatter(&|v| tick_label(*v))
             .draw()
             .map_err(err)?;
-        let mut k = 0;
-        for s in &r.scenes {
+        // One colour per scene; the triplet is a thick line with dots, Jensen–Buhler a thin line
+        // with triangles, the reference a dashed line.
+        for (k, s) in r.scenes.iter().enumerate() {
+            let c = colour(k);
             for method in ["triplet", "jensen-buhler"] {
                 let mut pts: Vec<(f64, f64)> = s
                     .rows
@@ -118,30 +122,33 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                     .filter(plotted)
                     .map(|row| (row.relmse, row.time_median))
                     .collect();
-                let c = colour(k);
-                k += 1;
                 if pts.is_empty() {
                     continue;
                 }
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let width = if method == "triplet" { 2 } else { 1 };
                 chart
-                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(width)))
                     .map_err(err)?
                     .label(format!("{}: {method}", s.name))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-                chart
-                    .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
-                    .map_err(err)?;
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width)));
+                if method == "triplet" {
+                    chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                        .map_err(err)?;
+                } else {
+                    chart
+                        .draw_series(pts.iter().map(|&p| TriangleMarker::new(p, 5, c.filled())))
+                        .map_err(err)?;
+                }
             }
-            let c = colour(k);
-            k += 1;
             let t = s.reference.seconds;
             if t > 0.0 {
                 chart
                     .draw_series(DashedLineSeries::new(vec![(x0, t), (x1, t)], 8, 5, c.stroke_width(2)))
                     .map_err(err)?
                     .label(format!("{}: reference {t:.3} s", s.name))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                    .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 5, 3, c.stroke_width(2)));
             }
         }
         chart
@@ -224,7 +231,7 @@ pub fn calibration(r: &BenchResults) -> Result<String, String> {
                 ))
                 .map_err(err)?
                 .label(format!("α = {a}"))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+                .legend(|(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 5, 3, BLACK.stroke_width(1)));
         }
         chart
             .configure_series_labels()

@@ -216,8 +216,9 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     );
     let _ = writeln!(
         s,
-        "Timings on a shared machine are noisy: compare methods by the ratios of one run, not by \
-         absolute seconds.\n"
+        "A time is the wall time of one frame render (BVH, VPLs, points, the method, the film in \
+         memory; scene loading and file output excluded). Timings on a shared machine are noisy: \
+         compare methods by the ratios of one run, not by absolute seconds.\n"
     );
     let _ = writeln!(s, "![run time against relMSE]({})\n", relative_link(dir, time_svg));
     let _ = writeln!(s, "![calibration]({})\n", relative_link(dir, cal_svg));
