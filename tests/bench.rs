@@ -140,6 +140,8 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
         let w = r["within_own"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&w));
         assert!(r["deterministic"].as_bool().unwrap());
+        let stages = r["stages"].as_array().unwrap();
+        assert!(stages.iter().any(|s| s["name"] == "estimate"), "{stages:?}");
     }
     for svg in ["time_vs_relmse.svg", "calibration.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).unwrap();

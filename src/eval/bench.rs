@@ -254,6 +254,9 @@ pub struct Row {
     pub mean_cut: Option<f64>,
     /// Every rep gave the same image, bit for bit.
     pub deterministic: bool,
+    /// The stage profile of the first rep (calls, seconds, rows in/out per stage); empty for
+    /// the reference row. In `results.json` only.
+    pub stages: Vec<frame::StageRow>,
 }
 
 /// Everything measured on one scene.
@@ -495,7 +498,7 @@ fn measure(
     let m = metrics::compare(&img, reference, &eps)?;
     let (time_median, time_min, time_max) = median_min_max(&times);
     let t = stats.triplet.as_ref();
-    Ok(row(
+    let mut out = row(
         world,
         &m,
         (world.method.method.name(), knob.0, Some(knob.1)),
@@ -508,7 +511,9 @@ fn measure(
             t.map(|t| t.mean_cut),
         ),
         deterministic,
-    ))
+    );
+    out.stages = stats.stages;
+    Ok(out)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -546,6 +551,7 @@ fn row(
         triplets,
         mean_cut,
         deterministic,
+        stages: Vec::new(),
     }
 }
 
