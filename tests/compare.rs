@@ -57,8 +57,10 @@ fn metrics_uniform_scale_error_gives_known_relmse_bias_and_rmse() {
         .flatten()
         .map(|&c| (0.25 * f64::from(c)).powi(2))
         .sum::<f64>();
+    // Relative 1e-12: the same f64 sum in another order, then a square root.
     assert!((m.rmse - (sq / 36.0).sqrt()).abs() <= 1e-12 * m.rmse);
-    // Every pixel is 25% too bright in luminance; 1e-12 covers the f64 rounding of lum.
+    // Every pixel is 25% too bright in luminance; 1e-12 covers the f64 rounding of lum (a few
+    // ulps of 0.25), here and for the largest error and the absolute bias below.
     assert!((m.bias_rel - 0.25).abs() < 1e-12, "{}", m.bias_rel);
     assert!((m.max_rel_error - 0.25).abs() < 1e-12);
     let mean_lum: f64 = reference.iter().map(|&p| luminance(p)).sum::<f64>() / 12.0;
@@ -105,6 +107,8 @@ fn metrics_few_pixels_off_give_exact_within_fraction() {
     assert!((m.max_rel_error - 0.5).abs() < 1e-6);
     // The first of the equal largest errors: pixel 7 = (7, 0).
     assert_eq!(m.max_rel_error_at, Some((7, 0)));
+    // 1e-6: the two 0.49 pixels carry the f32 rounding of 0.49 (~1e-8 relative) and the rest is
+    // exact; 1e-6 is that with a wide margin.
     let want_bias = (3.0 * 0.5 - 2.0 * 0.02) / 100.0;
     assert!((m.bias_rel - want_bias).abs() < 1e-6, "{}", m.bias_rel);
 }
