@@ -73,6 +73,7 @@ pub struct FrameStats {
     pub vpl: stages::vpls::VplReport,
     pub irradiance: stages::irradiance::IrradianceReport,
     pub triplet: Option<TripletReport>,
+    pub jensen_buhler: Option<stages::jensen_buhler::JensenBuhlerReport>,
     pub warnings: Vec<String>,
     pub stages: Vec<StageRow>,
     pub seconds: f64,
@@ -196,6 +197,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
 
     let mut film = Film::new(w as usize, h as usize);
     let mut triplet_report = None;
+    let mut jb_report = None;
     match world.method.method {
         Method::Reference | Method::JensenBuhler => {
             let shading = stages::shading::run(world, &bvh, 0, pixels);
@@ -211,10 +213,26 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 (r, n)
             });
             counts.shadow_rays += rays;
-            counts.shadow_rays += prof.stage("reference", shading.len(), || {
-                let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);
-                (r, pixels as usize)
-            });
+            if world.method.method == Method::JensenBuhler {
+                let trees = prof.stage("trees", irr.len(), || {
+                    let t = crate::tables::tree::build_irradiance_trees(&irr);
+                    let n = t.nodes.len();
+                    (t, n)
+                });
+                check(opts.validate, "irradiance trees", trees.validate())?;
+                let (r, report) = prof.stage("jensen_buhler", shading.len(), || {
+                    let r =
+                        stages::jensen_buhler::run(world, &bvh, &vpls, &trees, &e, &shading, &window, &mut film, &tick);
+                    (r, pixels as usize)
+                });
+                counts.shadow_rays += r;
+                jb_report = Some(report);
+            } else {
+                counts.shadow_rays += prof.stage("reference", shading.len(), || {
+                    let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);
+                    (r, pixels as usize)
+                });
+            }
             bar.finish_and_clear();
         }
         Method::Triplet => {
@@ -261,6 +279,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         vpl: vpl_report,
         irradiance: irr_report,
         triplet: triplet_report,
+        jensen_buhler: jb_report,
         warnings: world.warnings.clone(),
         stages: prof
             .stages()

@@ -55,6 +55,9 @@ struct OverrideArgs {
     /// Confidence level α (triplet).
     #[arg(long)]
     alpha: Option<f64>,
+    /// Solid-angle criterion A/d² of the irradiance hierarchy (jensen-buhler).
+    #[arg(long)]
+    max_error: Option<f64>,
     /// Maximum cut size per pixel (triplet).
     #[arg(long)]
     max_cut: Option<u32>,
@@ -76,6 +79,7 @@ impl OverrideArgs {
             method: self.method.clone(),
             epsilon: self.epsilon,
             alpha: self.alpha,
+            max_error: self.max_error,
             vpls: self.vpls,
             irradiance_points: self.irradiance_points,
             max_cut: self.max_cut,

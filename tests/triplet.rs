@@ -64,6 +64,7 @@ fn overrides(size: Size, epsilon: f64, seed: u64) -> Overrides {
         method: Some("triplet".into()),
         epsilon: Some(epsilon),
         alpha: Some(0.95),
+        max_error: None,
         vpls: Some(size.vpls),
         irradiance_points: Some(size.irradiance),
         max_cut: None,

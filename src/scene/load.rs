@@ -458,7 +458,14 @@ impl Loader<'_> {
             method,
             epsilon: self.open("method.epsilon", "--epsilon", m.epsilon, ov.epsilon, 0.0, 1.0)?,
             alpha: self.open("method.alpha", "--alpha", m.alpha, ov.alpha, 0.0, 1.0)?,
-            max_error: self.open("method.max_error", "", m.max_error, None, 0.0, f64::INFINITY)?,
+            max_error: self.open(
+                "method.max_error",
+                "--max-error",
+                m.max_error,
+                ov.max_error,
+                0.0,
+                f64::INFINITY,
+            )?,
             max_cut: self.count("method.max_cut", "--max-cut", m.max_cut, ov.max_cut, 1, MAX_CUT)?,
         })
     }
@@ -1449,6 +1456,7 @@ mod tests {
             method: Some("reference".into()),
             epsilon: Some(0.1),
             alpha: Some(0.5),
+            max_error: Some(0.2),
             vpls: Some(10),
             irradiance_points: Some(20),
             max_cut: Some(30),
@@ -1460,6 +1468,7 @@ mod tests {
         );
         assert_eq!(w.method.method, Method::Reference);
         assert_eq!((w.method.epsilon, w.method.alpha, w.method.max_cut), (0.1, 0.5, 30));
+        assert_eq!(w.method.max_error, 0.2);
         assert_eq!((w.vpls.count, w.irradiance_count), (10, 20));
 
         let bad = Overrides {
@@ -1469,6 +1478,19 @@ mod tests {
         let e = load_scene_str(CAMERA, Path::new("t.toml"), &bad).unwrap_err();
         assert_eq!(e.kind, crate::error::ErrorKind::Usage);
         assert!(e.message.contains("--width"), "{}", e.message);
+        for v in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let bad = Overrides {
+                max_error: Some(v),
+                ..Overrides::default()
+            };
+            let e = load_scene_str(CAMERA, Path::new("t.toml"), &bad).unwrap_err();
+            assert_eq!(e.kind, crate::error::ErrorKind::Usage);
+            assert!(
+                e.message.contains("--max-error") && e.message.contains(&v.to_string()),
+                "{}",
+                e.message
+            );
+        }
         let bad = Overrides {
             method: Some("fast".into()),
             ..Overrides::default()

@@ -225,6 +225,7 @@ pub struct Overrides {
     pub method: Option<String>,
     pub epsilon: Option<f64>,
     pub alpha: Option<f64>,
+    pub max_error: Option<f64>,
     pub vpls: Option<u32>,
     pub irradiance_points: Option<u32>,
     pub max_cut: Option<u32>,

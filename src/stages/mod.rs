@@ -8,6 +8,7 @@ pub mod film;
 pub mod gather;
 pub mod heap;
 pub mod irradiance;
+pub mod jensen_buhler;
 pub mod reference;
 pub mod samples;
 pub mod shading;
@@ -16,3 +17,4 @@ pub mod visibility;
 pub mod vpls;
 
 pub(crate) mod sampling;
+pub(crate) mod shade;

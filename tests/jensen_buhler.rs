@@ -1,0 +1,410 @@
+//! The `jensen-buhler` baseline (DESIGN.md §3) against the exact reference of the same scene,
+//! seed and point counts (§1, §6): its exact limit, its error falling with `max_error`, its
+//! accuracy at the default `max_error` on the slab and the Cornell box's sphere, thread-count
+//! determinism and crop windows (§7, §8), and the `--max-error` flag.
+//!
+//! Every render is small (at most 32×32 pixels, 1 spp, 64–128 VPLs, 2048 irradiance points
+//! except the shipped slab) and runs through `frame::render` with `validate: true`.
+
+mod common;
+
+use common::{
+    TempDir, film_bits, load_shipped, load_text_as, render_world, run_tricut, scene_text, small_overrides, stderr_of,
+};
+use tricut::frame::{Frame, FrameOptions, render};
+use tricut::scene::{Method, Overrides, World};
+use tricut::stages::jensen_buhler::JensenBuhlerReport;
+use tricut::tables::film::Window;
+
+/// A shipped scene at [`small_overrides`] with the jensen-buhler method and `max_error`.
+fn load_jb(name: &str, max_error: f64) -> World {
+    load_shipped(
+        name,
+        &Overrides {
+            method: Some("jensen-buhler".into()),
+            max_error: Some(max_error),
+            ..small_overrides()
+        },
+    )
+}
+
+/// The exact reference of the very same world.
+fn reference_of(world: &World) -> Frame {
+    let mut w = world.clone();
+    w.method.method = Method::Reference;
+    render_world(&w)
+}
+
+fn with_max_error(world: &World, max_error: f64) -> World {
+    let mut w = world.clone();
+    w.method.max_error = max_error;
+    w
+}
+
+fn report(f: &Frame) -> &JensenBuhlerReport {
+    f.stats
+        .jensen_buhler
+        .as_ref()
+        .expect("a jensen-buhler render has a jensen_buhler report")
+}
+
+/// `relMSE = mean over pixels and channels of (Î − I)² / (I² + δ²)`, `δ = 0.1 ×` the channel's
+/// mean reference value (DESIGN.md §6).
+fn rel_mse(img: &[[f64; 3]], reference: &[[f64; 3]]) -> f64 {
+    assert_eq!(img.len(), reference.len());
+    let n = reference.len() as f64;
+    let mut total = 0.0;
+    for c in 0..3 {
+        let delta = 0.1 * reference.iter().map(|p| p[c]).sum::<f64>() / n;
+        for (a, r) in img.iter().zip(reference) {
+            let den = r[c] * r[c] + delta * delta;
+            total += if den > 0.0 {
+                (a[c] - r[c]).powi(2) / den
+            } else if a[c] == r[c] {
+                0.0
+            } else {
+                f64::INFINITY
+            };
+        }
+    }
+    total / (3.0 * n)
+}
+
+/// Largest `|Î − I| / I` over pixels and channels where the reference is positive.
+fn max_rel_err(img: &[[f64; 3]], reference: &[[f64; 3]]) -> f64 {
+    img.iter()
+        .zip(reference)
+        .flat_map(|(a, r)| (0..3).map(move |c| (a[c], r[c])))
+        .filter(|(_, r)| *r > 0.0)
+        .map(|(a, r)| (a - r).abs() / r)
+        .fold(0.0, f64::max)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The exact limit and convergence.
+
+#[test]
+fn jensen_buhler_with_tiny_max_error_equals_reference_to_summation_rounding() {
+    for name in ["bunny", "cornell"] {
+        // 1e-30: A/d² of any node (areas ~1e-3 units², distances ≤ the scene's ~30 units) is
+        // above it, so no representative is used and every point is summed exactly.
+        let world = load_jb(name, 1e-30);
+        let jb = render_world(&world);
+        let r = report(&jb);
+        assert_eq!(r.nodes_approximated, 0, "{name}: {r:?}");
+        assert!(r.traversals > 0, "{name}: no translucent shading point");
+        let points = world.irradiance_count as u64;
+        assert!(r.points_summed <= r.traversals * points, "{name}: {r:?}");
+        let reference = reference_of(&world);
+        for (p, (a, b)) in jb.film.rgb.iter().zip(&reference.film.rgb).enumerate() {
+            for c in 0..3 {
+                // The same f32 R_d values times the same f64 A_i E_i, summed in tree order in
+                // blocks of 64 instead of table order in blocks of 16. All terms are ≥ 0, so
+                // reordering changes a sum of n ≤ 2048 terms by at most ~n·2⁻⁵³ ≈ 2.3e-13 of it.
+                let tol = 1e-12 * b[c].abs();
+                assert!(
+                    (a[c] - b[c]).abs() <= tol,
+                    "{name}: pixel {p} channel {c}: {} vs {}",
+                    a[c],
+                    b[c]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn jensen_buhler_error_shrinks_as_max_error_decreases() {
+    let world = load_jb("bunny", 0.05);
+    let reference = reference_of(&world).film.rgb;
+    let mut last: Option<(f64, f64, u64)> = None;
+    for max_error in [1.0, 0.2, 0.04, 0.008] {
+        let f = render_world(&with_max_error(&world, max_error));
+        let e = rel_mse(&f.film.rgb, &reference);
+        let terms = report(&f).nodes_approximated + report(&f).points_summed;
+        eprintln!("bunny max_error {max_error}: relMSE {e:.3e}, {terms} R_d terms");
+        assert!(e.is_finite());
+        if let Some((m, prev, prev_terms)) = last {
+            // A 5× smaller max_error opens nodes 5× smaller in solid angle; over this range
+            // (measured: a factor ~3–8 per step) the error falls by far more than any
+            // reordering could hide, so a strict decrease is the test.
+            assert!(e < prev, "relMSE {e:.3e} at {max_error} not below {prev:.3e} at {m}");
+            assert!(terms > prev_terms, "{terms} terms at {max_error}, {prev_terms} at {m}");
+        }
+        last = Some((max_error, e, terms));
+    }
+}
+
+#[test]
+fn jensen_buhler_at_default_max_error_is_close_to_reference_on_slab_and_sphere() {
+    // The shipped slab (32×32, 262,144 points before culling, one directional light) and the
+    // Cornell box's marble sphere, at the default max_error 0.05.
+    let slab = load_text_as(
+        &scene_text("slab"),
+        "slab",
+        &Overrides {
+            method: Some("jensen-buhler".into()),
+            ..Overrides::default()
+        },
+    );
+    assert_eq!(slab.method.max_error, 0.05, "the default of docs/scenes.md");
+    let cornell = load_jb("cornell", 0.05);
+    for (name, world) in [("slab", &slab), ("cornell", &cornell)] {
+        let f = render_world(world);
+        let reference = reference_of(world).film.rgb;
+        let e = rel_mse(&f.film.rgb, &reference);
+        let worst = max_rel_err(&f.film.rgb, &reference);
+        eprintln!("{name} max_error 0.05: relMSE {e:.3e}, largest relative error {worst:.3e}");
+        assert!(e <= 1e-4 && worst <= 0.03, "{name}: relMSE {e:.3e}, worst {worst:.3e}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Determinism and crop windows.
+
+#[test]
+fn jensen_buhler_one_and_two_threads_are_bit_identical() {
+    let world = load_jb("bunny", 0.05);
+    let run = |n: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+        pool.install(|| render_world(&world))
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.stats.threads, 1);
+    assert_eq!(two.stats.threads, 2);
+    assert!(
+        film_bits(&one.film.rgb) == film_bits(&two.film.rgb),
+        "images differ between 1 and 2 threads"
+    );
+    let (a, b) = (report(&one), report(&two));
+    assert_eq!(
+        (a.nodes_visited, a.nodes_approximated, a.points_summed),
+        (b.nodes_visited, b.nodes_approximated, b.points_summed)
+    );
+}
+
+#[test]
+fn jensen_buhler_crop_windows_merged_match_full_render_bit_for_bit() {
+    let world = load_jb("bunny", 0.05);
+    let full = render_world(&world).film;
+    let (w, h) = (world.render.width, world.render.height);
+    let windows = [
+        Window {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: 9,
+        },
+        Window {
+            x0: 0,
+            y0: 9,
+            x1: 11,
+            y1: h,
+        },
+        Window {
+            x0: 11,
+            y0: 9,
+            x1: w,
+            y1: h,
+        },
+    ];
+    let mut merged = vec![[f64::NAN; 3]; full.rgb.len()];
+    for win in windows {
+        let opts = FrameOptions {
+            crop: Some(win),
+            validate: true,
+            ..FrameOptions::default()
+        };
+        let part = render(&world, &opts).unwrap().film;
+        for p in 0..part.rgb.len() as u32 {
+            if win.contains(p, w) {
+                merged[p as usize] = part.rgb[p as usize];
+            } else {
+                assert_eq!(part.rgb[p as usize], [0.0; 3], "outside the window stays 0");
+                assert_eq!(part.converged[p as usize], 0.0);
+            }
+        }
+    }
+    assert!(full.rgb.iter().any(|p| p[0] > 0.0), "the bunny is lit");
+    assert!(
+        film_bits(&merged) == film_bits(&full.rgb),
+        "merged windows differ from the full render"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The flag.
+
+#[test]
+fn max_error_flag_with_bad_value_is_rejected_naming_flag_and_value() {
+    let dir = TempDir::new("jb-max-error");
+    let out = dir.join("x.exr");
+    for bad in ["0", "-0.5", "inf", "nan"] {
+        // `=`: a value with a leading hyphen is taken as the value, not as a flag.
+        let flag = format!("--max-error={bad}");
+        let o = run_tricut([
+            "render",
+            common::scene_path("bunny").to_str().unwrap(),
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+            "--method",
+            "jensen-buhler",
+            &flag,
+        ]);
+        let err = stderr_of(&o);
+        assert!(!o.status.success(), "--max-error {bad} accepted");
+        // Case-blind: f64 NaN prints as "NaN".
+        assert!(err.contains("--max-error") && err.to_lowercase().contains(bad), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(dir.entries().is_empty(), "no output file: {:?}", dir.entries());
+    // A good value is taken and reported.
+    let stats = dir.join("s.json");
+    let o = run_tricut(
+        [
+            "render",
+            common::scene_path("bunny").to_str().unwrap(),
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+            "--stats",
+            stats.to_str().unwrap(),
+            "--max-error",
+            "0.3",
+        ]
+        .iter()
+        .copied()
+        .chain(common::SMALL_ARGS.iter().copied().take(10))
+        .chain(["--method", "jensen-buhler"]),
+    );
+    assert!(o.status.success(), "{}", stderr_of(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(s["method"], "jensen-buhler");
+    assert_eq!(s["jensen_buhler"]["max_error"], 0.3);
+    assert!(
+        s["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|r| r["name"] == "jensen_buhler")
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The time-against-error sweep of DESIGN.md §3 (a measurement, not run by default).
+
+/// The shipped scene at its own size: the common stages once (the gather of E_i is shared by
+/// both methods), then the reference's per-pixel sum and, for each `max_error`, the
+/// irradiance tree and the jensen-buhler sum, each timed in the same process. Prints one row
+/// per method; asserts only that the error falls with `max_error`.
+///
+/// `cargo test --release --test jensen_buhler -- --ignored --nocapture sweep`
+#[test]
+#[ignore = "a measurement on the full shipped scenes (~1 min)"]
+fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
+    use std::time::Instant;
+    use tricut::stages;
+    use tricut::tables::bvh::Bvh;
+    use tricut::tables::film::Film;
+    use tricut::tables::shading::VisiblePoints;
+
+    for name in ["bunny", "cornell"] {
+        let world = load_shipped(
+            name,
+            &Overrides {
+                method: Some("jensen-buhler".into()),
+                ..Overrides::default()
+            },
+        );
+        let (w, h) = (world.render.width, world.render.height);
+        let window = Window::full(w, h);
+        let t0 = Instant::now();
+        let bvh = Bvh::build(&world.tris, world.diagonal());
+        let (vpls, _) = stages::vpls::run(&world, &bvh);
+        let shading = stages::shading::run(&world, &bvh, 0, w * h);
+        let mut visible = VisiblePoints::default();
+        visible.add(&shading);
+        let (irr, _) = stages::irradiance::run(&world, &visible);
+        let setup = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        let (e, _) = stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {});
+        let gather = t0.elapsed().as_secs_f64();
+        let translucent = shading
+            .kind
+            .iter()
+            .filter(|k| **k == tricut::tables::shading::ShadingKind::Translucent)
+            .count();
+        eprintln!(
+            "{name}: {w}x{h} x {} spp, {} VPLs, {} irradiance points, {translucent} translucent shading points; \
+             setup {setup:.2} s, gather {gather:.2} s (shared)",
+            world.render.spp,
+            vpls.len(),
+            irr.len()
+        );
+        // The diffuse points' gather, the same in both methods: the reference's stage with the
+        // translucent rows made emitters (no work) times it.
+        let mut diffuse_only = shading.clone();
+        for k in &mut diffuse_only.kind {
+            if *k == tricut::tables::shading::ShadingKind::Translucent {
+                *k = tricut::tables::shading::ShadingKind::Emitter;
+            }
+        }
+        let mut scratch = Film::new(w as usize, h as usize);
+        let t0 = Instant::now();
+        stages::reference::run(
+            &world,
+            &bvh,
+            &vpls,
+            &irr,
+            &e,
+            &diffuse_only,
+            &window,
+            &mut scratch,
+            &|_| {},
+        );
+        let diffuse = t0.elapsed().as_secs_f64();
+        let mut reference = Film::new(w as usize, h as usize);
+        let t0 = Instant::now();
+        stages::reference::run(
+            &world,
+            &bvh,
+            &vpls,
+            &irr,
+            &e,
+            &shading,
+            &window,
+            &mut reference,
+            &|_| {},
+        );
+        let t_ref = t0.elapsed().as_secs_f64() - diffuse;
+        eprintln!("  diffuse points (shared) {diffuse:7.3} s");
+        eprintln!("  reference          translucent {t_ref:7.3} s");
+        let common = setup + gather + diffuse;
+        let mut last = f64::INFINITY;
+        for max_error in [0.2, 0.05, 0.01] {
+            let world = with_max_error(&world, max_error);
+            let mut film = Film::new(w as usize, h as usize);
+            let t0 = Instant::now();
+            let trees = tricut::tables::tree::build_irradiance_trees(&irr);
+            let t_tree = t0.elapsed().as_secs_f64();
+            let (_, r) =
+                stages::jensen_buhler::run(&world, &bvh, &vpls, &trees, &e, &shading, &window, &mut film, &|_| {});
+            let t_jb = t0.elapsed().as_secs_f64() - diffuse;
+            let err = rel_mse(&film.rgb, &reference.rgb);
+            eprintln!(
+                "  jb max_error {max_error:<5} translucent {t_jb:7.3} s (tree {t_tree:.3} s): {:5.1}x faster, \
+                 frame {:.2}x; relMSE {err:.3e}, max rel {:.2e}, {:.0} R_d terms/point",
+                t_ref / t_jb,
+                (common + t_ref) / (common + t_jb),
+                max_rel_err(&film.rgb, &reference.rgb),
+                r.mean_terms
+            );
+            assert!(
+                err < last,
+                "{name}: relMSE {err:.3e} at {max_error} not below {last:.3e}"
+            );
+            last = err;
+        }
+    }
+}
