@@ -115,7 +115,15 @@ fn jensen_buhler_with_tiny_max_error_equals_reference_to_summation_rounding() {
 
 #[test]
 fn jensen_buhler_error_shrinks_as_max_error_decreases() {
-    let world = load_jb("bunny", 0.05);
+    // The bunny's own 16,384 irradiance points, so that even 0.008 leaves nodes to approximate.
+    let world = load_shipped(
+        "bunny",
+        &Overrides {
+            method: Some("jensen-buhler".into()),
+            irradiance_points: None,
+            ..small_overrides()
+        },
+    );
     let reference = reference_of(&world).film.rgb;
     let mut last: Option<(f64, f64, u64)> = None;
     for max_error in [1.0, 0.2, 0.04, 0.008] {
@@ -125,9 +133,9 @@ fn jensen_buhler_error_shrinks_as_max_error_decreases() {
         eprintln!("bunny max_error {max_error}: relMSE {e:.3e}, {terms} R_d terms");
         assert!(e.is_finite());
         if let Some((m, prev, prev_terms)) = last {
-            // A 5× smaller max_error opens nodes 5× smaller in solid angle; over this range
-            // (measured: a factor ~3–8 per step) the error falls by far more than any
-            // reordering could hide, so a strict decrease is the test.
+            // A 5× smaller max_error opens nodes 5× smaller in solid angle; over this range the
+            // error falls by orders of magnitude per step (measured: 5.0e-3, 8.7e-5, 5.0e-7, 4.5e-10),
+            // far more than any summation order could hide, so a strict decrease is the test.
             assert!(e < prev, "relMSE {e:.3e} at {max_error} not below {prev:.3e} at {m}");
             assert!(terms > prev_terms, "{terms} terms at {max_error}, {prev_terms} at {m}");
         }
@@ -148,14 +156,26 @@ fn jensen_buhler_at_default_max_error_is_close_to_reference_on_slab_and_sphere()
         },
     );
     assert_eq!(slab.method.max_error, 0.05, "the default of docs/scenes.md");
-    let cornell = load_jb("cornell", 0.05);
+    // The Cornell box at the small size but its own 16,384 irradiance points (2048 on the
+    // sphere are so sparse that the hierarchy approximates only where R_d is negligible).
+    let cornell = load_shipped(
+        "cornell",
+        &Overrides {
+            method: Some("jensen-buhler".into()),
+            irradiance_points: None,
+            ..small_overrides()
+        },
+    );
     for (name, world) in [("slab", &slab), ("cornell", &cornell)] {
         let f = render_world(world);
         let reference = reference_of(world).film.rgb;
         let e = rel_mse(&f.film.rgb, &reference);
         let worst = max_rel_err(&f.film.rgb, &reference);
         eprintln!("{name} max_error 0.05: relMSE {e:.3e}, largest relative error {worst:.3e}");
-        assert!(e <= 1e-4 && worst <= 0.03, "{name}: relMSE {e:.3e}, worst {worst:.3e}");
+        // Measured (seed 1): slab relMSE 1.1e-6, worst pixel 0.19%; Cornell 3.2e-11, 0.04%. The
+        // bounds leave 5–10× room for another seed or point layout, and still catch a wrong
+        // integrand: pbrt-v2's 1 − F_dr in place of F_t is 44% low for skim milk (η = 1.3).
+        assert!(e <= 1e-5 && worst <= 0.01, "{name}: relMSE {e:.3e}, worst {worst:.3e}");
     }
 }
 

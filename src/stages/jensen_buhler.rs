@@ -40,7 +40,7 @@ use crate::tables::vpl::VplTable;
 
 /// An opened node of at most this many points is summed point by point instead of descending
 /// further (the binary tree's leaves hold one point each).
-pub const BUCKET: u32 = 8;
+pub const BUCKET: u32 = 16;
 
 /// Terms (representatives or points) gathered before one blocked R_d sum.
 const BATCH: usize = 4 * LANES;
@@ -66,18 +66,30 @@ pub struct JensenBuhlerReport {
     pub mean_terms: f64,
 }
 
-/// Node columns of the hierarchy for one frame (indexed like the tree's nodes), and the points'
-/// `A_i E_i` in tree order.
+/// What a traversal reads of every node it visits, packed into one cache line (the columns of
+/// the tree's `NodeTable` are eleven separate arrays; a visit touches all of them).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct Node {
+    min: [f32; 3],
+    max: [f32; 3],
+    /// Representative position.
+    rep: [f32; 3],
+    /// `A_node / max_error`: the node is used when this is below `d²`.
+    threshold: f32,
+    begin: u32,
+    end: u32,
+    /// Right child (`tree::NONE` for a leaf); the left child is the next node (pre-order).
+    right: u32,
+}
+
+/// The hierarchy for one frame: node records (indexed like the tree's nodes), their
+/// `Σ A_i E_i` (read only when a node is used), and the points' `A_i E_i` in tree order.
 struct Hierarchy<'a> {
     trees: &'a IrradianceTrees,
-    /// Representative position.
-    px: Vec<f32>,
-    py: Vec<f32>,
-    pz: Vec<f32>,
-    /// `A_node / max_error`: the node is used when this is below `d²`.
-    threshold: Vec<f32>,
-    /// `Σ A_i E_i` per channel.
-    ae: [Vec<f64>; 3],
+    nodes: Vec<Node>,
+    /// `Σ A_i E_i` per node.
+    ae: Vec<[f64; 3]>,
     /// Per point (tree order): `A_i E_i` per channel.
     point_ae: [Vec<f64>; 3],
 }
@@ -99,6 +111,7 @@ impl<'a> Hierarchy<'a> {
         let mut ap = vec![[0.0f64; 3]; len];
         for n in (0..len).rev() {
             if let Some((l, r)) = nodes.children(n as u32) {
+                debug_assert_eq!(l as usize, n + 1, "pre-order: the left child follows its parent");
                 let (l, r) = (l as usize, r as usize);
                 for c in 0..3 {
                     ae[n][c] = ae[l][c] + ae[r][c];
@@ -116,73 +129,88 @@ impl<'a> Hierarchy<'a> {
                 ap[n] = p.map(|v| a * v);
             }
         }
-        let rep: Vec<[f32; 3]> = (0..len)
+        let records = (0..len)
             .map(|n| {
+                let (min, max) = (nodes.box_min(n as u32), nodes.box_max(n as u32));
                 let (w, p) = if wsum[n] > 0.0 {
                     (wsum[n], wp[n])
                 } else {
                     (nodes.weight[n], ap[n])
                 };
-                // The mean of points inside the box, clamped into it against rounding.
-                std::array::from_fn(|k| {
-                    let v = (p[k] / w) as f32;
-                    v.clamp(nodes.box_min(n as u32)[k], nodes.box_max(n as u32)[k])
-                })
+                Node {
+                    min,
+                    max,
+                    // The mean of points inside the box, clamped into it against rounding.
+                    rep: std::array::from_fn(|k| ((p[k] / w) as f32).clamp(min[k], max[k])),
+                    // f64 quotient, then f32: a tiny max_error gives +inf, which no d² exceeds.
+                    threshold: (nodes.weight[n] / max_error) as f32,
+                    begin: nodes.begin[n],
+                    end: nodes.end[n],
+                    right: nodes.right[n],
+                }
             })
             .collect();
         Self {
             trees,
-            px: rep.iter().map(|p| p[0]).collect(),
-            py: rep.iter().map(|p| p[1]).collect(),
-            pz: rep.iter().map(|p| p[2]).collect(),
-            // f64 quotient, then f32: a tiny max_error gives +inf, which no d² exceeds.
-            threshold: nodes.weight.iter().map(|&a| (a / max_error) as f32).collect(),
-            ae: std::array::from_fn(|c| ae.iter().map(|v| v[c]).collect()),
+            nodes: records,
+            ae,
             point_ae,
         }
     }
 
-    /// `Σ_i A_i R_d(|x_i − x_s|) E_i` over the tree under `root`, hierarchically.
+    /// `Σ_i A_i R_d(|x_i − x_s|) E_i` over the tree under `root`, hierarchically. Used
+    /// representatives are batched for one blocked R_d sum; opened buckets that follow each
+    /// other in the point table (siblings, mostly) are merged into one run and summed straight
+    /// from the point columns.
     fn sum(&self, root: u32, xs: [f32; 3], dipole: &Dipole, work: &mut Work) -> [f64; 3] {
-        let nodes = &self.trees.nodes;
         let pts = &self.trees.points;
         let mut batch = Batch::default();
         let mut acc = [0.0f64; 3];
+        // The pending run of exactly summed points, `[run_begin, run_end)`.
+        let (mut run_begin, mut run_end) = (0usize, 0usize);
+        let sum_run = |b: usize, e: usize, acc: &mut [f64; 3]| {
+            let w = [
+                &self.point_ae[0][b..e],
+                &self.point_ae[1][b..e],
+                &self.point_ae[2][b..e],
+            ];
+            let s = rd_weighted_sum(dipole, xs, &pts.x[b..e], &pts.y[b..e], &pts.z[b..e], w);
+            for c in 0..3 {
+                acc[c] += s[c];
+            }
+        };
         let mut stack: ArrayVec<u32, STACK> = ArrayVec::new();
         stack.push(root);
         work.traversals += 1;
         while let Some(n) = stack.pop() {
             work.visited += 1;
-            let u = n as usize;
-            let inside = xs[0] >= nodes.min_x[u]
-                && xs[0] <= nodes.max_x[u]
-                && xs[1] >= nodes.min_y[u]
-                && xs[1] <= nodes.max_y[u]
-                && xs[2] >= nodes.min_z[u]
-                && xs[2] <= nodes.max_z[u];
+            let node = &self.nodes[n as usize];
+            let inside = (0..3).all(|k| xs[k] >= node.min[k] && xs[k] <= node.max[k]);
             if !inside {
-                let (dx, dy, dz) = (self.px[u] - xs[0], self.py[u] - xs[1], self.pz[u] - xs[2]);
-                if self.threshold[u] < dx * dx + dy * dy + dz * dz {
+                let (dx, dy, dz) = (node.rep[0] - xs[0], node.rep[1] - xs[1], node.rep[2] - xs[2]);
+                if node.threshold < dx * dx + dy * dy + dz * dz {
                     work.approximated += 1;
-                    let p = [self.px[u], self.py[u], self.pz[u]];
-                    batch.push(p, [self.ae[0][u], self.ae[1][u], self.ae[2][u]], dipole, xs, &mut acc);
+                    batch.push(node.rep, self.ae[n as usize], dipole, xs, &mut acc);
                     continue;
                 }
             }
-            let (b, e) = (nodes.begin[u], nodes.end[u]);
-            if e - b <= BUCKET {
-                work.points += u64::from(e - b);
-                for j in b as usize..e as usize {
-                    let w = [self.point_ae[0][j], self.point_ae[1][j], self.point_ae[2][j]];
-                    batch.push([pts.x[j], pts.y[j], pts.z[j]], w, dipole, xs, &mut acc);
+            let (b, e) = (node.begin as usize, node.end as usize);
+            if e - b <= BUCKET as usize {
+                work.points += (e - b) as u64;
+                if b != run_end {
+                    sum_run(run_begin, run_end, &mut acc);
+                    run_begin = b;
                 }
+                run_end = e;
                 continue;
             }
-            // An inner node (it holds more than BUCKET ≥ 1 points); left is popped first.
+            // An inner node (it holds more than BUCKET ≥ 1 points); the left child, the next
+            // node, is popped first.
             debug_assert!(stack.len() + 2 <= STACK);
-            stack.push(nodes.right[u]);
-            stack.push(nodes.left[u]);
+            stack.push(node.right);
+            stack.push(n + 1);
         }
+        sum_run(run_begin, run_end, &mut acc);
         batch.flush(dipole, xs, &mut acc);
         acc
     }
