@@ -327,7 +327,7 @@ fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
     use tricut::stages;
     use tricut::tables::bvh::Bvh;
     use tricut::tables::film::Film;
-    use tricut::tables::shading::VisiblePoints;
+    use tricut::tables::shading::{ShadingKind, VisiblePoints};
 
     for name in ["bunny", "cornell"] {
         let world = load_shipped(
@@ -350,11 +350,7 @@ fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
         let t0 = Instant::now();
         let (e, _) = stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {});
         let gather = t0.elapsed().as_secs_f64();
-        let translucent = shading
-            .kind
-            .iter()
-            .filter(|k| **k == tricut::tables::shading::ShadingKind::Translucent)
-            .count();
+        let translucent = shading.kind.iter().filter(|k| **k == ShadingKind::Translucent).count();
         eprintln!(
             "{name}: {w}x{h} x {} spp, {} VPLs, {} irradiance points, {translucent} translucent shading points; \
              setup {setup:.2} s, gather {gather:.2} s (shared)",
@@ -362,63 +358,75 @@ fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
             vpls.len(),
             irr.len()
         );
-        // The diffuse points' gather, the same in both methods: the reference's stage with the
-        // translucent rows made emitters (no work) times it.
-        let mut diffuse_only = shading.clone();
-        for k in &mut diffuse_only.kind {
-            if *k == tricut::tables::shading::ShadingKind::Translucent {
-                *k = tricut::tables::shading::ShadingKind::Emitter;
+        // Translucent sums alone: the stages over a copy of the table whose diffuse rows are
+        // emitters (no work); the diffuse points' gather, the same in both methods, is timed by
+        // the reference stage over a copy whose translucent rows are emitters. Best of 3 runs
+        // each (the machine is shared).
+        let only = |keep: ShadingKind| {
+            let mut t = shading.clone();
+            for k in &mut t.kind {
+                if *k != keep && matches!(*k, ShadingKind::Translucent | ShadingKind::Diffuse) {
+                    *k = ShadingKind::Emitter;
+                }
+            }
+            t
+        };
+        let (translucent_rows, diffuse_rows) = (only(ShadingKind::Translucent), only(ShadingKind::Diffuse));
+        // Runs: 0 the diffuse gather, 1 the reference's translucent sums, 2.. the tree build plus
+        // the jensen-buhler sums per max_error. Interleaved, best of 3 rounds each, so that the
+        // load of a shared machine falls on all of them alike.
+        const MAX_ERRORS: [f64; 3] = [0.2, 0.05, 0.01];
+        let worlds: Vec<World> = MAX_ERRORS.iter().map(|&m| with_max_error(&world, m)).collect();
+        let mut films = vec![Film::new(w as usize, h as usize); 2 + MAX_ERRORS.len()];
+        let mut reports = vec![None; MAX_ERRORS.len()];
+        let mut best = vec![f64::INFINITY; 2 + MAX_ERRORS.len()];
+        for _round in 0..3 {
+            for (k, film) in films.iter_mut().enumerate() {
+                let t0 = Instant::now();
+                match k {
+                    0 | 1 => {
+                        let rows = if k == 0 { &diffuse_rows } else { &translucent_rows };
+                        stages::reference::run(&world, &bvh, &vpls, &irr, &e, rows, &window, film, &|_| {});
+                    }
+                    _ => {
+                        let trees = tricut::tables::tree::build_irradiance_trees(&irr);
+                        let (_, r) = stages::jensen_buhler::run(
+                            &worlds[k - 2],
+                            &bvh,
+                            &vpls,
+                            &trees,
+                            &e,
+                            &translucent_rows,
+                            &window,
+                            film,
+                            &|_| {},
+                        );
+                        reports[k - 2] = Some(r);
+                    }
+                }
+                best[k] = best[k].min(t0.elapsed().as_secs_f64());
             }
         }
-        let mut scratch = Film::new(w as usize, h as usize);
-        let t0 = Instant::now();
-        stages::reference::run(
-            &world,
-            &bvh,
-            &vpls,
-            &irr,
-            &e,
-            &diffuse_only,
-            &window,
-            &mut scratch,
-            &|_| {},
-        );
-        let diffuse = t0.elapsed().as_secs_f64();
-        let mut reference = Film::new(w as usize, h as usize);
-        let t0 = Instant::now();
-        stages::reference::run(
-            &world,
-            &bvh,
-            &vpls,
-            &irr,
-            &e,
-            &shading,
-            &window,
-            &mut reference,
-            &|_| {},
-        );
-        let t_ref = t0.elapsed().as_secs_f64() - diffuse;
-        eprintln!("  diffuse points (shared) {diffuse:7.3} s");
-        eprintln!("  reference          translucent {t_ref:7.3} s");
+        let (diffuse, t_ref) = (best[0], best[1]);
+        let reference = &films[1].rgb;
         let common = setup + gather + diffuse;
+        eprintln!("  diffuse points (shared) {diffuse:.3} s; frame = setup + gather + diffuse + translucent");
+        eprintln!("  reference          translucent {t_ref:7.3} s");
         let mut last = f64::INFINITY;
-        for max_error in [0.2, 0.05, 0.01] {
-            let world = with_max_error(&world, max_error);
-            let mut film = Film::new(w as usize, h as usize);
-            let t0 = Instant::now();
-            let trees = tricut::tables::tree::build_irradiance_trees(&irr);
-            let t_tree = t0.elapsed().as_secs_f64();
-            let (_, r) =
-                stages::jensen_buhler::run(&world, &bvh, &vpls, &trees, &e, &shading, &window, &mut film, &|_| {});
-            let t_jb = t0.elapsed().as_secs_f64() - diffuse;
-            let err = rel_mse(&film.rgb, &reference.rgb);
+        for (m, &max_error) in MAX_ERRORS.iter().enumerate() {
+            let (film, t_jb) = (&films[2 + m].rgb, best[2 + m]);
+            let r = reports[m].as_ref().unwrap();
+            let err = rel_mse(film, reference);
             eprintln!(
-                "  jb max_error {max_error:<5} translucent {t_jb:7.3} s (tree {t_tree:.3} s): {:5.1}x faster, \
-                 frame {:.2}x; relMSE {err:.3e}, max rel {:.2e}, {:.0} R_d terms/point",
+                "  jb max_error {max_error:<5} translucent {t_jb:7.3} s (tree included): {:5.1}x faster, \
+                 frame {:.2}x; relMSE {err:.3e}, max rel {:.2e}, {:.0} R_d terms/point ({:.0} exact), \
+                 {:.0} nodes visited/point",
                 t_ref / t_jb,
                 (common + t_ref) / (common + t_jb),
-                max_rel_err(&film.rgb, &reference.rgb),
-                r.mean_terms
+                max_rel_err(film, reference),
+                r.mean_terms,
+                r.points_summed as f64 / r.traversals as f64,
+                r.nodes_visited as f64 / r.traversals as f64
             );
             assert!(
                 err < last,
