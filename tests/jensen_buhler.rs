@@ -98,8 +98,8 @@ fn jensen_buhler_with_tiny_max_error_equals_reference_to_summation_rounding() {
         let reference = reference_of(&world);
         for (p, (a, b)) in jb.film.rgb.iter().zip(&reference.film.rgb).enumerate() {
             for c in 0..3 {
-                // The same f32 R_d values times the same f64 A_i E_i, summed in tree order in
-                // blocks of 64 instead of table order in blocks of 16. All terms are ≥ 0, so
+                // The same f32 R_d values times the same f64 A_i E_i, summed in blocks of 16 in
+                // tree order instead of table order. All terms are ≥ 0, so
                 // reordering changes a sum of n ≤ 2048 terms by at most ~n·2⁻⁵³ ≈ 2.3e-13 of it.
                 let tol = 1e-12 * b[c].abs();
                 assert!(
