@@ -93,8 +93,9 @@ fn jensen_buhler_with_tiny_max_error_equals_reference_to_summation_rounding() {
         let r = report(&jb);
         assert_eq!(r.nodes_approximated, 0, "{name}: {r:?}");
         assert!(r.traversals > 0, "{name}: no translucent shading point");
-        let points = world.irradiance_count as u64;
-        assert!(r.points_summed <= r.traversals * points, "{name}: {r:?}");
+        // One translucent object in both scenes: every traversal sums all its (culled) points.
+        let points = jb.stats.counts.irradiance_points as u64;
+        assert_eq!(r.points_summed, r.traversals * points, "{name}: {r:?}");
         let reference = reference_of(&world);
         for (p, (a, b)) in jb.film.rgb.iter().zip(&reference.film.rgb).enumerate() {
             for c in 0..3 {
@@ -111,6 +112,53 @@ fn jensen_buhler_with_tiny_max_error_equals_reference_to_summation_rounding() {
             }
         }
     }
+}
+
+#[test]
+fn jensen_buhler_with_one_irradiance_point_equals_reference_bit_for_bit() {
+    // One point: the tree is one leaf whose representative is the point itself (clamped into
+    // its zero-size box), so used or opened, the one term is the reference's very product.
+    for max_error in [1e-30, 1e6] {
+        let world = load_shipped(
+            "bunny",
+            &Overrides {
+                method: Some("jensen-buhler".into()),
+                max_error: Some(max_error),
+                irradiance_points: Some(1),
+                ..small_overrides()
+            },
+        );
+        let jb = render_world(&world);
+        let r = report(&jb);
+        assert_eq!((r.tree_nodes, r.nodes_visited), (1, r.traversals), "{r:?}");
+        assert_eq!(r.points_summed == 0, max_error > 1.0, "{r:?}");
+        assert!(
+            film_bits(&jb.film.rgb) == film_bits(&reference_of(&world).film.rgb),
+            "max_error {max_error}: images differ"
+        );
+    }
+}
+
+#[test]
+fn jensen_buhler_without_translucent_material_equals_reference_bit_for_bit() {
+    let text = scene_text("bunny").replace(
+        "type = \"translucent\"\npreset = \"marble\"\nmm_per_unit = 4.0",
+        "type = \"diffuse\"\nalbedo = [0.8, 0.8, 0.8]",
+    );
+    assert!(!text.contains("translucent"), "the bunny scene's marble block changed");
+    let world = load_text_as(
+        &text,
+        "bunny",
+        &Overrides {
+            method: Some("jensen-buhler".into()),
+            ..small_overrides()
+        },
+    );
+    let jb = render_world(&world);
+    let r = report(&jb);
+    assert_eq!((r.tree_nodes, r.traversals, r.nodes_visited), (0, 0, 0), "{r:?}");
+    assert!(jb.film.rgb.iter().any(|p| p[0] > 0.0), "the diffuse bunny is lit");
+    assert!(film_bits(&jb.film.rgb) == film_bits(&reference_of(&world).film.rgb));
 }
 
 #[test]

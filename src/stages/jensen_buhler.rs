@@ -319,3 +319,82 @@ fn report(max_error: f64, tree_nodes: usize, work: Work) -> JensenBuhlerReport {
         mean_terms: (work.approximated + work.points) as f64 / work.traversals.max(1) as f64,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::find_preset;
+    use crate::tables::irradiance::IrradianceTable;
+    use crate::tables::tree::build_irradiance_trees;
+    use glam::Vec3;
+
+    /// Three points of one object on the x axis, areas 1, 1, 2, with E (per row) of
+    /// luminance 1, 3 and 0.
+    fn three() -> (IrradianceTrees, Vec<[f64; 3]>) {
+        let mut t = IrradianceTable::default();
+        for (x, a) in [(0.0, 1.0), (1.0, 1.0), (4.0, 2.0)] {
+            t.push(Vec3::new(x, 0.0, 0.0), Vec3::Y, a, 0);
+        }
+        t.ranges.push((0, 3));
+        (build_irradiance_trees(&t), vec![[1.0; 3], [3.0; 3], [0.0; 3]])
+    }
+
+    #[test]
+    fn hierarchy_root_holds_totals_and_luminance_weighted_position() {
+        let (trees, e) = three();
+        let h = Hierarchy::new(&trees, &e, 0.5);
+        let root = trees.roots[0].unwrap() as usize;
+        // Σ A_i E_i = 1·1 + 1·3 + 2·0 per channel, exactly (small integers).
+        assert_eq!(h.ae[root], [4.0; 3]);
+        // Weights A_i lum(E_i) = 1, 3, 0: position (0·1 + 1·3 + 4·0)/4 = 0.75, exactly.
+        assert_eq!(h.nodes[root].rep, [0.75, 0.0, 0.0]);
+        // A = 4, max_error 0.5.
+        assert_eq!(h.nodes[root].threshold, 8.0);
+        // Every leaf's representative is its point.
+        for n in 0..trees.nodes.len() {
+            if trees.nodes.is_leaf(n as u32) {
+                let j = trees.nodes.begin[n] as usize;
+                let p = &trees.points;
+                assert_eq!(h.nodes[n].rep, [p.x[j], p.y[j], p.z[j]]);
+            }
+        }
+    }
+
+    #[test]
+    fn hierarchy_unlit_node_falls_back_to_area_centroid() {
+        let (trees, _) = three();
+        let h = Hierarchy::new(&trees, &[[0.0; 3]; 3], 0.5);
+        let root = trees.roots[0].unwrap() as usize;
+        // (0·1 + 1·1 + 4·2)/4 = 2.25.
+        assert_eq!(h.nodes[root].rep, [2.25, 0.0, 0.0]);
+        assert_eq!(h.ae[root], [0.0; 3]);
+    }
+
+    #[test]
+    fn hierarchy_far_point_uses_root_and_near_point_sums_exactly() {
+        let (trees, e) = three();
+        let d = Dipole::from_preset(find_preset("marble").unwrap(), 1.0).unwrap();
+        let root = trees.roots[0].unwrap();
+        // Far: d² = 100² + 0.75²-ish ≫ A/max_error = 8: the root is one term.
+        let h = Hierarchy::new(&trees, &e, 0.5);
+        let xs = [0.75, 100.0, 0.0];
+        let mut w = Work::default();
+        let got = h.sum(root, xs, &d, &mut w);
+        let rd = d.rd(100.0 * 100.0);
+        for c in 0..3 {
+            assert_eq!(got[c], f64::from(rd[c]) * 4.0);
+        }
+        assert_eq!((w.visited, w.approximated, w.points), (1, 1, 0));
+        // Inside the root's box: opened; 3 ≤ BUCKET points are summed one by one.
+        let mut w = Work::default();
+        let xs = [2.0, 0.0, 0.0];
+        let got = h.sum(root, xs, &d, &mut w);
+        let want: f64 = [(0.0f32, 1.0), (1.0, 3.0)]
+            .iter()
+            .map(|&(x, ae)| f64::from(d.rd((x - 2.0) * (x - 2.0))[0]) * ae)
+            .sum();
+        assert_eq!((w.visited, w.approximated, w.points), (1, 0, 3));
+        // Two nonzero terms summed in one block or one chain: rounding only.
+        assert!((got[0] - want).abs() <= 1e-15 * want);
+    }
+}
