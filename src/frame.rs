@@ -1,7 +1,7 @@
 //! The schedule: the stages of a frame in order, each through the profiler (DESIGN.md §4).
 //!
 //! ```text
-//! load ─► bvh ─► vpls ─► shading (culling pass) ─► irradiance ─┬─► gather ─► reference ─► film
+//! load ─► bvh ─► vpls ─► shading (culling pass) ─► irradiance ─┬─► gather ─► reference (or trees ─► jensen_buhler) ─► film
 //!                                                               └─► trees ─► per tile: shading ─► trees
 //!                                                                   ─► rounds of heap ─► bounds ─► samples
 //!                                                                   ─► visibility ─► cache ─► estimate ─► film
