@@ -66,10 +66,14 @@ struct BenchArgs {
     /// Runs per setting (the median time is reported).
     #[arg(long, default_value_t = 3)]
     reps: u32,
-    /// Triplet ε sweep, comma-separated [default: 0.005,0.01,0.02,0.05,0.1].
+    /// Seconds: a setting whose runs add up to this gets no further repetition (at least
+    /// one run; the row says how many it got).
+    #[arg(long, default_value_t = 60.0)]
+    rep_budget: f64,
+    /// Triplet ε sweep, comma-separated [default: 0.01,0.02,0.05,0.1].
     #[arg(long, value_delimiter = ',')]
     epsilons: Vec<f64>,
-    /// Jensen–Buhler max_error sweep, comma-separated [default: 0.002,0.005,0.01,0.02,0.05,0.1,0.2].
+    /// Jensen–Buhler max_error sweep, comma-separated [default: 0.01,0.05,0.2,0.5,1,2].
     #[arg(long, value_delimiter = ',')]
     max_errors: Vec<f64>,
     /// Worker threads (default: every core).
@@ -450,6 +454,8 @@ fn bench(args: &BenchArgs) -> Result<()> {
         args.out.display().to_string(),
         "--reps".into(),
         args.reps.to_string(),
+        "--rep-budget".into(),
+        args.rep_budget.to_string(),
         "--epsilons".into(),
         join(&epsilons),
         "--max-errors".into(),
@@ -467,6 +473,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         ("--seed", o.seed.map(|v| v.to_string())),
         ("--method", o.method.clone()),
         ("--epsilon", o.epsilon.map(|v| v.to_string())),
+        ("--max-error", o.max_error.map(|v| v.to_string())),
         ("--alpha", o.alpha.map(|v| v.to_string())),
         ("--max-cut", o.max_cut.map(|v| v.to_string())),
         ("--vpls", o.vpls.map(|v| v.to_string())),
@@ -485,6 +492,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         overrides,
         command: words.iter().map(|w| shell_word(w)).collect::<Vec<_>>().join(" "),
         progress: true,
+        rep_budget: args.rep_budget,
     };
     match args.threads {
         Some(0) => Err(Error::usage("--threads 0: must be at least 1")),

@@ -21,10 +21,14 @@ use crate::scene::{self, Method, Overrides, World};
 
 /// The ε at which the report's calibration table is read (DESIGN.md §6's headline table).
 pub const CALIBRATION_EPSILONS: [f64; 3] = [0.01, 0.02, 0.05];
-/// Default sweep of the triplet's ε.
-pub const DEFAULT_EPSILONS: [f64; 5] = [0.005, 0.01, 0.02, 0.05, 0.1];
-/// Default sweep of Jensen–Buhler's `max_error` (the solid-angle criterion `A/d²`).
-pub const DEFAULT_MAX_ERRORS: [f64; 7] = [0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2];
+/// Default sweep of the triplet's ε: the calibration's three and one coarser (0.005 cost
+/// ~2.5× the time of 0.01 on the bench scenes, 2026-12-14, and is left to `--epsilons`).
+pub const DEFAULT_EPSILONS: [f64; 4] = [0.01, 0.02, 0.05, 0.1];
+/// Default sweep of Jensen–Buhler's `max_error` (the solid-angle criterion `A/d²`). Its
+/// relMSE spans ~1e-9 (0.01) to ~1e-4 (0.2) on the bunny, while the triplet's at ε 0.01–0.1
+/// spans ~1e-5 to ~1e-3: the large values put the two curves over the same range, where
+/// they can be compared at equal error.
+pub const DEFAULT_MAX_ERRORS: [f64; 6] = [0.01, 0.05, 0.2, 0.5, 1.0, 2.0];
 
 /// 64-bit FNV-1a (Fowler, Noll, Vo; offset basis 14695981039346656037, prime 2⁴⁰ + 2⁸ + 0xb3).
 /// Not cryptographic: it only has to tell different inputs apart by accident, not by design.
@@ -83,6 +87,7 @@ pub fn reference_key(world: &World, overrides: &Overrides) -> Result<u64> {
     let mut ov = overrides.clone();
     ov.method = None;
     ov.epsilon = None;
+    ov.max_error = None;
     h.field(format!("{ov:?}").as_bytes());
     let r = &world.render;
     for v in [
@@ -203,6 +208,10 @@ pub struct BenchOptions {
     pub command: String,
     /// Progress lines on stderr.
     pub progress: bool,
+    /// Seconds: once a setting's runs add up to this, it gets no further repetition (at
+    /// least one run always), so a scene whose one render takes minutes does not take
+    /// `reps` times that for every knob value. Each row records the runs it got.
+    pub rep_budget: f64,
 }
 
 /// The reference of one scene, as stored beside its EXR in the cache.
@@ -305,10 +314,17 @@ fn check_options(opts: &BenchOptions) -> Result<()> {
     if let Some(v) = opts.epsilons.iter().find(|v| **v >= 1.0) {
         return Err(Error::usage(format!("--epsilons {v}: epsilon must be in (0, 1)")));
     }
-    if opts.overrides.method.is_some() || opts.overrides.epsilon.is_some() {
+    if opts.overrides.method.is_some() || opts.overrides.epsilon.is_some() || opts.overrides.max_error.is_some() {
         return Err(Error::usage(
-            "bench sweeps the method and its knobs itself: drop --method and --epsilon (use --epsilons)",
+            "bench sweeps the method and its knobs itself: drop --method, --epsilon and --max-error \
+             (use --epsilons and --max-errors)",
         ));
+    }
+    if !(opts.rep_budget.is_finite() && opts.rep_budget >= 0.0) {
+        return Err(Error::usage(format!(
+            "--rep-budget {}: must be a number of seconds >= 0",
+            opts.rep_budget
+        )));
     }
     let parent = opts
         .report
@@ -459,6 +475,9 @@ fn measure(
     let mut first: Option<(Vec<[f32; 3]>, frame::FrameStats)> = None;
     let mut deterministic = true;
     for rep in 0..opts.reps {
+        if rep > 0 && times.iter().sum::<f64>() >= opts.rep_budget {
+            break;
+        }
         let t0 = Instant::now();
         let f = frame::render(world, &FrameOptions::default())?;
         let dt = t0.elapsed().as_secs_f64();
@@ -502,7 +521,7 @@ fn measure(
         world,
         &m,
         (world.method.method.name(), knob.0, Some(knob.1)),
-        opts.reps,
+        times.len() as u32,
         (time_median, time_min, time_max),
         stats.counts.shadow_rays,
         (
