@@ -13,6 +13,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::interrupt::check as interrupted;
 use crate::kernels::normal::normal_quantile;
 use crate::profile::{Profiler, StageStats};
 use crate::scene::{Method, World};
@@ -35,6 +36,9 @@ pub struct FrameOptions {
     pub crop: Option<Window>,
     /// Settings of the triplet method that are not scene keys.
     pub triplet: TripletSettings,
+    /// Refuse the render up front if its estimated memory exceeds this, and stop it if the
+    /// triplet table outgrows it (`None`: no limit; the CLI always sets one).
+    pub memory_limit: Option<crate::budget::MemoryLimit>,
 }
 
 /// Counts of a frame, for `--stats`.
@@ -159,6 +163,10 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             window.x0, window.y0, window.x1, window.y1
         )));
     }
+    let estimate = crate::budget::estimate(world, &opts.triplet);
+    if let Some(limit) = &opts.memory_limit {
+        crate::budget::check(world, &estimate, limit)?;
+    }
     let bvh = prof.stage("bvh", world.tris.len(), || {
         let b = Bvh::build(&world.tris, world.diagonal());
         let n = b.len();
@@ -170,6 +178,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         (r, n)
     });
     check(opts.validate, "vpls", vpls.validate())?;
+    interrupted()?;
 
     // Culling needs the translucent points of the whole view (never of one window, so that
     // windows merge into the same image), gathered band by band.
@@ -183,6 +192,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             (t, n)
         });
         check(opts.validate, "shading", t.validate())?;
+        interrupted()?;
         count_shading(&t, &mut counts);
         visible.add(&t);
     }
@@ -193,6 +203,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     });
     drop(visible);
     check(opts.validate, "irradiance", irr.validate())?;
+    interrupted()?;
 
     let mut film = Film::new(w as usize, h as usize);
     let mut triplet_report = None;
@@ -211,11 +222,13 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 (r, n)
             });
             counts.shadow_rays += rays;
+            interrupted()?;
             counts.shadow_rays += prof.stage("reference", shading.len(), || {
                 let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);
                 (r, pixels as usize)
             });
             bar.finish_and_clear();
+            interrupted()?;
         }
         Method::Triplet => {
             let report = render_triplet(
@@ -229,6 +242,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 &bands,
                 &window,
                 &mut film,
+                estimate.total(),
             )?;
             counts.shadow_rays += report.shadow_rays;
             triplet_report = Some(report);
@@ -311,6 +325,7 @@ fn render_triplet(
     bands: &[(u32, u32)],
     window: &Window,
     film: &mut Film,
+    budget: u64,
 ) -> Result<TripletReport> {
     let settings = &opts.triplet;
     if settings.samples == 0 || !(settings.sigma_floor >= 0.0) || settings.tile_pixels == 0 {
@@ -360,6 +375,7 @@ fn render_triplet(
         if !(y1 > window.y0 && y0 < window.y1) {
             continue;
         }
+        interrupted()?;
         report.tiles += 1;
         let shading = prof.stage("shading", count as usize, || {
             let t = stages::shading::run(world, bvh, first, count);
@@ -392,6 +408,8 @@ fn render_triplet(
             check(true, "shading trees", tile.trees.validate(&tile.shading, &tile.weight))?;
         }
         loop {
+            interrupted()?;
+            crate::budget::check_triplet_rows(world, budget, tile.triplets.len(), opts.memory_limit.as_ref())?;
             // Reclaim dead rows once they are the majority: the table stays within twice the
             // live cut, and compaction costs O(rows) at most every other doubling.
             if tile.triplets.dead_count > 4096 && 2 * tile.triplets.dead_count > tile.triplets.len() {

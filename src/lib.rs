@@ -12,8 +12,10 @@
 // zips of three arrays read worse.
 #![allow(clippy::needless_range_loop)]
 
+pub mod budget;
 pub mod error;
 pub mod frame;
+pub mod interrupt;
 pub mod kernels;
 pub mod output;
 pub mod physics;

@@ -105,6 +105,10 @@ struct RenderArgs {
     /// No progress bar and no stage table.
     #[arg(short, long)]
     quiet: bool,
+    /// Refuse a render whose tables are estimated to need more memory than this (e.g. 8GiB,
+    /// 512MiB, 2GB; default: TRICUT_MEMORY_LIMIT, else 75% of physical memory).
+    #[arg(long)]
+    memory_limit: Option<String>,
     #[command(flatten)]
     overrides: OverrideArgs,
     #[command(flatten)]
@@ -190,8 +194,13 @@ impl TripletArgs {
 struct InfoArgs {
     /// The scene file (TOML).
     scene: PathBuf,
+    /// As for `render`: the limit the memory estimate is compared with.
+    #[arg(long)]
+    memory_limit: Option<String>,
     #[command(flatten)]
     overrides: OverrideArgs,
+    #[command(flatten)]
+    triplet: TripletArgs,
 }
 
 fn parse_crop(s: &str) -> std::result::Result<tricut::tables::film::Window, String> {
@@ -233,6 +242,9 @@ fn check_output_path(p: &Path, what: &str) -> Result<()> {
 }
 
 fn render(args: &RenderArgs) -> Result<()> {
+    // Only `render` catches Ctrl-C (it has outputs to protect); `info` writes nothing and
+    // keeps the default action, so Ctrl-C ends it at once.
+    tricut::interrupt::install()?;
     let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
     let output = args.output.clone().unwrap_or_else(|| default_output(&args.scene));
     check_output_path(&output, "--output")?;
@@ -247,6 +259,7 @@ fn render(args: &RenderArgs) -> Result<()> {
     {
         return Err(Error::usage(format!("--exposure {e}: must be a positive number")));
     }
+    let memory_limit = tricut::budget::memory_limit(args.memory_limit.as_deref())?;
     for w in &world.warnings {
         eprintln!("warning: {w}");
     }
@@ -257,8 +270,11 @@ fn render(args: &RenderArgs) -> Result<()> {
             validate: cfg!(debug_assertions),
             crop: args.crop,
             triplet: args.triplet.settings()?,
+            memory_limit: Some(memory_limit),
         },
     )?;
+    // A Ctrl-C at the very end of the render: nothing is staged yet.
+    tricut::interrupt::check()?;
     let outputs = FilmOutputs {
         exr: Some(output.clone()),
         png: args.png.clone(),
@@ -274,6 +290,8 @@ fn render(args: &RenderArgs) -> Result<()> {
             std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e))
         })?;
     }
+    // Staged files are removed when `staged` drops without a commit.
+    tricut::interrupt::check()?;
     staged.commit()?;
     if !args.quiet {
         eprint!("{}", frame.profiler.table(frame.stats.seconds));
@@ -295,6 +313,16 @@ fn render(args: &RenderArgs) -> Result<()> {
 fn info(args: &InfoArgs) -> Result<()> {
     let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
     print!("{}", tricut::frame::describe(&world));
+    let settings = args.triplet.settings()?;
+    let estimate = tricut::budget::estimate(&world, &settings);
+    let limit = tricut::budget::memory_limit(args.memory_limit.as_deref())?;
+    println!(
+        "memory       ~{} estimated (largest: {}), limit {} ({})",
+        tricut::budget::format_bytes(estimate.total()),
+        estimate.largest().map_or("-", |p| p.0.as_str()),
+        tricut::budget::format_bytes(limit.bytes),
+        limit.source
+    );
     for w in &world.warnings {
         println!("warning: {w}");
     }

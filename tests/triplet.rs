@@ -99,6 +99,7 @@ fn render_with(world: &World, triplet: TripletSettings) -> Frame {
             progress: false,
             validate: true,
             crop: None,
+            memory_limit: None,
             triplet,
         },
     )
@@ -782,6 +783,7 @@ fn triplet_with_zero_samples_is_rejected_or_still_converges() {
             progress: false,
             validate: true,
             crop: None,
+            memory_limit: None,
             triplet: TripletSettings {
                 samples: 0,
                 ..TripletSettings::default()

@@ -27,6 +27,10 @@ pub fn run(
         .into_par_iter()
         .with_min_len(64)
         .map(|i| {
+            // Ctrl-C: skip the remaining points; the frame discards the result.
+            if crate::interrupt::requested() {
+                return ([0.0; 3], 0);
+            }
             let o = irr.object[i] as usize;
             let eta = match &world.materials[world.objects[o].material as usize].kind {
                 MaterialKind::Translucent { dipole, .. } => dipole.eta,

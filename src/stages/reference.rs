@@ -63,7 +63,8 @@ pub fn run(
         .map(|p| {
             let mut sum = [0.0f64; 3];
             let mut rays = 0;
-            if !window.contains((first + p) as u32, width) {
+            // Ctrl-C: skip the remaining pixels; the frame discards the result.
+            if !window.contains((first + p) as u32, width) || crate::interrupt::requested() {
                 tick(shading.pixel_rows(p).len() as u64);
                 return (sum, rays);
             }
