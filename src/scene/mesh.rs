@@ -153,8 +153,17 @@ pub fn read_obj(path: &Path) -> Result<Vec<Tri>> {
 /// Parses OBJ text already in memory; `path` is only for messages.
 ///
 /// A non-finite vertex is an error naming its line (tobj parses `nan` and `inf` as floats);
-/// a file without a single face is an error rather than an invisible shape.
+/// a file without a single face is an error rather than an invisible shape. The statements
+/// tobj rejects without saying where (a vertex without three numbers, a face index that is
+/// not a number or out of range, text that is not UTF-8) are found first by [`find_bad_line`],
+/// so the message names the line. A face with fewer than three vertices (`f 1 2`) is rejected
+/// too, naming its line: it is not a polygon (OBJ writes polylines as `l`), tobj would drop it
+/// silently, and a file that has one is more likely garbled or from a broken exporter than
+/// meant, so rendering the rest would hide the damage.
 pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Tri>> {
+    if let Some((line, detail)) = find_bad_line(bytes) {
+        return Err(Error::input(path, format!("line {line}"), detail));
+    }
     // `..Default::default()` fills the fields tobj adds under its `merging` and `reordering`
     // features (off here, hence the lint), so enabling them elsewhere keeps this compiling.
     #[allow(clippy::needless_update)]
@@ -211,6 +220,92 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Tri>> {
         return Err(Error::input(path, "OBJ", "no faces"));
     }
     Ok(tris)
+}
+
+/// The first line (1-based) of OBJ text with a statement that cannot be read, and why.
+///
+/// Checks only what tobj also rejects or what this loader must not drop silently: `v` with
+/// fewer than three numbers, `f` with fewer than three vertices, a face index that is not a
+/// non-zero integer or points past the vertices defined so far (negative indices count back
+/// from the last one), a texture or normal index that is not a non-zero integer, and lines
+/// that are not UTF-8. (`#` starts a comment only at the start of a line, as for tobj.)
+#[must_use]
+pub fn find_bad_line(bytes: &[u8]) -> Option<(usize, String)> {
+    let (mut nv, mut nt, mut nn) = (0i64, 0i64, 0i64);
+    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line_no = i + 1;
+        let Ok(text) = std::str::from_utf8(raw) else {
+            return Some((line_no, "not UTF-8 text".into()));
+        };
+        let mut words = text.split_ascii_whitespace();
+        let Some(keyword) = words.next() else {
+            continue;
+        };
+        let args: Vec<&str> = words.collect();
+        match keyword {
+            "v" | "vn" => {
+                if args.len() < 3 || args[..3].iter().any(|a| a.parse::<f32>().is_err()) {
+                    return Some((
+                        line_no,
+                        format!("\"{}\": a {keyword} statement needs three numbers", text.trim()),
+                    ));
+                }
+                if keyword == "v" {
+                    nv += 1;
+                } else {
+                    nn += 1;
+                }
+            }
+            "vt" => {
+                if args.is_empty() || args[0].parse::<f32>().is_err() {
+                    return Some((line_no, format!("\"{}\": a vt statement needs a number", text.trim())));
+                }
+                nt += 1;
+            }
+            "f" => {
+                if args.len() < 3 {
+                    return Some((
+                        line_no,
+                        format!(
+                            "\"{}\": a face needs at least three vertices, this one has {}",
+                            text.trim(),
+                            args.len()
+                        ),
+                    ));
+                }
+                for a in &args {
+                    let mut parts = a.split('/');
+                    for (k, (what, count)) in [("vertex", nv), ("texture", nt), ("normal", nn)]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        let Some(p) = parts.next() else { break };
+                        if p.is_empty() && k > 0 {
+                            continue;
+                        }
+                        // tobj accepts texture and normal indices it has no data for (it
+                        // ignores them here), so only their syntax is checked.
+                        let ok = p
+                            .parse::<i64>()
+                            .ok()
+                            .filter(|&x| x != 0)
+                            .map(|x| if x < 0 { count + 1 + x } else { x })
+                            .is_some_and(|x| k > 0 || (x >= 1 && x <= count));
+                        if !ok {
+                            return Some((
+                                line_no,
+                                format!(
+                                    "face {what} index \"{p}\" in \"{a}\" is not one of the {count} {what}s defined so far"
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    None
 }
 
 /// The 1-based line of the `k`-th (0-based) `v` statement. With `single_index` tobj
@@ -630,8 +725,8 @@ pub(crate) mod tests {
     #[test]
     fn obj_face_out_of_range_is_rejected_naming_the_file() {
         let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n", Path::new("bad.obj")).unwrap_err();
-        assert!(e.message.starts_with("bad.obj: "), "{e}");
-        assert!(e.message.contains("malformed"), "{e}");
+        assert!(e.message.starts_with("bad.obj: line 4: "), "{e}");
+        assert!(e.message.contains("\"99\""), "{e}");
     }
 
     #[test]
@@ -648,6 +743,40 @@ pub(crate) mod tests {
             let e = parse_obj(text, Path::new("junk.obj")).unwrap_err();
             assert!(e.message.starts_with("junk.obj: "), "{e}");
         }
+    }
+
+    #[test]
+    fn obj_face_with_two_vertices_is_rejected_naming_the_line() {
+        let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n", Path::new("two.obj")).unwrap_err();
+        assert!(e.message.starts_with("two.obj: line 5: "), "{e}");
+        assert!(e.message.contains("has 2"), "{e}");
+    }
+
+    #[test]
+    fn obj_errors_name_the_offending_line() {
+        for (text, line, part) in [
+            (&b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n"[..], 5, "\"9\""),
+            (b"# c\nv 0 0\nf 1 2 3\n", 2, "three numbers"),
+            (b"v 0 0 0\nv a b c\n", 2, "three numbers"),
+            (b"v 0 0 0\nf 0 0 0\n", 2, "\"0\""),
+            (b"v 0 0 0\nf -7 -9 -2\n", 2, "\"-7\""),
+            (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/x 2/1 3/1\n", 4, "texture"),
+            (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 # a comment\n", 4, "\"#\""),
+            (
+                b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n",
+                4,
+                "vertex index",
+            ),
+            (b"v 0 0 0\n\xff\xfe\n", 2, "UTF-8"),
+            (b"v 0 0 0\r\nf x y z\r\n", 2, "\"x\""),
+        ] {
+            let e = parse_obj(text, Path::new("m.obj")).unwrap_err();
+            assert!(e.message.starts_with(&format!("m.obj: line {line}: ")), "{e}");
+            assert!(e.message.contains(part), "{part:?} missing: {e}");
+        }
+        // Negative indices count back from the last vertex; v//n skips the texture.
+        let ok = b"# c\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf -3//1 -2//1 -1//1\n";
+        assert_eq!(parse_obj(ok, Path::new("m.obj")).unwrap().len(), 1);
     }
 
     #[test]
