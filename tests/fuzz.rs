@@ -1,0 +1,557 @@
+//! Structured fuzzing of the two hostile inputs, scene TOML text and OBJ bytes, with proptest
+//! (cargo fuzz needs a nightly toolchain, which this project does not assume).
+//!
+//! Every case is a valid seed (the shipped scenes and small scenes; a cube, a quad and the
+//! shipped bunny mesh) with a few structured mutations: values replaced by huge, negative,
+//! zero, NaN/inf, wrong-type or out-of-range ones, keys renamed, lines and tables deleted or
+//! duplicated, the text truncated, random bytes inserted; for OBJ, garbage and out-of-range
+//! indices, non-finite coordinates, huge faces, missing faces, two-index faces and non-UTF-8.
+//! The property: loading ends in `Ok` or a clean `Err` naming the file — never a panic, never
+//! a hang (each case has a deadline), never an unbounded allocation (the loader's caps and the
+//! memory estimate are exercised on the case as loaded) — and a loaded world renders (made
+//! tiny first: at most 8×8 pixels, 1 spp, 16 VPLs, 256 irradiance points) to a finite film or
+//! a clean `Err`.
+//!
+//! Cases per target: `TRICUT_FUZZ_CASES` (default [`DEFAULT_CASES`]); the seed is fixed, so CI
+//! runs the same cases every time. A longer local run: `TRICUT_FUZZ_CASES=20000 cargo test
+//! --release --test fuzz`.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use proptest::collection::vec;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRunner};
+
+use common::{TempDir, scene_path, scene_text};
+use tricut::budget::{self, MemoryLimit};
+use tricut::frame::{FrameOptions, render};
+use tricut::scene::mesh::parse_obj;
+use tricut::scene::{Overrides, World, load_scene, load_scene_str};
+use tricut::tables::triplet::TripletSettings;
+
+/// Cases per target in CI: each case loads and renders a tiny image in milliseconds, so a few
+/// hundred per target stay within a few seconds in release.
+const DEFAULT_CASES: u32 = 300;
+
+/// A case that runs longer than this has hung: the tiny renders take milliseconds, and the
+/// slowest legitimate case (loading the bunny and building its trees) well under a second.
+const DEADLINE: Duration = Duration::from_secs(30);
+
+fn cases() -> u32 {
+    std::env::var("TRICUT_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(DEFAULT_CASES)
+}
+
+fn runner() -> TestRunner {
+    let config = Config {
+        cases: cases(),
+        failure_persistence: None,
+        // Shrinking a failure re-runs the case many times; keep it bounded.
+        max_shrink_iters: 200,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
+}
+
+/// Runs `f` on its own thread and fails if it panics or outlives [`DEADLINE`].
+fn bounded<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> Result<T, TestCaseError> {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+        let _ = tx.send(r);
+    });
+    match rx.recv_timeout(DEADLINE) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(p)) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| (*s).to_string()))
+                .unwrap_or_default();
+            Err(TestCaseError::fail(format!("{what}: panicked: {msg}")))
+        }
+        Err(_) => Err(TestCaseError::fail(format!(
+            "{what}: no answer within {DEADLINE:?} (hang)"
+        ))),
+    }
+}
+
+/// Makes a loaded world tiny, so that any world renders in milliseconds.
+fn shrink(world: &mut World) {
+    world.render.width = world.render.width.min(8);
+    world.render.height = world.render.height.min(8);
+    world.render.spp = 1;
+    world.vpls.count = world.vpls.count.min(16);
+    world.irradiance_count = world.irradiance_count.min(256);
+    world.method.max_cut = world.method.max_cut.min(256);
+}
+
+/// The tiny render's settings: a small cache, and a memory limit well above what a tiny render
+/// needs (so it never refuses one) but far below the machine.
+fn tiny_options() -> FrameOptions {
+    FrameOptions {
+        triplet: TripletSettings {
+            cache_capacity: 1 << 12,
+            ..TripletSettings::default()
+        },
+        memory_limit: Some(MemoryLimit {
+            bytes: 1 << 30,
+            source: "fuzz".into(),
+        }),
+        validate: true,
+        ..FrameOptions::default()
+    }
+}
+
+/// What happened to one case, for the counts printed at the end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outcome {
+    LoadErr,
+    RenderErr,
+    Rendered,
+}
+
+/// Checks a load result: an error names the file; a world has its memory estimate checked at
+/// its loaded size (the point of size mutations), then renders tiny to a finite film or an error.
+fn load_and_render(loaded: tricut::Result<World>, file: &Path) -> Result<Outcome, String> {
+    let mut world = match loaded {
+        Err(e) => {
+            let name = file.file_name().unwrap().to_string_lossy().into_owned();
+            // Usage errors come from command-line values (none here) and name a flag instead.
+            if !e.message.contains(&name) {
+                return Err(format!("error does not name {name}: {}", e.message));
+            }
+            return Ok(Outcome::LoadErr);
+        }
+        Ok(w) => w,
+    };
+    let estimate = budget::estimate(&world, &TripletSettings::default());
+    let _ = budget::check(&world, &estimate, &budget::default_limit(None));
+    shrink(&mut world);
+    match render(&world, &tiny_options()) {
+        Err(_) => Ok(Outcome::RenderErr),
+        Ok(frame) => {
+            if let Some(p) = frame.film.rgb.iter().position(|c| !c.iter().all(|v| v.is_finite())) {
+                return Err(format!("non-finite pixel {p}: {:?}", frame.film.rgb[p]));
+            }
+            Ok(Outcome::Rendered)
+        }
+    }
+}
+
+/// Values a mutation writes in place of a key's value.
+const HOSTILE_VALUES: &[&str] = &[
+    "0",
+    "-1",
+    "1",
+    "-0.0",
+    "1e308",
+    "-1e308",
+    "1e39",
+    "1e-45",
+    "nan",
+    "-nan",
+    "inf",
+    "-inf",
+    "4294967295",
+    "4294967296",
+    "65536",
+    "16777217",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "\"\"",
+    "\"marble\"",
+    "\"nope\"",
+    "true",
+    "[]",
+    "[1.0]",
+    "[0.0, 0.0, 0.0]",
+    "[1.0, 1.0, 1.0, 1.0]",
+    "[nan, 0.0, 0.0]",
+    "[1e39, 0.0, 0.0]",
+    "[-1.0, -1.0, -1.0]",
+    "[1e300, 1e300, 1e300]",
+    "{}",
+    "{ center = [0.0, 0.0, 0.0], radius = 1e-300 }",
+    "\"meshes/bunny.obj\"",
+    "\"/dev/zero\"",
+    "\"..\"",
+];
+
+/// Key names a mutation may rename a key to (valid ones in the wrong place, and typos).
+const KEY_NAMES: &[&str] = &[
+    "width", "height", "spp", "seed", "count", "bounces", "clamp", "name", "type", "preset", "eta", "albedo",
+    "radiance", "obj", "sphere", "box", "quad", "material", "scale", "map", "position", "angle", "widht", "",
+];
+
+/// Whole lines a mutation may insert.
+const HOSTILE_LINES: &[&str] = &[
+    "[render]",
+    "[camera]",
+    "[[shapes]]",
+    "[[materials]]",
+    "[[lights]]",
+    "[[lights]]\ntype = \"environment\"\nmap = \"meshes/bunny.obj\"",
+    "[[shapes]]\nsphere = {}\nmaterial = \"nope\"",
+    "[[shapes]]\nobj = \"meshes/bunny.obj\"\nmaterial = \"marble\"\nscale = 1e30",
+    "[[materials]]\nname = \"marble\"\ntype = \"translucent\"",
+    "[[materials]]\nname = \"x\"\ntype = \"translucent\"\nsigma_s_prime = [0.0, 0.0, 0.0]\nsigma_a = [0.0, 0.0, 1e-300]",
+    "[[lights]]\ntype = \"spot\"\nangle = 1e-30",
+    "[method]\nname = \"jensen-buhler\"",
+    "[render]\nwidth = 65536\nheight = 4096\nspp = 1",
+    "[render]\nspp = 4294967295",
+    "x = 1",
+    "= =",
+    "[[]]",
+    "\"\u{0}\" = 1",
+];
+
+/// A small valid scene of each kind of shape and light.
+const SMALL_SCENES: &[&str] = &[
+    "[camera]\neye = [0.0, 1.0, 4.0]\ntarget = [0.0, 0.5, 0.0]\n[vpls]\ncount = 8\n[irradiance]\ncount = 64\n\
+     [[materials]]\nname = \"marble\"\ntype = \"translucent\"\npreset = \"marble\"\nmm_per_unit = 10.0\n\
+     [[materials]]\nname = \"floor\"\ntype = \"diffuse\"\n\
+     [[shapes]]\nsphere = { center = [0.0, 0.5, 0.0], radius = 0.5 }\nmaterial = \"marble\"\n\
+     [[shapes]]\nquad = { center = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = [4.0, 4.0] }\nmaterial = \"floor\"\n\
+     [[lights]]\ntype = \"point\"\nposition = [0.0, 3.0, 1.0]\nintensity = [5.0, 5.0, 5.0]\n",
+    "[render]\nwidth = 4\nheight = 3\nspp = 2\n[camera]\neye = [0.0, 0.0, 3.0]\ntarget = [0.0, 0.0, 0.0]\n\
+     [method]\nname = \"reference\"\n\
+     [[materials]]\nname = \"lamp\"\ntype = \"emitter\"\nradiance = [2.0, 2.0, 2.0]\n\
+     [[materials]]\nname = \"milk\"\ntype = \"translucent\"\nsigma_s_prime = [1.0, 1.0, 1.0]\nsigma_a = [0.01, 0.01, 0.01]\neta = 1.3\n\
+     [[shapes]]\nbox = { min = [-0.5, -0.5, -0.5], max = [0.5, 0.5, 0.5] }\nmaterial = \"milk\"\nrotate_y = 30.0\n\
+     [[shapes]]\nquad = { center = [0.0, 2.0, 0.0], normal = [0.0, -1.0, 0.0], size = [1.0, 1.0] }\nmaterial = \"lamp\"\n\
+     [[lights]]\ntype = \"directional\"\ndirection = [0.3, -1.0, 0.2]\n\
+     [[lights]]\ntype = \"environment\"\nradiance = [0.1, 0.1, 0.1]\n\
+     [[lights]]\ntype = \"spot\"\nposition = [0.0, 2.0, 2.0]\ndirection = [0.0, -1.0, -1.0]\nangle = 20.0\n",
+    "[camera]\n",
+];
+
+/// One mutation: an operation, and two numbers that pick where and what.
+type Mutation = (u8, usize, usize);
+
+/// The largest char boundary ≤ `i`.
+fn boundary(s: &str, i: usize) -> usize {
+    let mut i = i.min(s.len());
+    while !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+/// Applies one mutation to scene text (as lines, except for truncation and byte insertion).
+fn mutate_scene(text: &mut String, (op, at, what): Mutation) {
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let n = lines.len().max(1);
+    let value_lines: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains('=')).collect();
+    let pick_value = |at: usize| value_lines.get(at % value_lines.len().max(1)).copied();
+    match op % 8 {
+        // A value replaced by a hostile one.
+        0 | 1 => {
+            if let Some(i) = pick_value(at) {
+                let key = lines[i].split('=').next().unwrap_or("").to_string();
+                lines[i] = format!("{key}= {}", HOSTILE_VALUES[what % HOSTILE_VALUES.len()]);
+            }
+        }
+        // A key renamed.
+        2 => {
+            if let Some(i) = pick_value(at) {
+                let value = lines[i].split_once('=').map_or("", |(_, v)| v).to_string();
+                lines[i] = format!("{} ={value}", KEY_NAMES[what % KEY_NAMES.len()]);
+            }
+        }
+        // A line deleted (a table header deletes the table's identity, merging its keys upward).
+        3 => {
+            if !lines.is_empty() {
+                lines.remove(at % n);
+            }
+        }
+        // A line duplicated (a duplicate key or table), or a whole block from a table header on.
+        4 => {
+            if !lines.is_empty() {
+                let i = at % n;
+                if what % 2 == 0 {
+                    let l = lines[i].clone();
+                    lines.insert(i, l);
+                } else {
+                    let end = (i + 1..lines.len())
+                        .find(|&j| lines[j].starts_with('['))
+                        .unwrap_or(lines.len());
+                    let block: Vec<String> = lines[i..end].to_vec();
+                    lines.extend(block);
+                }
+            }
+        }
+        // A hostile line inserted.
+        5 => {
+            let i = at % (lines.len() + 1);
+            lines.insert(i, HOSTILE_LINES[what % HOSTILE_LINES.len()].to_string());
+        }
+        // Truncated.
+        6 => {
+            let cut = boundary(text, at % (text.len() + 1));
+            text.truncate(cut);
+            return;
+        }
+        // Random characters inserted (control characters, quotes, brackets, non-ASCII).
+        _ => {
+            let i = boundary(text, at % (text.len() + 1));
+            let junk: String = (0..1 + what % 8)
+                .map(|k| char::from_u32(((what >> (3 * k)) % 0x3000) as u32).unwrap_or('\u{fffd}'))
+                .collect();
+            text.insert_str(i, &junk);
+            return;
+        }
+    }
+    *text = lines.join("\n");
+    text.push('\n');
+}
+
+#[test]
+fn fuzz_scene_text_never_panics_or_hangs() {
+    // Seeds: the shipped scenes (loaded as if they were the shipped file, so the bunny's mesh
+    // path resolves) and the small scenes (loaded beside the shipped ones as well).
+    let mut seeds: Vec<String> = common::SHIPPED_SCENES.iter().map(|s| scene_text(s)).collect();
+    seeds.extend(SMALL_SCENES.iter().map(|s| (*s).to_string()));
+    let as_file = scene_path("bunny");
+    let strategy = (0..seeds.len(), vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..4));
+    let counts = std::cell::RefCell::new([0u32; 3]);
+    let result = runner().run(&strategy, |(seed, muts)| {
+        let mut text = seeds[seed].clone();
+        for m in &muts {
+            mutate_scene(&mut text, *m);
+        }
+        let path = as_file.clone();
+        let shown = text.clone();
+        let outcome = bounded("scene case", move || {
+            load_and_render(load_scene_str(&text, &path, &Overrides::default()), &path)
+        })?
+        .map_err(|e| TestCaseError::fail(format!("{e}\n--- scene ---\n{shown}")))?;
+        counts.borrow_mut()[outcome as usize] += 1;
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let counts = counts.into_inner();
+    eprintln!(
+        "scene fuzz: {} cases: {} load errors, {} render errors, {} rendered",
+        counts.iter().sum::<u32>(),
+        counts[0],
+        counts[1],
+        counts[2]
+    );
+    // Both ends must be reached, or the mutations test nothing (all rejected) or too little.
+    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+}
+
+#[test]
+fn fuzz_scene_bytes_that_are_not_utf8_are_an_error_naming_the_file() {
+    // load_scene reads the file itself; bytes that are not UTF-8 never reach the TOML parser.
+    let dir = TempDir::new("fuzz-bytes");
+    let seed = SMALL_SCENES[0].as_bytes().to_vec();
+    let strategy = (any::<usize>(), vec(any::<u8>(), 1..16));
+    let path = dir.join("scene.toml");
+    let result = runner().run(&strategy, |(at, junk)| {
+        let mut bytes = seed.clone();
+        let i = at % (bytes.len() + 1);
+        bytes.splice(i..i, junk);
+        std::fs::write(&path, &bytes).unwrap();
+        let p = path.clone();
+        bounded("scene bytes case", move || {
+            load_and_render(load_scene(&p, &Overrides::default()), &p)
+        })?
+        .map_err(|e| TestCaseError::fail(format!("{e}\n--- bytes ---\n{bytes:?}")))?;
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+}
+
+/// OBJ seeds: a cube of quads, a single quad with normals and uvs, and the shipped bunny.
+fn obj_seeds() -> Vec<Vec<u8>> {
+    let cube = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
+                f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\nf 2 3 7 6\n";
+    let quad = "o q\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 1 0\n\
+                g top\nf 1/1/1 2/2/1 3/3/1 4/4/1\n";
+    let bunny = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/bunny.obj")).unwrap();
+    vec![cube.as_bytes().to_vec(), quad.as_bytes().to_vec(), bunny]
+}
+
+const OBJ_TOKENS: &[&str] = &[
+    "0",
+    "-1",
+    "-99999",
+    "4294967295",
+    "4294967296",
+    "99999999999999999999",
+    "1/2/3/4",
+    "//",
+    "1//",
+    "/1",
+    "-0",
+    "nan",
+    "inf",
+    "-inf",
+    "1e39",
+    "1e-45",
+    "3.4e38",
+    "x",
+    "",
+];
+
+const OBJ_LINES: &[&str] = &[
+    "f 1 2",
+    "f 1",
+    "f",
+    "v",
+    "v 1 2",
+    "v nan 0 0",
+    "v 1e39 0 0",
+    "vn 0 0",
+    "vt",
+    "f 1 1 1",
+    "f -1 -2 -3",
+    "o",
+    "g",
+    "s off",
+    "usemtl",
+    "mtllib missing.mtl",
+    "l 1 2",
+    "p 1",
+    "\\",
+    "f 1 2 3 \\",
+    "v 0 0 0\nv 0 0 0\nv 0 0 0\nf -1 -2 -3",
+];
+
+/// Applies one mutation to OBJ bytes.
+fn mutate_obj(bytes: &mut Vec<u8>, (op, at, what): Mutation) {
+    let lines: Vec<&[u8]> = bytes.split(|&b| b == b'\n').collect();
+    let n = lines.len().max(1);
+    let mut out: Vec<Vec<u8>> = lines.iter().map(|l| l.to_vec()).collect();
+    match op % 8 {
+        // A token of a line replaced by a hostile one (indices and coordinates alike).
+        0 | 1 => {
+            let i = at % n;
+            let mut words: Vec<Vec<u8>> = out[i].split(|&b| b == b' ').map(<[u8]>::to_vec).collect();
+            if words.len() > 1 {
+                let k = 1 + what % (words.len() - 1);
+                words[k] = OBJ_TOKENS[(what / 7) % OBJ_TOKENS.len()].as_bytes().to_vec();
+            }
+            out[i] = words.join(&b' ');
+        }
+        // A hostile line inserted.
+        2 => {
+            let i = at % (out.len() + 1);
+            out.insert(i, OBJ_LINES[what % OBJ_LINES.len()].as_bytes().to_vec());
+        }
+        // Every face deleted, or every face but a few.
+        3 => {
+            let keep = what % 3;
+            let mut seen = 0;
+            out.retain(|l| {
+                let face = l.starts_with(b"f ");
+                seen += usize::from(face);
+                !face || seen <= keep
+            });
+        }
+        // A huge face: thousands of references to the first vertices (fan-triangulated).
+        4 => {
+            let k = 3 + what % 5000;
+            let face: Vec<u8> = std::iter::once(b"f".to_vec())
+                .chain((0..k).map(|j| format!(" {}", 1 + j % 3).into_bytes()))
+                .flatten()
+                .collect();
+            out.push(face);
+        }
+        // Truncated.
+        5 => {
+            bytes.truncate(at % (bytes.len() + 1));
+            return;
+        }
+        // Random bytes inserted (non-UTF-8 included).
+        6 => {
+            let i = at % (bytes.len() + 1);
+            let junk: Vec<u8> = (0..1 + what % 8).map(|k| (what >> (8 * (k % 8))) as u8).collect();
+            bytes.splice(i..i, junk);
+            return;
+        }
+        // CRLF line endings, or a line deleted.
+        _ => {
+            if what % 2 == 0 {
+                for l in &mut out {
+                    l.push(b'\r');
+                }
+            } else {
+                out.remove(at % out.len().max(1));
+            }
+        }
+    }
+    *bytes = out.join(&b'\n');
+}
+
+#[test]
+fn fuzz_obj_bytes_never_panic_or_hang() {
+    let seeds = obj_seeds();
+    // One scene that uses the mesh as a translucent shape (winding repair, irradiance points)
+    // over a diffuse floor; the mesh file is rewritten for every case.
+    let dir = TempDir::new("fuzz-obj");
+    let scene = dir.write(
+        "scene.toml",
+        "[camera]\neye = [0.0, 0.1, 0.4]\ntarget = [0.0, 0.05, 0.0]\n[vpls]\ncount = 8\n[irradiance]\ncount = 64\n\
+         [[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\n\
+         [[materials]]\nname = \"f\"\ntype = \"diffuse\"\n\
+         [[shapes]]\nobj = \"mesh.obj\"\nmaterial = \"m\"\nscale = 0.05\n\
+         [[shapes]]\nquad = { size = [1.0, 1.0] }\nmaterial = \"f\"\n\
+         [[lights]]\ntype = \"point\"\nposition = [0.0, 1.0, 0.5]\n",
+    );
+    let mesh: PathBuf = dir.join("mesh.obj");
+    let strategy = (0..seeds.len(), vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..4));
+    let counts = std::cell::RefCell::new([0u32; 3]);
+    let result = runner().run(&strategy, |(seed, muts)| {
+        let mut bytes = seeds[seed].clone();
+        for m in &muts {
+            mutate_obj(&mut bytes, *m);
+        }
+        // The parser alone: Ok with finite triangles, or an error naming the file.
+        let b = bytes.clone();
+        let parsed = bounded("obj parse", move || parse_obj(&b, Path::new("case.obj")))?;
+        match &parsed {
+            Ok(tris) => prop_assert!(
+                !tris.is_empty() && tris.iter().flatten().all(|v| v.is_finite()),
+                "parse_obj gave empty or non-finite triangles"
+            ),
+            Err(e) => prop_assert!(e.message.starts_with("case.obj: "), "{}", e.message),
+        }
+        // Through the loader and a tiny render.
+        std::fs::write(&mesh, &bytes).unwrap();
+        let s = scene.clone();
+        let outcome = bounded("obj scene", move || {
+            load_and_render(load_scene(&s, &Overrides::default()), &s)
+        })?
+        .map_err(|e| TestCaseError::fail(format!("{e}\n--- obj ---\n{}", String::from_utf8_lossy(&bytes))))?;
+        if parsed.is_err() {
+            prop_assert_eq!(outcome, Outcome::LoadErr);
+        }
+        counts.borrow_mut()[outcome as usize] += 1;
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let counts = counts.into_inner();
+    eprintln!(
+        "obj fuzz: {} cases: {} load errors, {} render errors, {} rendered",
+        counts.iter().sum::<u32>(),
+        counts[0],
+        counts[1],
+        counts[2]
+    );
+    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+}
