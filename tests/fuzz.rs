@@ -13,8 +13,14 @@
 //! a clean `Err`.
 //!
 //! Cases per target: `TRICUT_FUZZ_CASES` (default [`DEFAULT_CASES`]); the seed is fixed, so CI
-//! runs the same cases every time. A longer local run: `TRICUT_FUZZ_CASES=20000 cargo test
-//! --release --test fuzz`.
+//! runs the same cases every time. A longer local run, with memory capped so that a case that
+//! allocates without bound fails instead of invoking the kernel's out-of-memory killer, and the
+//! case being run recorded: `(ulimit -v 8000000; TRICUT_FUZZ_CASES=20000
+//! TRICUT_FUZZ_LAST=/tmp/case cargo test --release --test fuzz)`.
+//!
+//! Found so far: `obj = "/dev/zero"` (a mutated value) read the device until the machine ran
+//! out of memory — meshes and maps must now be regular files, and the scene file is read
+//! through a bounded reader.
 
 mod common;
 
@@ -79,6 +85,15 @@ fn bounded<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static
         Err(_) => Err(TestCaseError::fail(format!(
             "{what}: no answer within {DEADLINE:?} (hang)"
         ))),
+    }
+}
+
+/// Writes the case about to run to the file `TRICUT_FUZZ_LAST`, if set: a case that kills
+/// the process (the kernel's out-of-memory killer, an abort) leaves no proptest report, only
+/// this file. Run under `ulimit -v` so such a case cannot take the machine down with it.
+fn record_case(bytes: &[u8]) {
+    if let Ok(path) = std::env::var("TRICUT_FUZZ_LAST") {
+        std::fs::write(path, bytes).expect("write TRICUT_FUZZ_LAST");
     }
 }
 
@@ -328,6 +343,7 @@ fn fuzz_scene_text_never_panics_or_hangs() {
         }
         let path = as_file.clone();
         let shown = text.clone();
+        record_case(text.as_bytes());
         let outcome = bounded("scene case", move || {
             load_and_render(load_scene_str(&text, &path, &Overrides::default()), &path)
         })?
@@ -519,6 +535,7 @@ fn fuzz_obj_bytes_never_panic_or_hang() {
         for m in &muts {
             mutate_obj(&mut bytes, *m);
         }
+        record_case(&bytes);
         // The parser alone: Ok with finite triangles, or an error naming the file.
         let b = bytes.clone();
         let parsed = bounded("obj parse", move || parse_obj(&b, Path::new("case.obj")))?;

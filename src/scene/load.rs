@@ -84,8 +84,27 @@ pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<World> {
             format!("{} bytes, more than the limit of {MAX_SCENE_BYTES}", meta.len()),
         ));
     }
-    let text =
-        std::fs::read_to_string(path).map_err(|e| Error::io(path, format!("cannot read the scene file: {e}")))?;
+    // Bounded: a pipe (`tricut render <(generate)`) has no length in its metadata, and a
+    // device such as /dev/zero would otherwise be read until memory ran out.
+    let bytes = mesh::read_at_most(path, MAX_SCENE_BYTES).map_err(|e| {
+        if e.kind == crate::error::ErrorKind::Io {
+            Error::io(
+                path,
+                format!(
+                    "cannot read the scene file: {}",
+                    e.message.trim_start_matches(&format!("{}: ", path.display()))
+                ),
+            )
+        } else {
+            Error::input(
+                path,
+                "scene file",
+                format!("more than the limit of {MAX_SCENE_BYTES} bytes"),
+            )
+        }
+    })?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| Error::io(path, "cannot read the scene file: stream did not contain valid UTF-8"))?;
     load_scene_str(&text, path, overrides)
 }
 
@@ -861,6 +880,10 @@ impl Loader<'_> {
             (_, Some(map)) => {
                 let item = format!("{label}: map");
                 let full = self.dir.join(map);
+                // A device or FIFO could block or never end; a map is always a regular file.
+                if full.exists() && !full.is_file() {
+                    return Err(self.err(At::Key(&item), format!("{}: not a regular file", full.display())));
+                }
                 let img = crate::output::exr::read_exr(&full).map_err(|e| self.err(At::Key(&item), e.message))?;
                 if img.width == 0 || img.height == 0 || img.width.checked_mul(img.height) != Some(img.rgb.len()) {
                     return Err(self.err(

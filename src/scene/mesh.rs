@@ -139,6 +139,11 @@ pub fn remove_degenerate(tris: &mut Vec<Tri>) -> usize {
 /// are ignored, since materials come from the scene). Errors name `path`.
 pub fn read_obj(path: &Path) -> Result<Vec<Tri>> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    // A device or FIFO has no length to check: /dev/zero would be read until memory runs out,
+    // a terminal or an unconnected FIFO would block forever. A mesh is always a regular file.
+    if !meta.is_file() {
+        return Err(Error::input(path, "OBJ", "not a regular file"));
+    }
     if meta.len() > MAX_MESH_BYTES {
         return Err(Error::input(
             path,
@@ -146,8 +151,29 @@ pub fn read_obj(path: &Path) -> Result<Vec<Tri>> {
             format!("file is {} bytes, more than the limit of {MAX_MESH_BYTES}", meta.len()),
         ));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = read_at_most(path, MAX_MESH_BYTES)?;
     parse_obj(&bytes, path)
+}
+
+/// Reads the file `path`, refusing it once it proves longer than `max` bytes (the length in
+/// the metadata may be stale, or absent for a pipe).
+///
+/// # Errors
+/// An I/O error naming `path`, or an input error if it holds more than `max` bytes.
+pub fn read_at_most(path: &Path, max: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(max + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(Error::input(
+            path,
+            "file",
+            format!("more than the limit of {max} bytes"),
+        ));
+    }
+    Ok(bytes)
 }
 
 /// Parses OBJ text already in memory; `path` is only for messages.
@@ -294,9 +320,13 @@ pub fn find_bad_line(bytes: &[u8]) -> Option<(usize, String)> {
                         if !ok {
                             return Some((
                                 line_no,
-                                format!(
-                                    "face {what} index \"{p}\" in \"{a}\" is not one of the {count} {what}s defined so far"
-                                ),
+                                if k == 0 {
+                                    format!(
+                                        "face vertex index \"{p}\" in \"{a}\" does not name one of the {count} vertices defined above this line"
+                                    )
+                                } else {
+                                    format!("face {what} index \"{p}\" in \"{a}\" is not a non-zero integer")
+                                },
                             ));
                         }
                     }
@@ -792,6 +822,28 @@ pub(crate) mod tests {
         let p = d.join("nope.obj");
         let e = read_obj(&p).unwrap_err();
         assert!(e.message.contains("nope.obj"), "{e}");
+    }
+
+    #[test]
+    fn obj_that_is_a_device_or_directory_is_rejected_without_reading() {
+        // /dev/zero would otherwise be read until memory ran out (found by tests/fuzz.rs).
+        for p in [Path::new("/dev/zero"), Path::new("/dev/null"), &temp_dir("objdir")] {
+            if !p.exists() {
+                continue;
+            }
+            let e = read_obj(p).unwrap_err();
+            assert!(e.message.contains("not a regular file"), "{e}");
+        }
+    }
+
+    #[test]
+    fn read_at_most_refuses_a_longer_file() {
+        let d = temp_dir("atmost");
+        let p = d.join("f");
+        std::fs::write(&p, b"12345").unwrap();
+        assert_eq!(read_at_most(&p, 5).unwrap(), b"12345");
+        let e = read_at_most(&p, 4).unwrap_err();
+        assert!(e.message.contains("more than the limit of 4 bytes"), "{e}");
     }
 
     #[test]
