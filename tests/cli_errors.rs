@@ -82,6 +82,10 @@ struct Case<'a> {
     scene: Option<String>,
     /// Extra files beside the scene.
     files: &'a [(&'a str, &'a str)],
+    /// Extra files given as bytes (written after `files`, so they may replace the scene).
+    raw: &'a [(&'a str, &'a [u8])],
+    /// Sparse files of the given length (no disk blocks), for the file-size limits.
+    sparse: &'a [(&'a str, u64)],
     /// Extra arguments after the output flags.
     args: &'a [&'a str],
     /// The scene file passed on the command line, relative to the scratch directory.
@@ -96,6 +100,8 @@ impl Default for Case<'_> {
         Self {
             scene: None,
             files: &[],
+            raw: &[],
+            sparse: &[],
             args: &[],
             scene_arg: "scene.toml",
             code: 1,
@@ -114,6 +120,16 @@ fn check(name: &str, case: &Case<'_>) -> String {
     }
     for (path, text) in case.files {
         dir.write(path, text);
+    }
+    for (path, bytes) in case.raw {
+        std::fs::write(dir.join(path), bytes).expect("write raw file");
+    }
+    for (path, len) in case.sparse {
+        let p = dir.join(path);
+        std::fs::create_dir_all(p.parent().unwrap()).expect("create parent directory");
+        std::fs::File::create(&p)
+            .and_then(|f| f.set_len(*len))
+            .expect("create sparse file");
     }
     let before = dir.entries();
     let (exr, png, stats) = (dir.join("out.exr"), dir.join("out.png"), dir.join("out.json"));
@@ -259,7 +275,7 @@ fn obj_with_face_index_out_of_range_is_rejected_naming_the_mesh() {
         &Case {
             scene: Some(base_with_obj()),
             files: &[("meshes/mesh.obj", obj)],
-            parts: &["scene.toml", "shapes[0]", "mesh.obj"],
+            parts: &["scene.toml", "shapes[0]", "mesh.obj", "line 6", "\"9\"", "4 vertices"],
             ..Case::default()
         },
     );
@@ -499,4 +515,332 @@ fn render_with_unwritable_stats_path_fails_and_writes_no_output() {
         assert!(err.contains(target), "{flag}: the message should name {target}: {err}");
         assert_eq!(dir.entries(), ["scene.toml"], "{flag}: outputs were left behind");
     }
+}
+
+// ---- Every row of docs/errors.md not backed above (the table names each test). ----
+
+#[test]
+fn scene_that_is_a_directory_is_rejected_as_unreadable() {
+    check(
+        "scene-dir",
+        &Case {
+            files: &[("scene.toml/inside.txt", "")],
+            parts: &["scene.toml", "cannot read the scene file"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn scene_that_is_not_utf8_is_rejected_naming_the_file() {
+    check(
+        "scene-bytes",
+        &Case {
+            raw: &[("scene.toml", b"[camera]\n\xff\xfe = 1\n")],
+            parts: &["scene.toml", "cannot read the scene file", "UTF-8"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn scene_file_above_size_limit_is_rejected_before_reading() {
+    // 65 MiB of holes: the size is refused from the metadata, before any byte is read.
+    check(
+        "scene-huge",
+        &Case {
+            sparse: &[("scene.toml", 65 << 20)],
+            parts: &["scene.toml", "scene file", "68157440 bytes", "67108864"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn scene_with_value_of_wrong_type_is_rejected_naming_the_line() {
+    check(
+        "wrong-type",
+        &Case {
+            scene: Some(base_with("width = 8", "width = \"eight\"")),
+            parts: &["scene.toml", "line 2", "\"eight\"", "expected u32"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn scene_with_negative_count_is_rejected_naming_the_line() {
+    check(
+        "negative-count",
+        &Case {
+            scene: Some(base_with("count = 8", "count = -8")),
+            parts: &["scene.toml", "line 14", "-8", "expected u32"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn scene_without_camera_is_rejected_naming_the_table() {
+    let scene = base_with(
+        "[camera]\neye = [0.0, 1.0, 4.0]\ntarget = [0.0, 0.5, 0.0]\nup = [0.0, 1.0, 0.0]\nfov = 35.0\n",
+        "",
+    );
+    check(
+        "no-camera",
+        &Case {
+            scene: Some(scene),
+            parts: &["scene.toml: scene: missing field `camera`"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn scene_with_duplicate_table_is_rejected_naming_the_line() {
+    check(
+        "duplicate-table",
+        &Case {
+            scene: Some(format!("{BASE}\n[render]\nseed = 2\n")),
+            parts: &["scene.toml", "line", "duplicate"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn count_above_its_limit_is_rejected_naming_key_value_and_limit() {
+    check(
+        "count-limit",
+        &Case {
+            scene: Some(base_with("count = 8", "count = 16777217")),
+            parts: &["scene.toml", "vpls.count", "16777217", "[1, 16777216]"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn material_with_unknown_preset_is_rejected_listing_the_presets() {
+    check(
+        "unknown-preset",
+        &Case {
+            scene: Some(base_with_wax("preset = \"jade\"")),
+            parts: &["scene.toml", "wax", "preset", "\"jade\"", "skin1"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn material_with_duplicate_name_is_rejected_naming_both() {
+    let scene = format!("{BASE}\n[[materials]]\nname = \"wax\"\ntype = \"diffuse\"\n");
+    check(
+        "duplicate-material",
+        &Case {
+            scene: Some(scene),
+            parts: &["scene.toml", "materials[2] \"wax\"", "materials[0]"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn light_with_unknown_type_is_rejected_naming_it() {
+    check(
+        "light-type",
+        &Case {
+            scene: Some(base_with("type = \"point\"", "type = \"laser\"")),
+            parts: &["scene.toml", "lights[0].type", "\"laser\""],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn obj_with_two_index_face_is_rejected_naming_the_line() {
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n";
+    check(
+        "obj-two-index",
+        &Case {
+            scene: Some(base_with_obj()),
+            files: &[("meshes/mesh.obj", obj)],
+            parts: &[
+                "scene.toml",
+                "shapes[0].obj",
+                "mesh.obj",
+                "line 5",
+                "\"f 1 2\"",
+                "has 2",
+            ],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn obj_with_nan_vertex_is_rejected_naming_the_line() {
+    let obj = "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n";
+    check(
+        "obj-nan",
+        &Case {
+            scene: Some(base_with_obj()),
+            files: &[("meshes/mesh.obj", obj)],
+            parts: &["scene.toml", "mesh.obj", "line 2", "NaN"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn obj_with_only_degenerate_triangles_is_rejected_naming_the_shape() {
+    let obj = "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n";
+    check(
+        "obj-degenerate",
+        &Case {
+            scene: Some(base_with_obj()),
+            files: &[("meshes/mesh.obj", obj)],
+            parts: &["scene.toml", "shapes[0] (meshes/mesh.obj)", "all 1 are degenerate"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn obj_file_above_size_limit_is_rejected_before_reading() {
+    check(
+        "obj-huge",
+        &Case {
+            scene: Some(base_with_obj()),
+            sparse: &[("meshes/mesh.obj", (4 << 30) + 1)],
+            parts: &["scene.toml", "mesh.obj", "4294967297 bytes", "4294967296"],
+            ..Case::default()
+        },
+    );
+}
+
+/// `BASE` with an environment light whose map is `sky.exr`.
+fn base_with_env_map() -> String {
+    format!("{BASE}\n[[lights]]\ntype = \"environment\"\nmap = \"sky.exr\"\n")
+}
+
+#[test]
+fn environment_map_missing_is_rejected_naming_it() {
+    check(
+        "env-missing",
+        &Case {
+            scene: Some(base_with_env_map()),
+            parts: &["scene.toml", "lights[1] (environment): map", "sky.exr"],
+            ..Case::default()
+        },
+    );
+}
+
+#[test]
+fn environment_map_that_is_not_exr_is_rejected_naming_it() {
+    check(
+        "env-not-exr",
+        &Case {
+            scene: Some(base_with_env_map()),
+            files: &[("sky.exr", "a text file, not an EXR\n")],
+            parts: &["scene.toml", "lights[1] (environment): map", "sky.exr", "EXR"],
+            ..Case::default()
+        },
+    );
+}
+
+/// Runs `render scene.toml -q -o OUTPUT` on `BASE` in a fresh directory (`output` relative to
+/// it) and returns (exit code, stderr), after checking nothing new appeared in the directory.
+fn render_to(name: &str, output: &str, setup: impl FnOnce(&TempDir)) -> (Option<i32>, String) {
+    let dir = TempDir::new(&format!("cli-{name}"));
+    let scene = dir.write("scene.toml", BASE);
+    setup(&dir);
+    let before = dir.entries();
+    let out = run_tricut([
+        "render".as_ref(),
+        scene.as_os_str(),
+        "-q".as_ref(),
+        "-o".as_ref(),
+        dir.join(output).as_os_str(),
+    ]);
+    let err = stderr_of(&out);
+    assert!(!err.contains("panicked"), "{name}: {err}");
+    assert_eq!(dir.entries(), before, "{name}: files were left behind");
+    (out.status.code(), err)
+}
+
+#[test]
+fn output_that_is_a_directory_is_a_usage_error() {
+    let (code, err) = render_to("output-dir", "outdir", |d| {
+        std::fs::create_dir(d.join("outdir")).unwrap();
+    });
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("tricut: error: --output ") && err.contains("outdir: not a file path"),
+        "{err}"
+    );
+}
+
+#[test]
+fn output_in_missing_directory_is_rejected_naming_it() {
+    let (code, err) = render_to("output-nodir", "missing/out.exr", |_| {});
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("missing/out.exr: --output: directory ") && err.contains("does not exist"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_flag_values_are_usage_errors_naming_the_flag() {
+    for (i, (args, part)) in [
+        (&["--split", "sideways"][..], "--split sideways"),
+        (&["--method", "fast"], "--method: unknown method \"fast\""),
+        (&["--exposure", "0"], "--exposure 0"),
+        (&["--samples", "0"], "--samples 0"),
+        (&["--sigma-floor", "nan"], "--sigma-floor NaN"),
+        (&["--tile-pixels", "0"], "--tile-pixels"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        check(
+            &format!("bad-flag-{i}"),
+            &Case {
+                scene: Some(BASE.to_string()),
+                args,
+                code: 2,
+                parts: &[part],
+                ..Case::default()
+            },
+        );
+    }
+}
+
+#[test]
+fn flag_value_that_does_not_parse_is_a_usage_error_naming_it() {
+    // clap rejects these before tricut runs: its own "error: ..." line, exit 2, nothing written.
+    let dir = TempDir::new("cli-clap");
+    let scene = dir.write("scene.toml", BASE);
+    for (flag, value) in [
+        ("--width", "abc"),
+        ("--spp", "4294967296"),
+        ("--crop", "1,2"),
+        ("--seed", "1.5"),
+    ] {
+        let out = run_tricut([
+            "render".as_ref(),
+            scene.as_os_str(),
+            "-o".as_ref(),
+            dir.join("out.exr").as_os_str(),
+            flag.as_ref(),
+            value.as_ref(),
+        ]);
+        let err = stderr_of(&out);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(err.starts_with("error: "), "{flag} {value}: {err}");
+        assert!(err.contains(flag) && err.contains(value), "{flag} {value}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert_eq!(dir.entries(), ["scene.toml"]);
 }
