@@ -844,3 +844,35 @@ fn flag_value_that_does_not_parse_is_a_usage_error_naming_it() {
     }
     assert_eq!(dir.entries(), ["scene.toml"]);
 }
+
+#[test]
+fn docs_errors_names_only_tests_that_exist() {
+    // docs/errors.md backs every row with a test; a renamed or deleted test must not leave the
+    // table pointing at nothing.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("docs/errors.md")).unwrap();
+    let mut checked = 0;
+    for name in doc.split('`').skip(1).step_by(2) {
+        let Some((module, func)) = name.rsplit_once("::") else {
+            continue;
+        };
+        if func.is_empty() || func.contains('…') || !func.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            continue;
+        }
+        let file = match module {
+            "cli_errors" | "limits" | "fuzz" => root.join("tests").join(format!("{module}.rs")),
+            m => {
+                let parts: Vec<&str> = m.trim_end_matches("::tests").split("::").collect();
+                root.join("src").join(format!("{}.rs", parts.join("/")))
+            }
+        };
+        let text = std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("{name}: {}: {e}", file.display()));
+        assert!(
+            text.contains(&format!("fn {func}(")),
+            "{name}: no such test in {}",
+            file.display()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 40, "only {checked} test names found in docs/errors.md");
+}
