@@ -1,5 +1,6 @@
-//! Structured fuzzing of the two hostile inputs, scene TOML text and OBJ bytes, with proptest
-//! (cargo fuzz needs a nightly toolchain, which this project does not assume).
+//! Structured fuzzing of the two hostile inputs, scene TOML text and OBJ bytes, and of the
+//! command-line settings, with proptest (cargo fuzz needs a nightly toolchain, which this
+//! project does not assume).
 //!
 //! Every case is a valid seed (the shipped scenes and small scenes; a cube, a quad and the
 //! shipped bunny mesh) with a few structured mutations: values replaced by huge, negative,
@@ -571,4 +572,132 @@ fn fuzz_obj_bytes_never_panic_or_hang() {
         counts[2]
     );
     assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+}
+
+#[test]
+fn fuzz_command_line_settings_never_panic_or_hang() {
+    // The command-line side: overrides (including out-of-range ones), the triplet method's
+    // settings and a crop window, on the small scenes, at tiny sizes.
+    use tricut::tables::film::Window;
+    use tricut::tables::triplet::SplitRule;
+    let methods = ["triplet", "reference", "jensen-buhler", "lightcuts"];
+    let reals = [
+        1e-300,
+        1e-6,
+        0.02,
+        0.5,
+        0.95,
+        0.999_999,
+        1.0,
+        0.0,
+        -1.0,
+        f64::NAN,
+        f64::INFINITY,
+    ];
+    let strategy = (
+        (0..2usize, 0..10u32, 0..10u32, 0..4u32, 0..40u32, 0..600u32),
+        // Indices past the lists pick the usual values, so most cases get past the loader.
+        (
+            0..2 * methods.len(),
+            0..2 * reals.len(),
+            0..2 * reals.len(),
+            0..300u32,
+            any::<u64>(),
+        ),
+        (
+            1..8u32,
+            0.0..4.0f64,
+            0..5000u32,
+            1..64u32,
+            0..5000usize,
+            any::<bool>(),
+            any::<bool>(),
+        ),
+        (0..10u32, 0..10u32, 0..10u32, 0..10u32, any::<bool>()),
+    );
+    let counts = std::cell::RefCell::new([0u32; 3]);
+    let result = runner().run(&strategy, |(size, method, triplet, crop)| {
+        let (scene, w, h, spp, vpls, irr) = size;
+        let (m, eps, alpha, max_cut, seed) = method;
+        let (samples, sigma_floor, tile_pixels, pop_divisor, cache, share, diagonal) = triplet;
+        let (x0, y0, x1, y1, cropped) = crop;
+        let overrides = Overrides {
+            width: Some(w),
+            height: Some(h),
+            spp: Some(spp),
+            seed: Some(seed),
+            method: Some(methods.get(m).unwrap_or(&methods[m % 2]).to_string()),
+            epsilon: Some(reals.get(eps).copied().unwrap_or(0.05)),
+            alpha: Some(reals.get(alpha).copied().unwrap_or(0.95)),
+            vpls: Some(vpls),
+            irradiance_points: Some(irr),
+            max_cut: Some(max_cut),
+        };
+        let opts = FrameOptions {
+            crop: cropped.then_some(Window { x0, y0, x1, y1 }),
+            triplet: TripletSettings {
+                samples,
+                sigma_floor,
+                split: if diagonal {
+                    SplitRule::Diagonal
+                } else {
+                    SplitRule::ChildBound
+                },
+                share,
+                cache_capacity: cache,
+                tile_pixels: tile_pixels.max(1),
+                pop_divisor,
+                ..TripletSettings::default()
+            },
+            ..tiny_options()
+        };
+        let text = SMALL_SCENES[scene].to_string();
+        record_case(format!("{text}\n{overrides:?}\n{opts:?}").as_bytes());
+        let shown = format!("{overrides:?} {opts:?}");
+        let outcome = bounded("settings case", move || {
+            let world = match load_scene_str(&text, Path::new("s.toml"), &overrides) {
+                Err(e) => return Ok(Outcome::LoadErr).filter_err(&e),
+                Ok(w) => w,
+            };
+            match render(&world, &opts) {
+                Err(_) => Ok(Outcome::RenderErr),
+                Ok(f) if f.film.rgb.iter().flatten().all(|v| v.is_finite()) => Ok(Outcome::Rendered),
+                Ok(_) => Err("non-finite pixel".to_string()),
+            }
+        })?
+        .map_err(|e| TestCaseError::fail(format!("{e}: {shown}")))?;
+        counts.borrow_mut()[outcome as usize] += 1;
+        Ok(())
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let counts = counts.into_inner();
+    eprintln!(
+        "settings fuzz: {} cases: {} load errors, {} render errors, {} rendered",
+        counts.iter().sum::<u32>(),
+        counts[0],
+        counts[1],
+        counts[2]
+    );
+    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+}
+
+/// A load error from overrides must name the flag (usage) or the file (input).
+trait FilterErr {
+    fn filter_err(self, e: &tricut::Error) -> Self;
+}
+
+impl FilterErr for Result<Outcome, String> {
+    fn filter_err(self, e: &tricut::Error) -> Self {
+        let named = match e.kind {
+            tricut::ErrorKind::Usage => e.message.starts_with("--"),
+            _ => e.message.starts_with("s.toml: "),
+        };
+        if named {
+            self
+        } else {
+            Err(format!("error names neither flag nor file: {}", e.message))
+        }
+    }
 }
