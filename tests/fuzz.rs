@@ -15,9 +15,12 @@
 //!
 //! Cases per target: `TRICUT_FUZZ_CASES` (default [`DEFAULT_CASES`]); the seed is fixed, so CI
 //! runs the same cases every time. A longer local run, with memory capped so that a case that
-//! allocates without bound fails instead of invoking the kernel's out-of-memory killer, and the
-//! case being run recorded: `(ulimit -v 8000000; TRICUT_FUZZ_CASES=20000
-//! TRICUT_FUZZ_LAST=/tmp/case cargo test --release --test fuzz)`.
+//! allocates without bound cannot hide, and the case being run recorded (a case that aborts the
+//! process leaves no proptest report): `TRICUT_FUZZ_CASES=20000 TRICUT_FUZZ_LAST=/tmp/case
+//! cargo test --release --test fuzz`.
+//!
+//! The test process caps its own address space ([`ADDRESS_SPACE_LIMIT`]), so even in CI a
+//! runaway allocation fails the run instead of exhausting the machine.
 //!
 //! Found so far: `obj = "/dev/zero"` (a mutated value) read the device until the machine ran
 //! out of memory — meshes and maps must now be regular files, and the scene file is read
@@ -55,7 +58,33 @@ fn cases() -> u32 {
         .unwrap_or(DEFAULT_CASES)
 }
 
+/// The address space a fuzz test process may use. The tiny renders need tens of megabytes; the
+/// cap is there so that a case that allocates without bound (as `obj = "/dev/zero"` did,
+/// reaching 22.9 GB before the kernel killed it and nearly everything else on the machine)
+/// fails this test with an allocation error instead. Address space, not resident memory: the
+/// allocator and rayon's thread stacks reserve more than they touch, so it is generous.
+const ADDRESS_SPACE_LIMIT: u64 = 8 << 30;
+
+fn cap_address_space() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: getrlimit and setrlimit only read and write the struct passed by pointer,
+        // which lives on this stack frame for both calls.
+        unsafe {
+            if libc::getrlimit(libc::RLIMIT_AS, &mut lim) == 0 {
+                lim.rlim_cur = lim.rlim_max.min(ADDRESS_SPACE_LIMIT as libc::rlim_t);
+                libc::setrlimit(libc::RLIMIT_AS, &lim);
+            }
+        }
+    });
+}
+
 fn runner() -> TestRunner {
+    cap_address_space();
     let config = Config {
         cases: cases(),
         failure_persistence: None,
@@ -91,7 +120,7 @@ fn bounded<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static
 
 /// Writes the case about to run to the file `TRICUT_FUZZ_LAST`, if set: a case that kills
 /// the process (the kernel's out-of-memory killer, an abort) leaves no proptest report, only
-/// this file. Run under `ulimit -v` so such a case cannot take the machine down with it.
+/// this file.
 fn record_case(bytes: &[u8]) {
     if let Ok(path) = std::env::var("TRICUT_FUZZ_LAST") {
         std::fs::write(path, bytes).expect("write TRICUT_FUZZ_LAST");
@@ -700,4 +729,13 @@ impl FilterErr for Result<Outcome, String> {
             Err(format!("error names neither flag nor file: {}", e.message))
         }
     }
+}
+
+#[test]
+fn fuzz_address_space_cap_refuses_a_huge_allocation() {
+    // Without the cap, Linux grants a 16 GiB reservation (overcommit) and the fuzz tests would
+    // have no guard; with it, the reservation fails and a runaway case cannot take the machine.
+    cap_address_space();
+    let mut v: Vec<u8> = Vec::new();
+    assert!(v.try_reserve(2 * ADDRESS_SPACE_LIMIT as usize).is_err());
 }
