@@ -35,9 +35,11 @@ pub const SHADING_ROW_BYTES: u64 = 1 + 6 * 4 + 2 * 4 + 2 * 4 + 3 * 4;
 
 /// Peak bytes per shading row while a shading table is built: the stage builds chunks by
 /// `push` (capacity up to twice the length) and concatenates them into the table by `extend`
-/// (again up to twice), with the chunks alive until they are copied. Measured: a 4096² × 16 spp
-/// reference render, whose table is 15 GB at [`SHADING_ROW_BYTES`], was killed by the kernel
-/// on a 24 GiB machine when the estimate counted the table once.
+/// (again up to twice), with the chunks alive until they are copied, so the peak is up to three
+/// times the table (2 × the growing table + the chunks). What made it count: a 4096² × 16 spp
+/// reference render, whose table is 15 GB at [`SHADING_ROW_BYTES`], passed an estimate that
+/// counted the table once and was killed by the kernel on a 24 GiB machine (shared with other
+/// builds at the time).
 pub const SHADING_BUILD_FACTOR: u64 = 3;
 
 /// Bytes per visible translucent point kept for culling: a position (12), in a vector grown by
