@@ -139,6 +139,11 @@ pub fn remove_degenerate(tris: &mut Vec<Tri>) -> usize {
 /// are ignored, since materials come from the scene). Errors name `path`.
 pub fn read_obj(path: &Path) -> Result<Vec<Tri>> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    // A device or FIFO has no length to check: /dev/zero would be read until memory runs out,
+    // a terminal or an unconnected FIFO would block forever. A mesh is always a regular file.
+    if !meta.is_file() {
+        return Err(Error::input(path, "OBJ", "not a regular file"));
+    }
     if meta.len() > MAX_MESH_BYTES {
         return Err(Error::input(
             path,
@@ -146,15 +151,45 @@ pub fn read_obj(path: &Path) -> Result<Vec<Tri>> {
             format!("file is {} bytes, more than the limit of {MAX_MESH_BYTES}", meta.len()),
         ));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = read_at_most(path, MAX_MESH_BYTES)?;
     parse_obj(&bytes, path)
+}
+
+/// Reads the file `path`, refusing it once it proves longer than `max` bytes (the length in
+/// the metadata may be stale, or absent for a pipe).
+///
+/// # Errors
+/// An I/O error naming `path`, or an input error if it holds more than `max` bytes.
+pub fn read_at_most(path: &Path, max: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(max + 1).read_to_end(&mut bytes))
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(Error::input(
+            path,
+            "file",
+            format!("more than the limit of {max} bytes"),
+        ));
+    }
+    Ok(bytes)
 }
 
 /// Parses OBJ text already in memory; `path` is only for messages.
 ///
 /// A non-finite vertex is an error naming its line (tobj parses `nan` and `inf` as floats);
-/// a file without a single face is an error rather than an invisible shape.
+/// a file without a single face is an error rather than an invisible shape. The statements
+/// tobj rejects without saying where (a vertex without three numbers, a face index that is
+/// not a number or out of range, text that is not UTF-8) are found first by [`find_bad_line`],
+/// so the message names the line. A face with fewer than three vertices (`f 1 2`) is rejected
+/// too, naming its line: it is not a polygon (OBJ writes polylines as `l`), tobj would drop it
+/// silently, and a file that has one is more likely garbled or from a broken exporter than
+/// meant, so rendering the rest would hide the damage.
 pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Tri>> {
+    if let Some((line, detail)) = find_bad_line(bytes) {
+        return Err(Error::input(path, format!("line {line}"), detail));
+    }
     // `..Default::default()` fills the fields tobj adds under its `merging` and `reordering`
     // features (off here, hence the lint), so enabling them elsewhere keeps this compiling.
     #[allow(clippy::needless_update)]
@@ -211,6 +246,96 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Tri>> {
         return Err(Error::input(path, "OBJ", "no faces"));
     }
     Ok(tris)
+}
+
+/// The first line (1-based) of OBJ text with a statement that cannot be read, and why.
+///
+/// Checks only what tobj also rejects or what this loader must not drop silently: `v` with
+/// fewer than three numbers, `f` with fewer than three vertices, a face index that is not a
+/// non-zero integer or points past the vertices defined so far (negative indices count back
+/// from the last one), a texture or normal index that is not a non-zero integer, and lines
+/// that are not UTF-8. (`#` starts a comment only at the start of a line, as for tobj.)
+#[must_use]
+pub fn find_bad_line(bytes: &[u8]) -> Option<(usize, String)> {
+    let (mut nv, mut nt, mut nn) = (0i64, 0i64, 0i64);
+    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line_no = i + 1;
+        let Ok(text) = std::str::from_utf8(raw) else {
+            return Some((line_no, "not UTF-8 text".into()));
+        };
+        let mut words = text.split_ascii_whitespace();
+        let Some(keyword) = words.next() else {
+            continue;
+        };
+        let args: Vec<&str> = words.collect();
+        match keyword {
+            "v" | "vn" => {
+                if args.len() < 3 || args[..3].iter().any(|a| a.parse::<f32>().is_err()) {
+                    return Some((
+                        line_no,
+                        format!("\"{}\": a {keyword} statement needs three numbers", text.trim()),
+                    ));
+                }
+                if keyword == "v" {
+                    nv += 1;
+                } else {
+                    nn += 1;
+                }
+            }
+            "vt" => {
+                if args.is_empty() || args[0].parse::<f32>().is_err() {
+                    return Some((line_no, format!("\"{}\": a vt statement needs a number", text.trim())));
+                }
+                nt += 1;
+            }
+            "f" => {
+                if args.len() < 3 {
+                    return Some((
+                        line_no,
+                        format!(
+                            "\"{}\": a face needs at least three vertices, this one has {}",
+                            text.trim(),
+                            args.len()
+                        ),
+                    ));
+                }
+                for a in &args {
+                    let mut parts = a.split('/');
+                    for (k, (what, count)) in [("vertex", nv), ("texture", nt), ("normal", nn)]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        let Some(p) = parts.next() else { break };
+                        if p.is_empty() && k > 0 {
+                            continue;
+                        }
+                        // tobj accepts texture and normal indices it has no data for (it
+                        // ignores them here), so only their syntax is checked.
+                        let ok = p
+                            .parse::<i64>()
+                            .ok()
+                            .filter(|&x| x != 0)
+                            .map(|x| if x < 0 { count + 1 + x } else { x })
+                            .is_some_and(|x| k > 0 || (x >= 1 && x <= count));
+                        if !ok {
+                            return Some((
+                                line_no,
+                                if k == 0 {
+                                    format!(
+                                        "face vertex index \"{p}\" in \"{a}\" does not name one of the {count} vertices defined above this line"
+                                    )
+                                } else {
+                                    format!("face {what} index \"{p}\" in \"{a}\" is not a non-zero integer")
+                                },
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    None
 }
 
 /// The 1-based line of the `k`-th (0-based) `v` statement. With `single_index` tobj
@@ -630,8 +755,8 @@ pub(crate) mod tests {
     #[test]
     fn obj_face_out_of_range_is_rejected_naming_the_file() {
         let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n", Path::new("bad.obj")).unwrap_err();
-        assert!(e.message.starts_with("bad.obj: "), "{e}");
-        assert!(e.message.contains("malformed"), "{e}");
+        assert!(e.message.starts_with("bad.obj: line 4: "), "{e}");
+        assert!(e.message.contains("\"99\""), "{e}");
     }
 
     #[test]
@@ -651,6 +776,40 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn obj_face_with_two_vertices_is_rejected_naming_the_line() {
+        let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n", Path::new("two.obj")).unwrap_err();
+        assert!(e.message.starts_with("two.obj: line 5: "), "{e}");
+        assert!(e.message.contains("has 2"), "{e}");
+    }
+
+    #[test]
+    fn obj_errors_name_the_offending_line() {
+        for (text, line, part) in [
+            (&b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n"[..], 5, "\"9\""),
+            (b"# c\nv 0 0\nf 1 2 3\n", 2, "three numbers"),
+            (b"v 0 0 0\nv a b c\n", 2, "three numbers"),
+            (b"v 0 0 0\nf 0 0 0\n", 2, "\"0\""),
+            (b"v 0 0 0\nf -7 -9 -2\n", 2, "\"-7\""),
+            (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/x 2/1 3/1\n", 4, "texture"),
+            (b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 # a comment\n", 4, "\"#\""),
+            (
+                b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999999999999999\n",
+                4,
+                "vertex index",
+            ),
+            (b"v 0 0 0\n\xff\xfe\n", 2, "UTF-8"),
+            (b"v 0 0 0\r\nf x y z\r\n", 2, "\"x\""),
+        ] {
+            let e = parse_obj(text, Path::new("m.obj")).unwrap_err();
+            assert!(e.message.starts_with(&format!("m.obj: line {line}: ")), "{e}");
+            assert!(e.message.contains(part), "{part:?} missing: {e}");
+        }
+        // Negative indices count back from the last vertex; v//n skips the texture.
+        let ok = b"# c\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf -3//1 -2//1 -1//1\n";
+        assert_eq!(parse_obj(ok, Path::new("m.obj")).unwrap().len(), 1);
+    }
+
+    #[test]
     fn obj_nan_vertex_is_rejected_naming_the_line_and_value() {
         let e = parse_obj(b"# c\nv 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", Path::new("nan.obj")).unwrap_err();
         assert!(e.message.contains("line 3"), "{e}");
@@ -663,6 +822,28 @@ pub(crate) mod tests {
         let p = d.join("nope.obj");
         let e = read_obj(&p).unwrap_err();
         assert!(e.message.contains("nope.obj"), "{e}");
+    }
+
+    #[test]
+    fn obj_that_is_a_device_or_directory_is_rejected_without_reading() {
+        // /dev/zero would otherwise be read until memory ran out (found by tests/fuzz.rs).
+        for p in [Path::new("/dev/zero"), Path::new("/dev/null"), &temp_dir("objdir")] {
+            if !p.exists() {
+                continue;
+            }
+            let e = read_obj(p).unwrap_err();
+            assert!(e.message.contains("not a regular file"), "{e}");
+        }
+    }
+
+    #[test]
+    fn read_at_most_refuses_a_longer_file() {
+        let d = temp_dir("atmost");
+        let p = d.join("f");
+        std::fs::write(&p, b"12345").unwrap();
+        assert_eq!(read_at_most(&p, 5).unwrap(), b"12345");
+        let e = read_at_most(&p, 4).unwrap_err();
+        assert!(e.message.contains("more than the limit of 4 bytes"), "{e}");
     }
 
     #[test]
