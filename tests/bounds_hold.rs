@@ -30,7 +30,7 @@ use tricut::kernels::bounds::{ft_bound, pair_bound, pair_bounds_batch, rd_bound,
 use tricut::kernels::cut::{Clusters, triplet_bound};
 use tricut::kernels::gather::shadow_ray;
 use tricut::kernels::geometry::geometry_term;
-use tricut::physics::{Dipole, fresnel_transmittance, luminance};
+use tricut::physics::{Dipole, fresnel_transmittance, luminance, per_unit_luminance};
 use tricut::rng::Rng;
 use tricut::scene::{MaterialKind, Overrides, World, load_scene};
 use tricut::stages;
@@ -282,13 +282,10 @@ fn check_triples(name: &str, seed: u64) -> Summary {
                 });
             }
             // H exactly as the visibility stage forms it (V = 1 here: V only lowers f).
-            let phi = v.phi[ku];
-            let lum = luminance(phi);
-            let h = if g * ft > 0.0 && lum > 0.0 {
-                let sc = g * ft / lum;
-                phi.map(|c| c * sc)
-            } else {
-                [0.0; 3]
+            let gf = g * ft;
+            let h = match per_unit_luminance(v.phi[ku]) {
+                Some(unit) if gf > 0.0 => unit.map(|c| c * gf),
+                _ => [0.0; 3],
             };
             let f = [rd[0] * h[0], rd[1] * h[1], rd[2] * h[2]];
             let lf = luminance(f);
@@ -420,12 +417,12 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
             let MaterialKind::Diffuse { albedo } = b.world.materials[tile.shading.material[rowu] as usize].kind else {
                 panic!("{name}: row {row} of a diffuse tree is not diffuse");
             };
-            let phi = v.phi[ku];
-            let sc = g / (luminance(phi) * std::f32::consts::PI);
+            let w = per_unit_luminance(v.phi[ku]).unwrap_or([0.0; 3]);
+            let sc = g / std::f32::consts::PI;
             let f = [
-                albedo[0] * phi[0] * sc,
-                albedo[1] * phi[1] * sc,
-                albedo[2] * phi[2] * sc,
+                albedo[0] * (w[0] * sc),
+                albedo[1] * (w[1] * sc),
+                albedo[2] * (w[2] * sc),
             ];
             let lf = luminance(f);
             sum.record(3, lf, u, || format!("{}: lum f {lf} > U {u}", ctx()));

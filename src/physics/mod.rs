@@ -38,6 +38,22 @@ pub fn luminance_f64(rgb: [f64; 3]) -> f64 {
     0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]
 }
 
+/// `rgb / lum(rgb)` per channel: the colour of a VPL's sample weight `Φ_k / lum(Φ_k)`, whose
+/// luminance is one (DESIGN.md §2.2), or `None` when the luminance is not `> 0`. The
+/// luminance and the quotient are f64, with [`luminance_f64`] — the same luminance as the light
+/// trees' prefix sums, which the estimate multiplies back — so the result is finite (every
+/// channel of a non-negative `rgb` is at most 1/0.0722) and accurate for any finite `rgb`,
+/// subnormal f32 included. The f32 form `G F_t / lum Φ` it replaces overflowed to ∞ for a
+/// VPL of lum Φ ≈ 1e-40 (found by tests/stress.rs: a 1e-40 W/sr point light gave ∞ triplet
+/// estimates), and an f32 luminance of a subnormal keeps only a few bits.
+#[inline]
+#[must_use]
+pub fn per_unit_luminance(rgb: [f32; 3]) -> Option<[f32; 3]> {
+    let rgb = rgb.map(f64::from);
+    let lum = luminance_f64(rgb);
+    (lum > 0.0 && lum.is_finite()).then(|| rgb.map(|c| (c / lum) as f32))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -53,6 +69,27 @@ mod tests {
     fn luminance_of_black_is_zero() {
         assert_eq!(luminance([0.0; 3]), 0.0);
         assert_eq!(luminance_f64([0.0; 3]), 0.0);
+    }
+
+    #[test]
+    fn per_unit_luminance_is_finite_with_unit_luminance_down_to_subnormals() {
+        for rgb in [
+            [0.3_f32, 1.7, 0.05],
+            [1e-40, 2e-40, 5e-41],
+            [1e-45, 0.0, 0.0],
+            [3e38, 3e38, 3e38],
+            [0.0, 0.0, 1.0],
+        ] {
+            let w = per_unit_luminance(rgb).expect("positive luminance");
+            assert!(w.iter().all(|c| c.is_finite() && *c >= 0.0), "{rgb:?}: {w:?}");
+            // f32 rounding of three quotients, then three products and two sums.
+            assert!(
+                (f64::from(luminance(w)) - 1.0).abs() < 1e-6,
+                "{rgb:?}: lum {}",
+                luminance(w)
+            );
+        }
+        assert_eq!(per_unit_luminance([0.0; 3]), None);
     }
 
     #[test]

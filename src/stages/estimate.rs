@@ -16,7 +16,7 @@
 use rayon::prelude::*;
 
 use crate::kernels::geometry::geometry_term;
-use crate::physics::{luminance, luminance_f64};
+use crate::physics::{luminance, luminance_f64, per_unit_luminance};
 use crate::scene::{MaterialKind, World};
 use crate::tables::cache::SampleValue;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
@@ -94,9 +94,11 @@ pub fn run(
                             let n = tile_ref.shading.normal(row);
                             let (g, _, _) =
                                 geometry_term(v.kind[k], v.position(k), v.normal(k), v.cos_spot[k], x, n, c2);
-                            let phi = v.phi[k];
-                            let s = g / (luminance(phi) * std::f32::consts::PI);
-                            [albedo[0] * phi[0] * s, albedo[1] * phi[1] * s, albedo[2] * phi[2] * s]
+                            // Φ/lum Φ in f64 (finite for a subnormal Φ, where g / lum Φ
+                            // overflowed), then ρ/π · G.
+                            let w = per_unit_luminance(v.phi[k]).unwrap_or([0.0; 3]);
+                            let s = g / std::f32::consts::PI;
+                            [albedo[0] * (w[0] * s), albedo[1] * (w[1] * s), albedo[2] * (w[2] * s)]
                         }
                     }
                 };

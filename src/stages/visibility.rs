@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
-use crate::physics::{fresnel_transmittance, luminance};
+use crate::physics::{fresnel_transmittance, per_unit_luminance};
 use crate::scene::{MaterialKind, World};
 use crate::stages::samples::pair_stream;
 use crate::tables::bvh::{Bvh, ShadowRays};
@@ -75,16 +75,17 @@ pub fn run(
             let (y, nk) = (v.position(ku), v.normal(ku));
             let (g, cos_r, w) = geometry_term(v.kind[ku], y, nk, v.cos_spot[ku], x, n, c2);
             let ft = fresnel_transmittance(eta, cos_r);
-            let phi = v.phi[ku];
-            let lum = luminance(phi);
-            if !(g * ft > 0.0 && lum > 0.0) {
+            // Φ/lum Φ first (f64 inside, finite for any Φ), then times G F_t: the f32
+            // `Φ · (G F_t / lum Φ)` overflowed for a subnormal lum Φ (physics::per_unit_luminance).
+            let gf = g * ft;
+            let unit = per_unit_luminance(v.phi[ku]);
+            let Some(unit) = unit.filter(|_| gf > 0.0) else {
                 return (k, i, [0.0; 3], None);
-            }
-            let s = g * ft / lum;
+            };
             (
                 k,
                 i,
-                phi.map(|c| c * s),
+                unit.map(|c| c * gf),
                 Some(shadow_ray(bvh, v.kind[ku], y, nk, x, n, w)),
             )
         })
