@@ -356,8 +356,8 @@ fn weld_key(v: DVec3) -> [u64; 3] {
 /// 1. Orientation over edge adjacency: vertices are welded by exact position, and a BFS over
 ///    shared edges flips every neighbour that runs a shared edge in the same direction as the
 ///    triangle it was reached from (two consistently wound neighbours run it opposite ways).
-///    Non-manifold edges (three or more triangles) link each user to the first one only; a
-///    conflict around a non-orientable loop keeps the first orientation reached.
+///    Non-manifold edges (three or more triangles) link nobody; a conflict around a
+///    non-orientable loop keeps the first orientation reached.
 /// 2. Outward per connected component: a component whose signed volume about its own centroid
 ///    is negative is flipped whole. A flat or open component whose volume is negligible
 ///    (below 1e-9 × its bbox diagonal³) is left as it is, since "outward" means nothing there.
@@ -393,15 +393,20 @@ pub fn repair_winding(tris: &mut [Tri]) -> usize {
         }
     }
     edges.sort_unstable();
-    // Adjacency as CSR: (neighbour, same_direction).
+    // Adjacency as CSR: (neighbour, same_direction), over manifold edges only. An edge with
+    // three or more users says nothing about which two are the surface's neighbours: linking
+    // every user to the first one (as before) let one extra triangle on a cube edge — listed
+    // first in the file, a fin or a sliver that collapses in f32 — turn 6 of the cube's 12
+    // correctly wound triangles inward (found by tests/stress.rs). Without those links the
+    // surface still connects through its other edges, and the extra triangle becomes a
+    // component of its own.
     let mut pairs: Vec<(u32, u32, bool)> = Vec::new();
     for group in edges.chunk_by(|x, y| x.0 == y.0) {
-        let (_, t0, f0) = group[0];
-        for &(_, t, f) in &group[1..] {
-            if t != t0 {
-                pairs.push((t0, t, f0 == f));
-                pairs.push((t, t0, f0 == f));
-            }
+        if let [(_, t0, f0), (_, t, f)] = *group
+            && t != t0
+        {
+            pairs.push((t0, t, f0 == f));
+            pairs.push((t, t0, f0 == f));
         }
     }
     pairs.sort_unstable();
@@ -596,6 +601,22 @@ pub(crate) mod tests {
         assert_eq!(repair_winding(&mut both), 12);
         assert_eq!(&both[..12], &a[..]);
         assert_eq!(&both[12..], &cuboid(DVec3::splat(3.0), DVec3::splat(4.0))[..]);
+    }
+
+    #[test]
+    fn winding_repair_ignores_a_fin_on_an_edge_listed_first() {
+        // A clean cube with one extra triangle on its edge (0,0,0)-(1,0,0), first in the list,
+        // wound either way: no cube triangle may flip.
+        for fin in [
+            [DVec3::ZERO, DVec3::X, DVec3::new(0.5, -0.3, -0.3)],
+            [DVec3::X, DVec3::ZERO, DVec3::new(0.5, -0.3, -0.3)],
+        ] {
+            let clean = cuboid(DVec3::ZERO, DVec3::ONE);
+            let mut t = vec![fin];
+            t.extend(clean.iter().copied());
+            repair_winding(&mut t);
+            assert_eq!(&t[1..], &clean[..], "fin {fin:?}");
+        }
     }
 
     #[test]
