@@ -900,7 +900,7 @@ fn sphere_lit_by_subnormal_vpls_renders_finite_within_epsilon() {
 // ---------------------------------------------------------------------------------------------
 // Bad meshes.
 
-/// A closed mesh: the unit cube as 12 outward triangles, as OBJ text, followed by the faces
+/// A closed mesh: the unit cube as 12 outward triangles, as OBJ text, after the faces
 /// `extra_faces` over the vertices `extra_vertices` (numbered from 9; 1–8 are the corners).
 fn cube_obj(extra_vertices: &[[f64; 3]], extra_faces: &[[usize; 3]]) -> String {
     let mut s = String::new();
@@ -910,6 +910,11 @@ fn cube_obj(extra_vertices: &[[f64; 3]], extra_faces: &[[usize; 3]]) -> String {
     }
     for v in extra_vertices {
         s += &format!("v {:?} {:?} {:?}\n", v[0], v[1], v[2]);
+    }
+    // The extra faces first: the winding repair orients a mesh from its first triangle, so a
+    // bad triangle there is the hardest case for it.
+    for f in extra_faces {
+        s += &format!("f {} {} {}\n", f[0], f[1], f[2]);
     }
     // Counter-clockwise seen from outside (1-based corners: bit 0 = x, bit 1 = y, bit 2 = z).
     for [a, b, c, d] in [
@@ -921,9 +926,6 @@ fn cube_obj(extra_vertices: &[[f64; 3]], extra_faces: &[[usize; 3]]) -> String {
         [5, 6, 8, 7],
     ] {
         s += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
-    }
-    for f in extra_faces {
-        s += &format!("f {} {} {}\n", f[0], f[1], f[2]);
     }
     s
 }
