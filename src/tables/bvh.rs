@@ -75,10 +75,24 @@ pub struct Hit {
     pub t: f32,
 }
 
+/// Smallest scene diagonal handed to obvhs, in its own units (see [`Bvh::scale`]).
+const MIN_TRACED_DIAGONAL: f64 = 1024.0;
+
 /// The BVH and a copy of the triangles in BVH leaf order (so leaf tests read memory in order).
 pub struct Bvh {
     cwbvh: Option<CwBvh>,
     ordered: Vec<Triangle>,
+    /// Power of two the scene is multiplied by before obvhs sees it (rays too; hit distances
+    /// are divided by it again). obvhs's CWBVH traversal clamps a child box's entry distance
+    /// to an absolute 1e-4 (`cwbvh::node::EPSILON`), so it never reports geometry closer than
+    /// 1e-4 units along a ray: a scene 10⁻⁵ units across rendered black, and at 10⁻³ an
+    /// occluder within 10% of the sphere's radius of a shadow ray's origin was missed (found
+    /// by tests/stress.rs). Scaling every scene up to a diagonal of at least
+    /// [`MIN_TRACED_DIAGONAL`] puts that clamp below 1e-7 of the diagonal, under the ray offset
+    /// [`EPSILON_REL`]. A power of two multiplies f32 coordinates exactly, and obvhs's build
+    /// and intersection tests are invariant under it, so larger scenes (scale 1) are traced
+    /// bit for bit as before and smaller ones as if they were larger.
+    scale: f32,
     /// Ray offset that keeps a surface point from hitting its own surface: a fixed fraction
     /// of the scene diagonal, so a scaled scene is traced the same way.
     pub epsilon: f32,
@@ -97,24 +111,38 @@ impl std::fmt::Debug for Bvh {
 /// coordinate at the scene's extent, far above rounding and far below any feature size.
 pub const EPSILON_REL: f32 = 2e-5;
 
+/// The power of two [`Bvh::scale`]: 1 for a diagonal of at least [`MIN_TRACED_DIAGONAL`],
+/// else the smallest power of two that brings it there (at most 2¹²⁰, so coordinates stay
+/// finite).
+fn trace_scale(scene_diagonal: f32) -> f32 {
+    let d = f64::from(scene_diagonal);
+    if !(d > 0.0) || d >= MIN_TRACED_DIAGONAL {
+        return 1.0;
+    }
+    let e = (MIN_TRACED_DIAGONAL / d).log2().ceil().clamp(0.0, 120.0);
+    2f32.powi(e as i32)
+}
+
 impl Bvh {
     /// Builds the BVH over every triangle (`medium_build`: obvhs's preset that builds about
     /// as fast as Embree with faster traversal). An empty table gives a BVH that misses.
     #[must_use]
     pub fn build(tris: &TriangleTable, scene_diagonal: f32) -> Self {
         let epsilon = EPSILON_REL * scene_diagonal.max(f32::MIN_POSITIVE);
+        let scale = trace_scale(scene_diagonal);
         if tris.is_empty() {
             return Self {
                 cwbvh: None,
                 ordered: Vec::new(),
                 epsilon,
+                scale,
             };
         }
         let input: Vec<Triangle> = (0..tris.len())
             .map(|t| Triangle {
-                v0: tris.v0[t].into(),
-                v1: tris.v1[t].into(),
-                v2: tris.v2[t].into(),
+                v0: (tris.v0[t] * scale).into(),
+                v1: (tris.v1[t] * scale).into(),
+                v2: (tris.v2[t] * scale).into(),
             })
             .collect();
         let cwbvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
@@ -123,6 +151,7 @@ impl Bvh {
             cwbvh: Some(cwbvh),
             ordered,
             epsilon,
+            scale,
         }
     }
 
@@ -130,12 +159,12 @@ impl Bvh {
     #[must_use]
     pub fn closest_hit(&self, origin: Vec3, dir: Vec3, tmax: f32) -> Option<Hit> {
         let bvh = self.cwbvh.as_ref()?;
-        let ray = Ray::new(origin.into(), dir.into(), 0.0, tmax);
+        let ray = Ray::new((origin * self.scale).into(), dir.into(), 0.0, tmax * self.scale);
         let mut hit = RayHit::none();
         if bvh.ray_traverse(ray, &mut hit, |r, id| self.ordered[id].intersect(r)) {
             Some(Hit {
                 tri: bvh.primitive_indices[hit.primitive_id as usize],
-                t: hit.t,
+                t: hit.t / self.scale,
             })
         } else {
             None
@@ -152,7 +181,12 @@ impl Bvh {
         if !(tmax > 0.0) {
             return true;
         }
-        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), 0.0, tmax);
+        let ray = Ray::new(
+            Vec3A::from(origin * self.scale),
+            Vec3A::from(dir),
+            0.0,
+            tmax * self.scale,
+        );
         bvh.ray_traverse_miss(ray, |r, id| self.ordered[id].intersect(r))
     }
 
@@ -238,6 +272,51 @@ mod tests {
             bvh.closest_hit(Vec3::new(2.0, 1.0, 0.0), Vec3::NEG_Y, f32::INFINITY)
                 .is_none()
         );
+    }
+
+    #[test]
+    fn bvh_tiny_scene_finds_hits_closer_than_obvhs_clamp() {
+        // A quad 2e-5 across, hit from 1e-5 above: closer than obvhs's absolute 1e-4 clamp on
+        // box entry distances, which made the whole quad invisible before the trace scale.
+        let mut t = TriangleTable::default();
+        for (a, b, c) in [
+            (
+                Vec3::new(-1.0, 0.0, -1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, -1.0),
+            ),
+            (
+                Vec3::new(-1.0, 0.0, -1.0),
+                Vec3::new(-1.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+            ),
+        ] {
+            t.push(a * 1e-5, b * 1e-5, c * 1e-5, 0);
+        }
+        let bvh = Bvh::build(&t, 2.83e-5);
+        let h = bvh
+            .closest_hit(Vec3::new(2e-6, 1e-5, 1e-6), Vec3::NEG_Y, f32::INFINITY)
+            .expect("the quad is hit");
+        assert!((h.t - 1e-5).abs() < 1e-11, "t = {}", h.t);
+        assert!(!bvh.unoccluded(Vec3::new(2e-6, 1e-5, 1e-6), Vec3::NEG_Y, 2e-5));
+        assert!(bvh.unoccluded(Vec3::new(2e-6, 1e-5, 1e-6), Vec3::NEG_Y, 0.5e-5));
+    }
+
+    #[test]
+    fn bvh_trace_scale_is_a_power_of_two_reaching_the_minimum_diagonal() {
+        assert_eq!(trace_scale(2000.0), 1.0);
+        assert_eq!(trace_scale(1024.0), 1.0);
+        assert_eq!(trace_scale(1000.0), 2.0);
+        assert_eq!(trace_scale(1.0), 1024.0);
+        assert_eq!(trace_scale(0.0), 1.0);
+        for d in [1e-30f32, 1e-6, 3e-3, 0.7, 57.0] {
+            let s = trace_scale(d);
+            assert_eq!(s.to_bits() & 0x007f_ffff, 0, "{d}: {s} is not a power of two");
+            assert!(
+                f64::from(d) * f64::from(s) >= MIN_TRACED_DIAGONAL
+                    && f64::from(d) * f64::from(s) < 2.0 * MIN_TRACED_DIAGONAL
+            );
+        }
     }
 
     #[test]
