@@ -299,7 +299,9 @@ impl Loader<'_> {
                 }
                 // A sliver that survived the f64 test can still collapse in f32; the table
                 // promises every triangle a positive area.
-                let a = 0.5 * (v1 - v0).cross(v2 - v0).length();
+                // From the f32 vertices, in f64 (as the table computes it): an f32 |cross|
+                // overflows or underflows at scene scales of ~1e9 and ~1e-13.
+                let a = (0.5 * crate::tables::triangles::cross_f64(v0, v1, v2).length()) as f32;
                 if !(a.is_finite() && a > 0.0) {
                     collapsed += 1;
                     continue;

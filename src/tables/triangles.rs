@@ -1,6 +1,18 @@
 //! The triangle table: every triangle of the scene, re-centred, as columns.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
+
+/// `(v1 − v0) × (v2 − v0)` of f32 vertices, in f64: the differences of f32 values are exact
+/// in f64 and the products cannot overflow or underflow. In f32, `|c|` squares `|c|²` ∝ edge⁴:
+/// a triangle with edges of 3·10⁹ units overflowed to an infinite area and one with edges of
+/// 10⁻¹³ underflowed to zero, so the loader dropped whole shapes of a scene at those scales as
+/// "degenerate" (found by tests/stress.rs).
+#[inline]
+#[must_use]
+pub fn cross_f64(v0: Vec3, v1: Vec3, v2: Vec3) -> DVec3 {
+    let (a, b, c) = (v0.as_dvec3(), v1.as_dvec3(), v2.as_dvec3());
+    (b - a).cross(c - a)
+}
 
 /// All triangles of the world. Triangle ids index every column.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -30,15 +42,16 @@ impl TriangleTable {
         self.v0.is_empty()
     }
 
-    /// Appends one triangle; the normal and area are computed here.
+    /// Appends one triangle; the normal and area are computed here, from the f32 vertices in
+    /// f64 ([`cross_f64`]), then rounded.
     pub fn push(&mut self, v0: Vec3, v1: Vec3, v2: Vec3, object: u32) {
-        let c = (v1 - v0).cross(v2 - v0);
+        let c = cross_f64(v0, v1, v2);
         let len = c.length();
         self.v0.push(v0);
         self.v1.push(v1);
         self.v2.push(v2);
-        self.normal.push(if len > 0.0 { c / len } else { Vec3::Z });
-        self.area.push(0.5 * len);
+        self.normal.push(if len > 0.0 { (c / len).as_vec3() } else { Vec3::Z });
+        self.area.push((0.5 * len) as f32);
         self.object.push(object);
     }
 
