@@ -27,10 +27,10 @@ use std::path::Path;
 use glam::Vec3;
 use rayon::prelude::*;
 use tricut::kernels::bounds::{ft_bound, pair_bound, pair_bounds_batch, rd_bound, rd_bounds_batch};
-use tricut::kernels::cut::{Clusters, triplet_bound};
+use tricut::kernels::cut::{Clusters, bound_u, triplet_bound};
 use tricut::kernels::gather::shadow_ray;
 use tricut::kernels::geometry::geometry_term;
-use tricut::physics::{Dipole, fresnel_transmittance, luminance, per_unit_luminance};
+use tricut::physics::{Dipole, fresnel_transmittance, luminance_f64, per_unit_luminance};
 use tricut::rng::Rng;
 use tricut::scene::{MaterialKind, Overrides, World, load_scene};
 use tricut::stages;
@@ -163,9 +163,10 @@ struct Summary {
 }
 
 impl Summary {
-    fn record(&mut self, what: usize, v: f32, bound: f32, msg: impl FnOnce() -> String) {
+    fn record(&mut self, what: usize, v: impl Into<f64>, bound: impl Into<f64>, msg: impl FnOnce() -> String) {
+        let (v, bound) = (v.into(), bound.into());
         if bound > 0.0 {
-            self.worst[what] = self.worst[what].max(f64::from(v) / f64::from(bound));
+            self.worst[what] = self.worst[what].max(v / bound);
         }
         if !(v <= bound) && self.violations.len() < 20 {
             self.violations.push(msg());
@@ -249,7 +250,7 @@ fn check_triples(name: &str, seed: u64) -> Summary {
         assert_eq!(weight, expect_weight, "{name}: A W I of triplet ({l}, {i}, {s})");
         assert_eq!(
             u.to_bits(),
-            (rdu * pb.g * ftu).to_bits(),
+            bound_u([rdu, pb.g, ftu]).to_bits(),
             "{name}: U_j of triplet ({l}, {i}, {s}) is not R_d^u G^u F_t^u"
         );
         checked_bounds.push(((kind, root.object), (l, i, s), (pb.g, pb.cos_recv, rdu)));
@@ -287,8 +288,9 @@ fn check_triples(name: &str, seed: u64) -> Summary {
                 Some(unit) if gf > 0.0 => unit.map(|c| c * gf),
                 _ => [0.0; 3],
             };
-            let f = [rd[0] * h[0], rd[1] * h[1], rd[2] * h[2]];
-            let lf = luminance(f);
+            // f in f64, as the estimate stage forms it.
+            let f: [f64; 3] = std::array::from_fn(|c| f64::from(rd[c]) * f64::from(h[c]));
+            let lf = luminance_f64(f);
             sum.record(3, lf, u, || format!("{}: lum f {lf} > U_j {u}", ctx()));
             sum.samples += 1;
             if all {
@@ -296,7 +298,7 @@ fn check_triples(name: &str, seed: u64) -> Summary {
                     * ((irr.prefix[pu + 1] - irr.prefix[pu]) / a_i)
                     * (tile.weight[rowu] / w_s);
                 let visible = b.vis[ku * ni + pu];
-                moments.push((prob, if visible { f64::from(lf) } else { 0.0 }));
+                moments.push((prob, if visible { lf } else { 0.0 }));
             }
         }
         if all {
@@ -307,7 +309,7 @@ fn check_triples(name: &str, seed: u64) -> Summary {
             assert!((total - 1.0).abs() < 1e-9, "{name}: probabilities sum to {total}");
             let mean: f64 = moments.iter().map(|m| m.0 * m.1).sum();
             let var: f64 = moments.iter().map(|m| m.0 * (m.1 - mean).powi(2)).sum();
-            let half = 0.5 * f64::from(u);
+            let half = 0.5 * u;
             let std = var.sqrt();
             if half > 0.0 {
                 sum.worst_std = sum.worst_std.max(std / half);
@@ -419,12 +421,8 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
             };
             let w = per_unit_luminance(v.phi[ku]).unwrap_or([0.0; 3]);
             let sc = g / std::f32::consts::PI;
-            let f = [
-                albedo[0] * (w[0] * sc),
-                albedo[1] * (w[1] * sc),
-                albedo[2] * (w[2] * sc),
-            ];
-            let lf = luminance(f);
+            let f: [f64; 3] = std::array::from_fn(|c| f64::from(albedo[c] * (w[c] * sc)));
+            let lf = luminance_f64(f);
             sum.record(3, lf, u, || format!("{}: lum f {lf} > U {u}", ctx()));
             sum.samples += 1;
         }

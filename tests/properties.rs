@@ -28,7 +28,9 @@ use tricut::kernels::bounds::{
 };
 use tricut::kernels::cut::{Clusters, triplet_bound};
 use tricut::kernels::geometry::geometry_term;
-use tricut::physics::{Dipole, fresnel_transmittance, fresnel_transmittance_f64, luminance};
+use tricut::physics::{
+    Dipole, fresnel_transmittance, fresnel_transmittance_f64, luminance, luminance_f64, per_unit_luminance,
+};
 use tricut::rng::Rng;
 use tricut::tables::irradiance::IrradianceTable;
 use tricut::tables::shading::{ShadingKind, ShadingTable};
@@ -380,7 +382,7 @@ proptest! {
     /// the triplet bound `U_j = R_d^u G^u F_t^u` against every sampled combination of a VPL in
     /// L, an irradiance point in I and a shading point in S, with no tolerance (the bounds are
     /// padded for f32 rounding, DESIGN.md §2.2). f is formed as the visibility and estimate
-    /// stages form it: `R_d(|x_i − x_s|) · (Φ_k/lum Φ_k) · F_t · G`.
+    /// stages form it: `H = (Φ_k/lum Φ_k) · (F_t G)`, then `R_d(|x_i − x_s|) · H` in f64.
     #[test]
     fn pair_rd_and_triplet_bounds_at_or_above_every_sample(
         (scale, offset) in placement(),
@@ -442,10 +444,11 @@ proptest! {
                 for (c, v) in rd.iter().enumerate() {
                     prop_assert!(*v <= rdu, "R_d[{c}] {v} > R_d^u {rdu}");
                 }
-                let lum = luminance(phi[k]);
-                let sc = g * ft / lum;
-                let f = [rd[0] * phi[k][0] * sc, rd[1] * phi[k][1] * sc, rd[2] * phi[k][2] * sc];
-                let lf = luminance(f);
+                // H and f as the visibility and estimate stages form them.
+                let gf = g * ft;
+                let h = per_unit_luminance(phi[k]).map_or([0.0; 3], |w| w.map(|c| c * gf));
+                let f: [f64; 3] = std::array::from_fn(|c| f64::from(rd[c]) * f64::from(h[c]));
+                let lf = luminance_f64(f);
                 prop_assert!(lf <= u, "{kind:?}: lum f {lf} > U_j {u}");
             }
         }

@@ -26,7 +26,7 @@ use tricut::frame::{Frame, FrameOptions, render};
 use tricut::kernels::bounds::{ft_bound, pair_bound, rd_bound};
 use tricut::kernels::cut::{Clusters, triplet_bound};
 use tricut::kernels::geometry::geometry_term;
-use tricut::physics::{Dipole, fresnel_transmittance, luminance, per_unit_luminance};
+use tricut::physics::{Dipole, fresnel_transmittance, luminance_f64, per_unit_luminance};
 use tricut::rng::Rng;
 use tricut::scene::{MaterialKind, Method, Overrides, World, load_scene_str};
 use tricut::stages;
@@ -260,7 +260,8 @@ struct BoundSummary {
 }
 
 impl BoundSummary {
-    fn record(&mut self, what: &str, v: f32, bound: f32) {
+    fn record(&mut self, what: &str, v: impl Into<f64>, bound: impl Into<f64>) {
+        let (v, bound) = (v.into(), bound.into());
         self.samples += 1;
         if !(v <= bound) && self.violations.len() < 10 {
             self.violations.push(format!("{what}: {v} > bound {bound}"));
@@ -351,12 +352,8 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
                 };
                 let w = per_unit_luminance(v.phi[k]).unwrap_or([0.0; 3]);
                 let sc = g / std::f32::consts::PI;
-                let f = [
-                    albedo[0] * (w[0] * sc),
-                    albedo[1] * (w[1] * sc),
-                    albedo[2] * (w[2] * sc),
-                ];
-                sum.record(&format!("{kind:?} pair lum f"), luminance(f), u);
+                let f: [f64; 3] = std::array::from_fn(|c| f64::from(albedo[c] * (w[c] * sc)));
+                sum.record(&format!("{kind:?} pair lum f"), luminance_f64(f), u);
             }
             continue;
         }
@@ -405,8 +402,9 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
                 Some(unit) if gf > 0.0 => unit.map(|c| c * gf),
                 _ => [0.0; 3],
             };
-            let f = [rd[0] * h[0], rd[1] * h[1], rd[2] * h[2]];
-            sum.record(&format!("{kind:?} lum f"), luminance(f), u);
+            // f in f64, as the estimate stage forms it.
+            let f: [f64; 3] = std::array::from_fn(|c| f64::from(rd[c]) * f64::from(h[c]));
+            sum.record(&format!("{kind:?} lum f"), luminance_f64(f), u);
         }
     }
     sum
@@ -531,6 +529,44 @@ fn sphere_scaled_by_1e_minus_3_and_1e3_renders_like_scale_1() {
         // The dark floor is relative: the same number at every scale (to the f32 rounding of
         // the scene radius and light power).
         assert!(rel_diff(d1, d) < 1e-5, "dark floor {d1} at scale 1, {d} at scale {s}");
+        assert_same_reference(&format!("scale {s:e}"), &r1, &r, &edge, 1e-3);
+        assert_same_triplet(&format!("scale {s:e}"), &f1, &f, &edge, 1e-3);
+    }
+}
+
+/// Beyond the 10^±3: the same sphere at 10⁻¹², 10⁻⁶, 10⁶ and 10¹² (σ_t' per scene
+/// unit stays inside the accepted [1e-15, 1e15]). Found by this file, before the fixes: at
+/// 10⁻⁵ and below every ray missed (obvhs clamps box entry distances to an absolute 1e-4,
+/// src/tables/bvh.rs), at 10⁹ the floor quad was dropped as "degenerate" (its f32 |cross|
+/// overflowed, src/tables/triangles.rs), and at 10⁻¹⁰ / 10¹² the f32 sample value and bound
+/// R_d·G ∝ 1/length⁴ overflowed to ∞ / underflowed to 0 (src/kernels/cut.rs,
+/// src/stages/estimate.rs). Tolerances as at 10^±3; measured: the reference within 1.6e-6 of
+/// scale 1 and the triplet within 1.1e-6 at every one of these scales.
+#[test]
+fn sphere_at_scales_1e_minus_12_to_1e12_renders_like_scale_1() {
+    let base = Sphere {
+        extra: point_light([2.0, 4.0, 2.0], 40.0, 1.0, 0.0),
+        ..Sphere::default()
+    };
+    let world = base.world();
+    let edge = edge_mask(&world);
+    let f1 = render_with(&world, Method::Triplet);
+    let r1 = render_with(&world, Method::Reference);
+    for s in [1e-12, 1e-6, 1e6, 1e12] {
+        let w = Sphere {
+            scale: s,
+            extra: point_light([2.0, 4.0, 2.0], 40.0, s, 0.0),
+            ..base.clone()
+        }
+        .world();
+        let f = render_with(&w, Method::Triplet);
+        let r = render_with(&w, Method::Reference);
+        let (ok, lit) = within_epsilon(&f.film.rgb, &r.film.rgb, w.method.epsilon);
+        eprintln!("scale {s:e}: {ok}/{lit} lit pixels within ε");
+        assert!(
+            lit >= 150 && ok as f64 >= MIN_WITHIN * lit as f64,
+            "scale {s:e}: {ok}/{lit}"
+        );
         assert_same_reference(&format!("scale {s:e}"), &r1, &r, &edge, 1e-3);
         assert_same_triplet(&format!("scale {s:e}"), &f1, &f, &edge, 1e-3);
     }

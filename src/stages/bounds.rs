@@ -11,7 +11,7 @@
 //! the same bits as the scalar kernels of `kernels::cut`).
 
 use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_bounds_batch};
-use crate::kernels::cut::bound_e;
+use crate::kernels::cut::{bound_e, bound_u};
 use crate::scene::{MaterialKind, World};
 use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::triplet::{NO_NODE, Tile, TripletSettings};
@@ -62,7 +62,7 @@ pub fn run(
         let s_ids: Vec<u32> = ids.iter().map(|&j| t.s[j as usize]).collect();
         let mut g = vec![0.0f32; ids.len()];
         let mut cos = vec![0.0f32; ids.len()];
-        let u: Vec<f32> = if object == u32::MAX {
+        let u: Vec<f64> = if object == u32::MAX {
             pair_bounds_batch(
                 kind,
                 &lights.nodes,
@@ -75,7 +75,7 @@ pub fn run(
             );
             ids.iter()
                 .zip(&g)
-                .map(|(&j, g)| tile.rho_max(world, t.s[j as usize]) * g)
+                .map(|(&j, g)| bound_u([tile.rho_max(world, t.s[j as usize]), *g, 1.0]))
                 .collect()
         } else {
             let MaterialKind::Translucent { dipole, .. } =
@@ -88,12 +88,11 @@ pub fn run(
             let mut rd = vec![0.0f32; ids.len()];
             rd_bounds_batch(dipole, &irr.nodes, &i_ids, &tile.trees.nodes, &s_ids, &mut rd);
             (0..ids.len())
-                .map(|k| rd[k] * g[k] * ft_bound(dipole.eta, cos[k]))
+                .map(|k| bound_u([rd[k], g[k], ft_bound(dipole.eta, cos[k])]))
                 .collect()
         };
         for (&j, u) in ids.iter().zip(u) {
             let j = j as usize;
-            let u = if u.is_finite() { u } else { f32::MAX };
             tile.triplets.bound[j] = u;
             tile.triplets.e[j] = bound_e(tile.triplets.weight[j], u, n);
         }

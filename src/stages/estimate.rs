@@ -16,7 +16,7 @@
 use rayon::prelude::*;
 
 use crate::kernels::geometry::geometry_term;
-use crate::physics::{luminance, luminance_f64, per_unit_luminance};
+use crate::physics::{luminance_f64, per_unit_luminance};
 use crate::scene::{MaterialKind, World};
 use crate::tables::cache::SampleValue;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
@@ -71,13 +71,15 @@ pub fn run(
             let mut lum_sq = 0.0f64;
             for r in b as usize..e as usize {
                 let row = samples.s[r] as usize;
-                let f: [f32; 3] = match (samples.value[r], dipole) {
+                // f in f64: R_d · H scales as 1/length⁴ and left f32 range (∞) for a scene
+                // 1e-10 units across (found by tests/stress.rs); each factor is f32-safe.
+                let f: [f64; 3] = match (samples.value[r], dipole) {
                     (v, Some(d)) if v != u32::MAX => {
                         let val = values[v as usize];
                         let xi = irr.points.position(val.i as usize);
                         let r2 = xi.distance_squared(tile_ref.shading.position(row));
                         let rd = d.rd(r2);
-                        [rd[0] * val.h[0], rd[1] * val.h[1], rd[2] * val.h[2]]
+                        std::array::from_fn(|c| f64::from(rd[c]) * f64::from(val.h[c]))
                     }
                     _ => {
                         let ray = samples.ray[r];
@@ -98,15 +100,15 @@ pub fn run(
                             // overflowed), then ρ/π · G.
                             let w = per_unit_luminance(v.phi[k]).unwrap_or([0.0; 3]);
                             let s = g / std::f32::consts::PI;
-                            [albedo[0] * (w[0] * s), albedo[1] * (w[1] * s), albedo[2] * (w[2] * s)]
+                            std::array::from_fn(|c| f64::from(albedo[c] * (w[c] * s)))
                         }
                     }
                 };
                 let fw = if t.exact[j] { samples.exact_weight[r] } else { 1.0 };
                 for c in 0..3 {
-                    sum[c] += fw * f64::from(f[c]);
+                    sum[c] += fw * f[c];
                 }
-                let l = f64::from(luminance(f));
+                let l = luminance_f64(f);
                 lum_sum += l;
                 lum_sq += l * l;
             }

@@ -29,8 +29,10 @@ pub struct TripletTable {
     pub object: Vec<u32>,
     /// `A_j W_j I_j` (W_j, A_j, I_j the clusters' weights; A_j = 1 for pairs).
     pub weight: Vec<f64>,
-    /// `U_j`: every sample value's luminance lies in [0, U_j].
-    pub bound: Vec<f32>,
+    /// `U_j`: every sample value's luminance lies in [0, U_j]. f64: `R_d^u G^u` scales as
+    /// 1/length⁴, which leaves f32 range (∞ or 0) for scenes below ~1e-10 or above ~1e10 units
+    /// (kernels/cut.rs).
+    pub bound: Vec<f64>,
     /// `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`.
     pub e: Vec<f64>,
     /// Summed exactly (σ = 0) rather than sampled.
