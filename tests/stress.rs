@@ -1,7 +1,11 @@
-//! Numerical stability under hostile input (DESIGN.md §7): scenes scaled by 10⁻³ and 10³,
-//! moved 10⁴ and 10⁶ units from the origin, extreme materials, lights touching and grazing
-//! the translucent surface, one very bright VPL among 10⁵ dim ones, 10⁶ tiny VPLs, degenerate
-//! triangles and inconsistent winding.
+//! Numerical stability under hostile input (DESIGN.md §7): scenes scaled by 10⁻³ and 10³
+//! (and 10⁻¹² to 10¹²), moved 10⁴ and 10⁶ units from the origin, extreme materials, lights
+//! touching and grazing the translucent surface, one very bright VPL among 10⁵ dim ones, 10⁶
+//! tiny VPLs, VPLs of subnormal flux, degenerate triangles and inconsistent winding.
+//!
+//! Bugs these cases found are fixed in the library (each test's doc names the fix), except one
+//! left for src/frame.rs: `dark_material_alone_converges_within_epsilon` is `#[ignore]`d with
+//! its measurement until the dark-pixel floor accounts for the scene's albedo.
 //!
 //! Every case renders through `frame::render` with `validate: true`, which runs every table's
 //! `validate()` (finite values, tree invariants) after its stage, so no NaN or Inf reaches a
