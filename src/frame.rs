@@ -377,7 +377,8 @@ fn render_triplet(
     // Radiance scale of the scene: the lights' power spread over the bounding sphere, seen on
     // a white diffuse surface. The dark-pixel floor is a fraction of it (window-independent).
     let r_s = vpl_report.scene_radius.max(1e-30);
-    let scale = vpl_report.light_power / (4.0 * std::f64::consts::PI * std::f64::consts::PI * r_s * r_s);
+    let scale = vpl_report.light_power / (4.0 * std::f64::consts::PI * std::f64::consts::PI * r_s * r_s)
+        * brightest_reflectance(world);
     let stop = stages::estimate::StopRule {
         z: normal_quantile(0.5 * (1.0 + world.method.alpha)),
         epsilon: world.method.epsilon,
@@ -539,6 +540,26 @@ fn render_triplet(
     report.cache_evictions = cache.evictions;
     report.cache_hit_rate = cache.hits as f64 / (cache.hits + cache.misses).max(1) as f64;
     Ok(report)
+}
+
+/// The largest fraction of incident light any object of the scene sends back: the largest
+/// albedo channel of a diffuse material, the largest total diffuse reflectance `R_d,total`
+/// of a translucent one (DESIGN.md §1). The dark-pixel floor is relative to a surface this
+/// bright, not to a white one: a scene made only of a material of albedo 10⁻⁴ has every
+/// pixel below a white surface's floor and would stop at its first triplets (found by
+/// `tests/stress.rs`, `dark_material_alone_converges_within_epsilon`).
+fn brightest_reflectance(world: &World) -> f64 {
+    world
+        .objects
+        .iter()
+        .map(|o| match &world.materials[o.material as usize].kind {
+            crate::scene::MaterialKind::Diffuse { albedo } => albedo.iter().map(|a| f64::from(*a)).fold(0.0, f64::max),
+            crate::scene::MaterialKind::Translucent { dipole, .. } => {
+                dipole.total_reflectance().into_iter().fold(0.0, f64::max)
+            }
+            crate::scene::MaterialKind::Emitter { .. } => 0.0,
+        })
+        .fold(0.0, f64::max)
 }
 
 /// What every sampling round of a frame reads.

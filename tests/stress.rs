@@ -3,9 +3,7 @@
 //! touching and grazing the translucent surface, one very bright VPL among 10⁵ dim ones, 10⁶
 //! tiny VPLs, VPLs of subnormal flux, degenerate triangles and inconsistent winding.
 //!
-//! Bugs these cases found are fixed in the library (each test's doc names the fix), except one
-//! left for src/frame.rs: `dark_material_alone_converges_within_epsilon` is `#[ignore]`d with
-//! its measurement until the dark-pixel floor accounts for the scene's albedo.
+//! Bugs these cases found are fixed in the library (each test's doc names the fix).
 //!
 //! Every case renders through `frame::render` with `validate: true`, which runs every table's
 //! `validate()` (finite values, tree invariants) after its stage, so no NaN or Inf reaches a
@@ -711,17 +709,15 @@ fn dark_sphere() -> World {
     .world()
 }
 
-/// KNOWN BUG (found by this file, not fixed: the fix belongs in src/frame.rs). The dark-pixel
-/// floor of the stopping test is `ε · dark_floor · scale` with `scale` the lights' power over
+/// Found by this file and fixed in src/frame.rs (`brightest_reflectance`). The dark-pixel
+/// floor of the stopping test is `ε · dark_floor · scale`; `scale` was the lights' power over
 /// the bounding sphere seen on a *white* diffuse surface. A scene whose surfaces are all far
-/// darker than white (here α' ≈ 10⁻⁴) has every pixel below that floor: measured, the floor is
-/// 1.9e-4 and the brightest reference pixel 1.0e-5, so every pixel stops at its root triplets
-/// (mean cut 2.6) with relative errors of 100% and more, and 5 of 223 lit pixels are within ε.
-/// Scaling the radiance scale by the brightest material's albedo (max ρ_c of diffuse
-/// materials, max_c R_d_total,c of translucent ones) puts the floor at ~4e-9 here and leaves
-/// scenes with a white-ish material unchanged.
+/// darker than white (here α' ≈ 10⁻⁴) had every pixel below that floor: measured, the floor
+/// was 1.9e-4 and the brightest reference pixel 1.0e-5, so every pixel stopped at its root
+/// triplets (mean cut 2.6) with relative errors of 100% and more, and 5 of 223 lit pixels were
+/// within ε. The scale is now multiplied by the brightest object's reflectance (max ρ_c of
+/// diffuse materials, max_c R_d_total,c of translucent ones).
 #[test]
-#[ignore = "known bug: the dark-pixel floor ignores the scene's albedo (fix in src/frame.rs, see the doc)"]
 fn dark_material_alone_converges_within_epsilon() {
     check_case("dark sphere alone", &dark_sphere(), 100);
 }
