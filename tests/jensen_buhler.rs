@@ -9,7 +9,8 @@
 mod common;
 
 use common::{
-    TempDir, film_bits, load_shipped, load_text_as, render_world, run_tricut, scene_text, small_overrides, stderr_of,
+    TempDir, film_bits, load_shipped, load_text_as, rel_mse, render_world, run_tricut, scene_text, small_overrides,
+    stderr_of,
 };
 use tricut::frame::{Frame, FrameOptions, render};
 use tricut::scene::{Method, Overrides, World};
@@ -46,28 +47,6 @@ fn report(f: &Frame) -> &JensenBuhlerReport {
         .jensen_buhler
         .as_ref()
         .expect("a jensen-buhler render has a jensen_buhler report")
-}
-
-/// `relMSE = mean over pixels and channels of (Î − I)² / (I² + δ²)`, `δ = 0.1 ×` the channel's
-/// mean reference value (DESIGN.md §6).
-fn rel_mse(img: &[[f64; 3]], reference: &[[f64; 3]]) -> f64 {
-    assert_eq!(img.len(), reference.len());
-    let n = reference.len() as f64;
-    let mut total = 0.0;
-    for c in 0..3 {
-        let delta = 0.1 * reference.iter().map(|p| p[c]).sum::<f64>() / n;
-        for (a, r) in img.iter().zip(reference) {
-            let den = r[c] * r[c] + delta * delta;
-            total += if den > 0.0 {
-                (a[c] - r[c]).powi(2) / den
-            } else if a[c] == r[c] {
-                0.0
-            } else {
-                f64::INFINITY
-            };
-        }
-    }
-    total / (3.0 * n)
 }
 
 /// Largest `|Î − I| / I` over pixels and channels where the reference is positive.

@@ -22,7 +22,7 @@ mod common;
 use std::f64::consts::PI;
 use std::path::Path;
 
-use common::{TempDir, rel_diff, scene_path};
+use common::{TempDir, lum, rel_diff, scene_path, within_epsilon};
 use glam::{DVec3, Vec3};
 use tricut::frame::{Frame, FrameOptions, render};
 use tricut::kernels::bounds::{ft_bound, pair_bound, rd_bound};
@@ -176,28 +176,6 @@ fn check_film(f: &Frame, method: Method) {
     for layer in [&f.film.relerr, &f.film.cut, &f.film.converged] {
         assert!(layer.iter().all(|v| v.is_finite()), "{method:?}: a non-finite AOV");
     }
-}
-
-fn lum(c: [f64; 3]) -> f64 {
-    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
-}
-
-/// Lit pixels: reference luminance ≥ 10⁻³ × its 99th percentile (nearest rank).
-fn lit_mask(reference: &[[f64; 3]]) -> Vec<bool> {
-    let mut l: Vec<f64> = reference.iter().map(|p| lum(*p)).collect();
-    l.sort_by(f64::total_cmp);
-    let rank = ((0.99 * l.len() as f64).ceil() as usize).clamp(1, l.len());
-    let p99 = l[rank - 1];
-    reference.iter().map(|p| p99 > 0.0 && lum(*p) >= 1e-3 * p99).collect()
-}
-
-/// `(lit pixels within ε, lit pixels)`.
-fn within_epsilon(img: &[[f64; 3]], reference: &[[f64; 3]], epsilon: f64) -> (usize, usize) {
-    let lit = lit_mask(reference);
-    let ok = (0..lit.len())
-        .filter(|&p| lit[p] && (lum(img[p]) - lum(reference[p])).abs() <= epsilon * lum(reference[p]))
-        .count();
-    (ok, lit.iter().filter(|l| **l).count())
 }
 
 /// The pixel's interval half-width `z σ̂` on luminance, from the relative-error layer.

@@ -9,12 +9,16 @@
 //! invariants are checked along the way. Metrics follow DESIGN.md §6 (see [`rel_mse`],
 //! [`lit_mask`], [`within_epsilon`]).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use toml::{Table, Value};
 use tricut::frame::{Frame, FrameOptions, render};
 use tricut::scene::{Method, Overrides, World, load_scene, load_scene_str};
 use tricut::tables::triplet::{SplitRule, TripletSettings};
+
+use common::{lit_mask, lum, rel_mse, within_epsilon};
 
 // ---------------------------------------------------------------------------------------------
 // Scenes and renders.
@@ -116,56 +120,6 @@ fn reference_of(world: &World) -> Frame {
 
 fn report(f: &Frame) -> &tricut::frame::TripletReport {
     f.stats.triplet.as_ref().expect("a triplet render has a triplet report")
-}
-
-// ---------------------------------------------------------------------------------------------
-// Metrics of DESIGN.md §6.
-
-/// Rec. 709 luminance.
-fn lum(c: [f64; 3]) -> f64 {
-    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
-}
-
-/// `relMSE = mean over pixels and channels of (Î − I)² / (I² + δ²)`, `δ = 0.1 ×` the channel's
-/// mean reference value.
-fn rel_mse(img: &[[f64; 3]], reference: &[[f64; 3]]) -> f64 {
-    assert_eq!(img.len(), reference.len());
-    let n = reference.len() as f64;
-    let mut total = 0.0;
-    for c in 0..3 {
-        let delta = 0.1 * reference.iter().map(|p| p[c]).sum::<f64>() / n;
-        for (a, r) in img.iter().zip(reference) {
-            let den = r[c] * r[c] + delta * delta;
-            if den > 0.0 {
-                total += (a[c] - r[c]).powi(2) / den;
-            } else {
-                // A channel that is 0 everywhere in the reference: any deviation is infinite.
-                total += if a[c] == r[c] { 0.0 } else { f64::INFINITY };
-            }
-        }
-    }
-    total / (3.0 * n)
-}
-
-/// Lit pixels: reference luminance ≥ 10⁻³ × its 99th percentile (nearest-rank percentile).
-fn lit_mask(reference: &[[f64; 3]]) -> Vec<bool> {
-    let mut l: Vec<f64> = reference.iter().map(|p| lum(*p)).collect();
-    l.sort_by(f64::total_cmp);
-    let rank = ((0.99 * l.len() as f64).ceil() as usize).clamp(1, l.len());
-    let p99 = l[rank - 1];
-    reference.iter().map(|p| lum(*p) >= 1e-3 * p99).collect()
-}
-
-/// `(lit pixels within ε, lit pixels)`: within ε is `|lum Î − lum I| ≤ ε lum I`.
-fn within_epsilon(img: &[[f64; 3]], reference: &[[f64; 3]], epsilon: f64) -> (usize, usize) {
-    let lit = lit_mask(reference);
-    let ok = img
-        .iter()
-        .zip(reference)
-        .zip(&lit)
-        .filter(|((a, r), lit)| **lit && (lum(**a) - lum(**r)).abs() <= epsilon * lum(**r))
-        .count();
-    (ok, lit.iter().filter(|l| **l).count())
 }
 
 /// The pixel's estimated interval half-width on luminance, `z sqrt(Σ σ̂²)`, from the film's

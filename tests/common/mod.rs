@@ -2,7 +2,7 @@
 //! the shipped scenes, and the small overrides that keep a render of one of them in the tens
 //! of milliseconds.
 //!
-//! Each test crate (`cli_errors`, `reference`, `outputs`) uses a different subset of these.
+//! Each test crate uses a different subset of these.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -187,4 +187,56 @@ pub fn rel_diff(a: f64, b: f64) -> f64 {
 #[must_use]
 pub fn film_bits(rgb: &[[f64; 3]]) -> Vec<[u64; 3]> {
     rgb.iter().map(|p| p.map(f64::to_bits)).collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Metrics of DESIGN.md §6, written apart from `tricut::eval::metrics` so that the tests of
+// the methods do not lean on the code they would also have to catch.
+
+/// Rec. 709 luminance.
+pub fn lum(c: [f64; 3]) -> f64 {
+    0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+}
+
+/// `relMSE = mean over pixels and channels of (Î − I)² / (I² + δ²)`, `δ = 0.1 ×` the channel's
+/// mean reference value.
+pub fn rel_mse(img: &[[f64; 3]], reference: &[[f64; 3]]) -> f64 {
+    assert_eq!(img.len(), reference.len());
+    let n = reference.len() as f64;
+    let mut total = 0.0;
+    for c in 0..3 {
+        let delta = 0.1 * reference.iter().map(|p| p[c]).sum::<f64>() / n;
+        for (a, r) in img.iter().zip(reference) {
+            let den = r[c] * r[c] + delta * delta;
+            if den > 0.0 {
+                total += (a[c] - r[c]).powi(2) / den;
+            } else {
+                // A channel that is 0 everywhere in the reference: any deviation is infinite.
+                total += if a[c] == r[c] { 0.0 } else { f64::INFINITY };
+            }
+        }
+    }
+    total / (3.0 * n)
+}
+
+/// Lit pixels: reference luminance ≥ 10⁻³ × its 99th percentile (nearest-rank percentile),
+/// none when that percentile is 0.
+pub fn lit_mask(reference: &[[f64; 3]]) -> Vec<bool> {
+    let mut l: Vec<f64> = reference.iter().map(|p| lum(*p)).collect();
+    l.sort_by(f64::total_cmp);
+    let rank = ((0.99 * l.len() as f64).ceil() as usize).clamp(1, l.len());
+    let p99 = l[rank - 1];
+    reference.iter().map(|p| p99 > 0.0 && lum(*p) >= 1e-3 * p99).collect()
+}
+
+/// `(lit pixels within ε, lit pixels)`: within ε is `|lum Î − lum I| ≤ ε lum I`.
+pub fn within_epsilon(img: &[[f64; 3]], reference: &[[f64; 3]], epsilon: f64) -> (usize, usize) {
+    let lit = lit_mask(reference);
+    let ok = img
+        .iter()
+        .zip(reference)
+        .zip(&lit)
+        .filter(|((a, r), lit)| **lit && (lum(**a) - lum(**r)).abs() <= epsilon * lum(**r))
+        .count();
+    (ok, lit.iter().filter(|l| **l).count())
 }
