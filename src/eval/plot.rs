@@ -16,6 +16,11 @@ use plotters::prelude::*;
 use super::bench::{BenchResults, Row};
 
 const SIZE: (u32, u32) = (900, 600);
+/// The run-time plot is wider: its legend (three entries a scene) stands right of the chart,
+/// where it hides no curve (inside the chart it covered the triplet curves at ε ≤ 0.02).
+const WIDE: (u32, u32) = (1200, 600);
+/// Pixels right of the run-time chart kept for its legend.
+const LEGEND_WIDTH: u32 = 320;
 
 /// Series colours, one per scene; chosen to stay apart on white.
 const COLOURS: [RGBColor; 8] = [
@@ -86,8 +91,9 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
 
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+        let whole = SVGBackend::with_string(&mut svg, WIDE).into_drawing_area();
+        whole.fill(&WHITE).map_err(err)?;
+        let (root, legend_area) = whole.split_horizontally(WIDE.0 - LEGEND_WIDTH);
         let caption = if left_out > 0 {
             format!("Run time against relMSE ({left_out} settings with relMSE 0 not shown)")
         } else {
@@ -111,7 +117,9 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
             .draw()
             .map_err(err)?;
         // One colour per scene; the triplet is a thick line with dots, Jensen–Buhler a thin line
-        // with triangles, the reference a dashed line.
+        // with triangles, the reference a dashed line. Legend rows: (label, colour, line width,
+        // dashed).
+        let mut legend: Vec<(String, RGBColor, u32, bool)> = Vec::new();
         for (k, s) in r.scenes.iter().enumerate() {
             let c = colour(k);
             for method in ["triplet", "jensen-buhler"] {
@@ -129,9 +137,8 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                 let width = if method == "triplet" { 2 } else { 1 };
                 chart
                     .draw_series(LineSeries::new(pts.clone(), c.stroke_width(width)))
-                    .map_err(err)?
-                    .label(format!("{}: {method}", s.name))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(width)));
+                    .map_err(err)?;
+                legend.push((format!("{}: {method}", s.name), c, width, false));
                 if method == "triplet" {
                     chart
                         .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
@@ -146,19 +153,27 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
             if t > 0.0 {
                 chart
                     .draw_series(DashedLineSeries::new(vec![(x0, t), (x1, t)], 8, 5, c.stroke_width(2)))
-                    .map_err(err)?
-                    .label(format!("{}: reference {t:.3} s", s.name))
-                    .legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 20, y)], 5, 3, c.stroke_width(2)));
+                    .map_err(err)?;
+                legend.push((format!("{}: reference {t:.3} s", s.name), c, 2, true));
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(err)?;
-        root.present().map_err(err)?;
+        for (row, (label, c, width, dashed)) in legend.iter().enumerate() {
+            let y = 60 + 18 * row as i32;
+            let line = vec![(8, y), (36, y)];
+            if *dashed {
+                legend_area
+                    .draw(&DashedPathElement::new(line, 5, 3, c.stroke_width(*width)))
+                    .map_err(err)?;
+            } else {
+                legend_area
+                    .draw(&PathElement::new(line, c.stroke_width(*width)))
+                    .map_err(err)?;
+            }
+            legend_area
+                .draw(&Text::new(label.clone(), (44, y - 6), ("sans-serif", 12)))
+                .map_err(err)?;
+        }
+        whole.present().map_err(err)?;
     }
     Ok(svg)
 }
