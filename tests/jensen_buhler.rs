@@ -9,10 +9,10 @@
 mod common;
 
 use common::{
-    TempDir, film_bits, load_shipped, load_text_as, rel_mse, render_world, run_tricut, scene_text, small_overrides,
-    stderr_of,
+    TempDir, film_bits, load_shipped, load_text_as, rel_mse, render_windows_merged, render_world, run_tricut,
+    scene_text, small_overrides, stderr_of,
 };
-use tricut::frame::{Frame, FrameOptions, render};
+use tricut::frame::Frame;
 use tricut::scene::{Method, Overrides, World};
 use tricut::stages::jensen_buhler::JensenBuhlerReport;
 use tricut::tables::film::Window;
@@ -255,23 +255,7 @@ fn jensen_buhler_crop_windows_merged_match_full_render_bit_for_bit() {
             y1: h,
         },
     ];
-    let mut merged = vec![[f64::NAN; 3]; full.rgb.len()];
-    for win in windows {
-        let opts = FrameOptions {
-            crop: Some(win),
-            validate: true,
-            ..FrameOptions::default()
-        };
-        let part = render(&world, &opts).unwrap().film;
-        for p in 0..part.rgb.len() as u32 {
-            if win.contains(p, w) {
-                merged[p as usize] = part.rgb[p as usize];
-            } else {
-                assert_eq!(part.rgb[p as usize], [0.0; 3], "outside the window stays 0");
-                assert_eq!(part.converged[p as usize], 0.0);
-            }
-        }
-    }
+    let merged = render_windows_merged(&world, &windows, true);
     assert!(full.rgb.iter().any(|p| p[0] > 0.0), "the bunny is lit");
     assert!(
         film_bits(&merged) == film_bits(&full.rgb),

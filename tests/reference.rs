@@ -6,8 +6,8 @@ mod common;
 use std::f64::consts::PI;
 
 use common::{
-    SHIPPED_SCENES, TempDir, film_bits, load_shipped, load_text_as, rel_diff, render_world, run_tricut, scene_text,
-    small_overrides, stderr_of,
+    SHIPPED_SCENES, TempDir, film_bits, load_shipped, load_text_as, rel_diff, render_windows_merged, render_world,
+    run_tricut, scene_text, small_overrides, stderr_of,
 };
 use toml::{Table, Value};
 use tricut::frame::{FrameOptions, render};
@@ -491,21 +491,7 @@ fn bunny_crop_windows_merged_match_full_render_bit_for_bit() {
                 y1: h,
             },
         ];
-        let mut merged = vec![[f64::NAN; 3]; full.rgb.len()];
-        for win in windows {
-            let opts = FrameOptions {
-                crop: Some(win),
-                ..FrameOptions::default()
-            };
-            let part = render(&world, &opts).unwrap().film;
-            for p in 0..part.rgb.len() as u32 {
-                if win.contains(p, w) {
-                    merged[p as usize] = part.rgb[p as usize];
-                } else {
-                    assert_eq!(part.rgb[p as usize], [0.0; 3], "outside the window stays 0");
-                }
-            }
-        }
+        let merged = render_windows_merged(&world, &windows, false);
         let method = world.method.method.name();
         assert!(
             film_bits(&merged) == film_bits(&full.rgb),

@@ -11,6 +11,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use tricut::frame::{Frame, FrameOptions, render};
 use tricut::scene::{Overrides, World, load_scene, load_scene_str};
+use tricut::tables::film::Window;
 
 /// The shipped scene names (`scenes/NAME.toml`).
 pub const SHIPPED_SCENES: [&str; 3] = ["bunny", "slab", "cornell"];
@@ -239,4 +240,32 @@ pub fn within_epsilon(img: &[[f64; 3]], reference: &[[f64; 3]], epsilon: f64) ->
         .filter(|((a, r), lit)| **lit && (lum(**a) - lum(**r)).abs() <= epsilon * lum(**r))
         .count();
     (ok, lit.iter().filter(|l| **l).count())
+}
+
+/// Renders `world` once per window (DESIGN.md §8) and merges the windows' pixels into one
+/// image. Asserts that every pixel outside a window stays 0 and is marked not converged.
+///
+/// # Panics
+/// If a render fails or a pixel outside its window is not 0.
+#[must_use]
+pub fn render_windows_merged(world: &World, windows: &[Window], validate: bool) -> Vec<[f64; 3]> {
+    let w = world.render.width;
+    let mut merged = vec![[f64::NAN; 3]; (w * world.render.height) as usize];
+    for win in windows {
+        let opts = FrameOptions {
+            crop: Some(*win),
+            validate,
+            ..FrameOptions::default()
+        };
+        let part = render(world, &opts).unwrap().film;
+        for p in 0..part.rgb.len() as u32 {
+            if win.contains(p, w) {
+                merged[p as usize] = part.rgb[p as usize];
+            } else {
+                assert_eq!(part.rgb[p as usize], [0.0; 3], "outside the window stays 0");
+                assert_eq!(part.converged[p as usize], 0.0);
+            }
+        }
+    }
+    merged
 }
