@@ -154,6 +154,23 @@ fn tiny_options() -> FrameOptions {
     }
 }
 
+/// Ends a fuzz target: fails on the runner's error, prints the outcome counts, and asserts
+/// both ends were reached — some inputs rejected, some rendered — or the mutations tested
+/// nothing (all rejected) or too little.
+fn finish_fuzz(target: &str, result: Result<(), impl std::fmt::Display>, counts: [u32; 3]) {
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    eprintln!(
+        "{target} fuzz: {} cases: {} load errors, {} render errors, {} rendered",
+        counts.iter().sum::<u32>(),
+        counts[0],
+        counts[1],
+        counts[2]
+    );
+    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+}
+
 /// What happened to one case, for the counts printed at the end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Outcome {
@@ -381,19 +398,7 @@ fn fuzz_scene_text_never_panics_or_hangs() {
         counts.borrow_mut()[outcome as usize] += 1;
         Ok(())
     });
-    if let Err(e) = result {
-        panic!("{e}");
-    }
-    let counts = counts.into_inner();
-    eprintln!(
-        "scene fuzz: {} cases: {} load errors, {} render errors, {} rendered",
-        counts.iter().sum::<u32>(),
-        counts[0],
-        counts[1],
-        counts[2]
-    );
-    // Both ends must be reached, or the mutations test nothing (all rejected) or too little.
-    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+    finish_fuzz("scene", result, counts.into_inner());
 }
 
 #[test]
@@ -589,18 +594,7 @@ fn fuzz_obj_bytes_never_panic_or_hang() {
         counts.borrow_mut()[outcome as usize] += 1;
         Ok(())
     });
-    if let Err(e) = result {
-        panic!("{e}");
-    }
-    let counts = counts.into_inner();
-    eprintln!(
-        "obj fuzz: {} cases: {} load errors, {} render errors, {} rendered",
-        counts.iter().sum::<u32>(),
-        counts[0],
-        counts[1],
-        counts[2]
-    );
-    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+    finish_fuzz("obj", result, counts.into_inner());
 }
 
 #[test]
@@ -700,18 +694,7 @@ fn fuzz_command_line_settings_never_panic_or_hang() {
         counts.borrow_mut()[outcome as usize] += 1;
         Ok(())
     });
-    if let Err(e) = result {
-        panic!("{e}");
-    }
-    let counts = counts.into_inner();
-    eprintln!(
-        "settings fuzz: {} cases: {} load errors, {} render errors, {} rendered",
-        counts.iter().sum::<u32>(),
-        counts[0],
-        counts[1],
-        counts[2]
-    );
-    assert!(counts[0] > 0 && counts[2] > 0, "{counts:?}");
+    finish_fuzz("settings", result, counts.into_inner());
 }
 
 /// A load error from overrides must name the flag (usage) or the file (input).
