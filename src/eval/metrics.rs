@@ -12,12 +12,12 @@
 //!   the mean signed value (the relative bias) are over lit pixels; the absolute bias
 //!   `mean(lum Î − lum I)` is over every pixel.
 //!
-//! Luminance uses [`crate::physics::LUMINANCE`]; every sum is f64, in pixel order.
+//! Luminance is the renderer's [`crate::physics::luminance_f64`]; every sum is f64, in pixel order.
 
 use serde::Serialize;
 
 use crate::error::{Error, ErrorKind, Result};
-use crate::physics::LUMINANCE;
+use crate::physics::luminance_f64;
 
 /// Fraction of the 99th-percentile reference luminance below which a pixel is unlit.
 pub const LIT_FRACTION_OF_P99: f64 = 1e-3;
@@ -78,11 +78,12 @@ impl Metrics {
     }
 }
 
-/// Luminance of an f32 RGB triple, in f64.
+/// Luminance of an f32 RGB triple, in f64: the renderer's own [`luminance_f64`], so a
+/// pixel is judged by the luminance its stopping test used.
 #[inline]
 #[must_use]
 pub fn luminance(p: [f32; 3]) -> f64 {
-    (0..3).map(|c| f64::from(LUMINANCE[c]) * f64::from(p[c])).sum()
+    luminance_f64(p.map(f64::from))
 }
 
 fn input_error(message: String) -> Error {
