@@ -15,7 +15,7 @@ use std::mem::size_of;
 
 use crate::error::{Error, Result};
 use crate::scene::{Method, World};
-use crate::tables::cache::{SampleKey, SampleValue};
+use crate::tables::cache::{BlockKey, SampleValue};
 use crate::tables::triplet::{CutEntry, PixelCut, TripletSettings};
 
 /// The limit when `/proc/meminfo` cannot be read (not Linux, or a sandbox without `/proc`).
@@ -73,14 +73,15 @@ pub const BVH_BYTES_PER_TRIANGLE: u64 = 2 * 36 + 4 + 120;
 /// Bytes per pixel of the film: RGB f64 plus relerr, cut and converged (f32 each).
 pub const FILM_PIXEL_BYTES: u64 = 3 * 8 + 3 * 4;
 
-/// Bytes per row of the triplet table (`tables::triplet::TripletTable`): pixel, l, i, s,
-/// s_root, object (6 × u32), kind, exact, dead (3 × 1), weight, e, var (3 × f64), bound (f32),
-/// est (3 × f64), plus the pixel heap's entry that points at it.
-pub const TRIPLET_ROW_BYTES: u64 = 6 * 4 + 3 + 3 * 8 + 4 + 3 * 8 + size_of::<CutEntry>() as u64;
+/// Bytes per row of a pixel's triplet table (`tables::triplet::TripletTable`): l, i, s,
+/// s_root, object (5 × u32), kind, exact (2 × 1), weight, bound, e, var (4 × f64), est
+/// (3 × f64), plus the pixel heap's entry that points at it.
+pub const TRIPLET_ROW_BYTES: u64 = 5 * 4 + 2 + 4 * 8 + 3 * 8 + size_of::<CutEntry>() as u64;
 
-/// Bytes per entry of the (L, I) sample cache at its worst: key, value and LRU clock, one
-/// control byte, and a table that doubles when 7/8 full (so at worst 7/16 full).
-pub const CACHE_ENTRY_BYTES: u64 = ((size_of::<SampleKey>() + size_of::<SampleValue>() + 8 + 1) * 16 / 7) as u64;
+/// Bytes per sample of the (L, I) sample cache at its worst (blocks of one sample, the exact
+/// combinations): the value, and the block's key, its (offset, length) and one control byte
+/// in a table that doubles when 7/8 full (so at worst 7/16 full).
+pub const CACHE_ENTRY_BYTES: u64 = (size_of::<SampleValue>() + (size_of::<BlockKey>() + 8 + 1) * 16 / 7) as u64;
 
 /// The memory a render is estimated to need, as named parts.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -232,8 +233,9 @@ pub fn check(world: &World, estimate: &MemoryEstimate, limit: &MemoryLimit) -> R
     ))
 }
 
-/// Checks the triplet table of a tile as it grows: `rows` rows on top of `base` bytes (the
-/// up-front estimate) must stay under the limit, and row ids must fit in u32.
+/// Checks the triplet tables of the pixels in flight as they grow: `rows` rows (a pixel's
+/// rows times the workers) on top of `base` bytes (the up-front estimate) must stay under the
+/// limit, and row ids must fit in u32.
 ///
 /// # Errors
 /// An input error naming the scene, the rows, their bytes and the limit.
@@ -244,7 +246,7 @@ pub fn check_triplet_rows(world: &World, base: u64, rows: usize, limit: Option<&
             &world.source,
             "memory",
             format!(
-                "the triplet table of a tile reached {rows} rows, more than u32 ids can address; lower --max-cut or --tile-pixels"
+                "the triplet tables of the pixels in flight reached {rows} rows, more than u32 ids can address; lower --max-cut"
             ),
         ));
     }
@@ -253,8 +255,8 @@ pub fn check_triplet_rows(world: &World, base: u64, rows: usize, limit: Option<&
             &world.source,
             "memory",
             format!(
-                "the triplet table of a tile reached {rows} rows ({}), which with the rest of the frame ({}) \
-                 exceeds the limit of {} ({} bytes, {}); lower --max-cut, --tile-pixels or raise epsilon, or \
+                "the triplet tables of the pixels in flight reached {rows} rows ({}), which with the rest of the frame ({}) \
+                 exceeds the limit of {} ({} bytes, {}); lower --max-cut or raise epsilon, or \
                  raise the limit with --memory-limit or {LIMIT_ENV}",
                 format_bytes(bytes),
                 format_bytes(base),

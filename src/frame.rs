@@ -19,11 +19,17 @@ use crate::profile::{Profiler, StageStats};
 use crate::scene::{Method, World};
 use crate::stages;
 use crate::tables::bvh::Bvh;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::profile::LocalProfile;
+use crate::scene::MaterialKind;
 use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Window};
+use crate::tables::round::{PixelState, RoundContext, RoundTable, StopRule};
 use crate::tables::shading::{ShadingKind, ShadingTable, VisiblePoints};
-use crate::tables::tree::{IrradianceTrees, LightTrees};
-use crate::tables::triplet::{Pass, PixelCut, SplitRule, Tile, TripletSettings, TripletTable};
+use crate::tables::triplet::{Pass, SplitRule, Tile, TripletSettings};
 
 /// How to run a frame.
 #[derive(Debug, Clone, Default)]
@@ -379,7 +385,7 @@ fn render_triplet(
     let r_s = vpl_report.scene_radius.max(1e-30);
     let scale = vpl_report.light_power / (4.0 * std::f64::consts::PI * std::f64::consts::PI * r_s * r_s)
         * brightest_reflectance(world);
-    let stop = stages::estimate::StopRule {
+    let stop = StopRule {
         z: normal_quantile(0.5 * (1.0 + world.method.alpha)),
         epsilon: world.method.epsilon,
         floor: world.method.epsilon * settings.dark_floor * scale,
@@ -397,17 +403,42 @@ fn render_triplet(
         cache_capacity: settings.cache_capacity,
         ..TripletReport::default()
     };
-    let round = Round {
-        world,
+    let dipoles: Vec<Option<crate::physics::Dipole>> = world
+        .objects
+        .iter()
+        .map(|o| match &world.materials[o.material as usize].kind {
+            MaterialKind::Translucent { dipole, .. } => Some(dipole.clone()),
+            _ => None,
+        })
+        .collect();
+    let albedo: Vec<[f32; 3]> = world
+        .materials
+        .iter()
+        .map(|m| match m.kind {
+            MaterialKind::Diffuse { albedo } => albedo,
+            _ => [0.0; 3],
+        })
+        .collect();
+    let ctx = RoundContext {
+        seed: world.render.seed,
         settings,
-        prof,
         bvh,
         lights: &lights,
-        irr_trees: &irr_trees,
+        irr: &irr_trees,
+        dipoles: &dipoles,
         c2,
+        max_cut: world.method.max_cut as usize,
+        split_floor: 1e-6 * world.diagonal().max(f32::MIN_POSITIVE),
         stop,
     };
-    let mut cache = PairCache::new(settings.cache_capacity);
+    let cache = PairCache::new(settings.cache_capacity);
+    let threads = rayon::current_num_threads();
+    let limits = Limits {
+        validate: opts.validate,
+        check_rows: &|rows: usize| {
+            crate::budget::check_triplet_rows(world, budget, rows.saturating_mul(threads), opts.memory_limit.as_ref())
+        },
+    };
     let width = world.render.width;
     let bar = progress_bar(opts.progress, window.pixels(), "triplet");
     let mut cut_total = 0u64;
@@ -423,123 +454,229 @@ fn render_triplet(
             let n = t.len();
             (t, n)
         });
-        let (trees, mut weight) = prof.stage("trees", shading.len(), || {
-            // Rows of pixels outside the window get no tree, hence no triplets.
-            let (_, mut weight) = stages::trees::run_tile(world, &shading);
-            for p in 0..shading.pixels() {
-                if !window.contains(first + p as u32, width) {
-                    for s in shading.pixel_rows(p) {
-                        weight[s] = 0.0;
-                    }
-                }
-            }
-            let trees = crate::tables::tree::build_shading_trees(&shading, &weight);
-            let n = trees.nodes.len();
-            ((trees, weight), n)
+        let tile = prof.stage("trees", shading.len(), || {
+            let t = stages::trees::run_tile(world, shading, Some(window));
+            let n = t.trees.nodes.len();
+            (t, n)
         });
-        let pixel_count = shading.pixels();
-        let mut tile = Tile {
-            shading,
-            trees,
-            weight: std::mem::take(&mut weight),
-            triplets: TripletTable::default(),
-            cuts: vec![PixelCut::default(); pixel_count],
-        };
         if opts.validate {
             check(true, "shading trees", tile.trees.validate(&tile.shading, &tile.weight))?;
         }
-        loop {
-            interrupted()?;
-            crate::budget::check_triplet_rows(world, budget, tile.triplets.len(), opts.memory_limit.as_ref())?;
-            // Reclaim dead rows once they are the majority: the table stays within twice the
-            // live cut, and compaction costs O(rows) at most every other doubling.
-            if tile.triplets.dead_count > 4096 && 2 * tile.triplets.dead_count > tile.triplets.len() {
-                prof.stage("compact", tile.triplets.len(), || {
-                    tile.triplets.compact(&mut tile.cuts);
-                    ((), tile.triplets.len())
-                });
+        let pixels: Vec<u32> = (0..tile.shading.pixels() as u32)
+            .filter(|&p| window.contains(first + p, width))
+            .collect();
+        // Every pixel of the tile is refined from its first round to its last by one worker
+        // (its heap and triplets stay in that worker's caches); pixels share only the cache.
+        // Chunks of 8 pixels: enough per rayon task, small enough to balance two workers
+        // over a tile whose cost is concentrated on a few pixels (not measured).
+        let chunks: Vec<Result<(Vec<PixelResult>, LocalProfile)>> = prof.stage("refine", pixels.len(), || {
+            let r: Vec<_> = pixels
+                .par_chunks(8)
+                .map(|chunk| {
+                    let mut worker = Worker::default();
+                    let mut out = Vec::with_capacity(chunk.len());
+                    for &p in chunk {
+                        interrupted()?;
+                        out.push(refine_pixel(
+                            &ctx,
+                            &tile,
+                            &albedo,
+                            &cache,
+                            &mut worker,
+                            first,
+                            p,
+                            &limits,
+                        )?);
+                    }
+                    Ok((out, worker.profile))
+                })
+                .collect();
+            (r, pixels.len())
+        });
+        // Film and report, in pixel order.
+        for chunk in chunks {
+            let (results, profile) = chunk?;
+            prof.merge(&profile);
+            for r in results {
+                let gp = r.pixel as usize;
+                film.rgb[gp] = r.rgb;
+                film.relerr[gp] = r.relerr;
+                film.cut[gp] = r.cut as f32;
+                film.converged[gp] = if r.at_limit { 0.0 } else { 1.0 };
+                cut_total += r.cut;
+                report.max_cut = report.max_cut.max(r.cut);
+                report.pixels_refined += u64::from(r.cut > 0);
+                report.pixels_converged += u64::from(!r.at_limit);
+                report.pixels_at_cut_limit += u64::from(r.at_limit);
+                report.triplets_refined += u64::from(r.refined);
+                report.exact_sums += u64::from(r.exact_count);
+                report.triplets_created += r.created;
+                report.peak_triplet_rows = report.peak_triplet_rows.max(r.created);
+                report.samples += r.samples;
+                report.shadow_rays += r.rays;
+                report.rounds += u64::from(r.rounds);
             }
-            let new = prof.stage("heap", tile.cuts.len(), || {
-                let r = stages::heap::run(world, settings, &lights, &irr_trees, &mut tile, c2);
-                let n = r.len();
-                (r, n)
-            });
-            if new.is_empty() {
-                break;
-            }
-            report.rounds += 1;
-            cache.tick();
-            prof.stage("bounds", new.len(), || {
-                stages::bounds::run(world, settings, &lights, &irr_trees, &mut tile, &new, c2);
-                ((), new.len())
-            });
-            round.sample_and_estimate(&mut tile, &mut cache, &mut report, &new, Pass::Refine);
         }
-        if settings.final_samples > 0 {
-            // Every triplet left in a cut is estimated anew from samples drawn after the cut
-            // was fixed (the stage order of a round, without the heap).
-            let ids: Vec<u32> = tile.cuts.iter().flat_map(|c| c.heap.iter().map(|e| e.id)).collect();
-            if !ids.is_empty() {
-                round.sample_and_estimate(&mut tile, &mut cache, &mut report, &ids, Pass::Final);
+        for p in 0..tile.shading.pixels() as u32 {
+            if !window.contains(first + p, width) {
+                film.converged[(first + p) as usize] = 0.0;
             }
         }
-        if opts.validate {
-            check(true, "triplets", tile.triplets.validate())?;
-        }
-        // Film: direct radiance, exact sums and the cut's estimates.
-        for p in 0..tile.shading.pixels() {
-            let gp = first as usize + p;
-            if !window.contains(gp as u32, width) {
-                film.converged[gp] = 0.0;
-                continue;
-            }
-            let cut = &tile.cuts[p];
-            let mut rgb = cut.exact_sum;
-            for s in tile.shading.pixel_rows(p) {
-                let wt = f64::from(tile.shading.weight[s]);
-                for c in 0..3 {
-                    rgb[c] += wt * f64::from(tile.shading.direct[s][c]);
-                }
-            }
-            for entry in cut.heap.iter() {
-                let est = tile.triplets.est[entry.id as usize];
-                for c in 0..3 {
-                    rgb[c] += est[c];
-                }
-            }
-            film.rgb[gp] = rgb;
-            let half = stop.z * cut.var.sqrt();
-            film.relerr[gp] = if half == 0.0 {
-                0.0
-            } else if cut.lum > 0.0 {
-                (half / cut.lum).min(1e30) as f32
-            } else {
-                1e30
-            };
-            film.cut[gp] = cut.size() as f32;
-            film.converged[gp] = if cut.at_limit { 0.0 } else { 1.0 };
-            cut_total += cut.size() as u64;
-            report.max_cut = report.max_cut.max(cut.size() as u64);
-            if cut.size() > 0 {
-                report.pixels_refined += 1;
-            }
-            report.pixels_converged += u64::from(!cut.at_limit);
-            report.pixels_at_cut_limit += u64::from(cut.at_limit);
-            report.triplets_refined += u64::from(cut.refined);
-            report.exact_sums += u64::from(cut.exact_count);
-        }
-        report.triplets_created += tile.triplets.created;
-        report.peak_triplet_rows = report.peak_triplet_rows.max(tile.triplets.len() as u64);
-        bar.inc(window.pixels().min(u64::from(count)));
+        bar.inc(pixels.len() as u64);
     }
     bar.finish_and_clear();
     report.mean_cut = cut_total as f64 / window.pixels().max(1) as f64;
-    report.cache_entries_peak = cache.peak;
-    report.cache_hits = cache.hits;
-    report.cache_misses = cache.misses;
-    report.cache_evictions = cache.evictions;
-    report.cache_hit_rate = cache.hits as f64 / (cache.hits + cache.misses).max(1) as f64;
+    let counts = cache.counts();
+    report.cache_entries_peak = counts.peak as usize;
+    report.cache_hits = counts.hits;
+    report.cache_misses = counts.misses;
+    report.cache_evictions = counts.evictions;
+    report.cache_hit_rate = counts.hits as f64 / (counts.hits + counts.misses).max(1) as f64;
     Ok(report)
+}
+
+/// A worker's scratch: the pixel state, the round table and the stages' own scratch,
+/// reused from pixel to pixel, and the worker's stage totals.
+#[derive(Default)]
+struct Worker {
+    px: PixelState,
+    round: RoundTable,
+    bounds: stages::bounds::Scratch,
+    visibility: stages::visibility::Scratch,
+    profile: LocalProfile,
+}
+
+/// The checks a pixel's refinement runs as it goes.
+struct Limits<'a> {
+    /// Check every table's invariants after its stage.
+    validate: bool,
+    /// The memory check of a pixel's triplet rows (run as the table doubles past 64 k rows).
+    check_rows: &'a (dyn Fn(usize) -> Result<()> + Sync),
+}
+
+/// What one refined pixel gives the film and the report.
+struct PixelResult {
+    pixel: u32,
+    rgb: [f64; 3],
+    relerr: f32,
+    cut: u64,
+    at_limit: bool,
+    refined: u32,
+    exact_count: u32,
+    created: u64,
+    samples: u64,
+    rays: u64,
+    rounds: u32,
+}
+
+/// The rounds of one pixel: heap → bounds → samples → visibility → estimate until its
+/// stopping test passes (then the optional final pass), each stage timed into the worker's
+/// totals. Pixel `p` of the tile that starts at image pixel `first`.
+#[allow(clippy::too_many_arguments)]
+fn refine_pixel(
+    ctx: &RoundContext<'_>,
+    tile: &Tile,
+    albedo: &[[f32; 3]],
+    cache: &PairCache,
+    w: &mut Worker,
+    first: u32,
+    p: u32,
+    limits: &Limits<'_>,
+) -> Result<PixelResult> {
+    let validate = limits.validate;
+    let Worker {
+        px,
+        round,
+        bounds,
+        visibility,
+        profile,
+    } = w;
+    px.reset(first + p, p);
+    round.samples = 0;
+    round.rays_traced = 0;
+    let mut pass = Pass::Refine;
+    let mut next_check = 0;
+    loop {
+        round.clear();
+        let t0 = Instant::now();
+        match pass {
+            Pass::Refine => {
+                stages::heap::run(ctx, tile, px, round);
+                let t1 = Instant::now();
+                profile.add("heap", t1 - t0, px.cut.heap.len(), round.new.len());
+                if round.new.is_empty() {
+                    if ctx.settings.final_samples == 0 || px.cut.heap.is_empty() {
+                        break;
+                    }
+                    // Every triplet left in the cut is estimated anew from samples drawn after
+                    // the cut was fixed (the stage order of a round, without heap and bounds).
+                    pass = Pass::Final;
+                    round.new.extend(px.cut.heap.iter().map(|e| e.id));
+                } else {
+                    px.rounds += 1;
+                    stages::bounds::run(ctx, tile, &mut px.triplets, &round.new, bounds);
+                    profile.add("bounds", t1.elapsed(), round.new.len(), round.new.len());
+                }
+            }
+            Pass::Final => break,
+        }
+        let t2 = Instant::now();
+        stages::samples::run(ctx, tile, albedo, px, cache, round, pass);
+        let t3 = Instant::now();
+        profile.add("samples", t3 - t2, round.new.len(), round.rows.len());
+        stages::visibility::run(ctx, cache, round, visibility);
+        let t4 = Instant::now();
+        profile.add("visibility", t4 - t3, round.missing.len(), round.rays.len());
+        if validate {
+            check(true, "round", round.validate())?;
+        }
+        stages::estimate::run(ctx, tile, px, round, pass);
+        profile.add("estimate", t4.elapsed(), round.rows.len(), round.new.len());
+        if validate {
+            check(true, "triplets", px.triplets.validate())?;
+        }
+        let rows = px.triplets.len();
+        if rows >= 1 << 16 && rows >= next_check {
+            (limits.check_rows)(rows)?;
+            next_check = 2 * rows;
+        }
+    }
+    // Film: direct radiance, exact sums and the cut's estimates.
+    let cut = &px.cut;
+    let mut rgb = cut.exact_sum;
+    for s in tile.shading.pixel_rows(p as usize) {
+        let wt = f64::from(tile.shading.weight[s]);
+        for c in 0..3 {
+            rgb[c] += wt * f64::from(tile.shading.direct[s][c]);
+        }
+    }
+    for entry in cut.heap.iter() {
+        let est = px.triplets.est[entry.id as usize];
+        for c in 0..3 {
+            rgb[c] += est[c];
+        }
+    }
+    let half = ctx.stop.z * cut.var.sqrt();
+    let relerr = if half == 0.0 {
+        0.0
+    } else if cut.lum > 0.0 {
+        (half / cut.lum).min(1e30) as f32
+    } else {
+        1e30
+    };
+    Ok(PixelResult {
+        pixel: first + p,
+        rgb,
+        relerr,
+        cut: cut.size() as u64,
+        at_limit: cut.at_limit,
+        refined: cut.refined,
+        exact_count: cut.exact_count,
+        created: px.triplets.len() as u64,
+        samples: round.samples,
+        rays: round.rays_traced,
+        rounds: px.rounds,
+    })
 }
 
 /// The largest fraction of incident light any object of the scene sends back: the largest
@@ -560,74 +697,6 @@ fn brightest_reflectance(world: &World) -> f64 {
             crate::scene::MaterialKind::Emitter { .. } => 0.0,
         })
         .fold(0.0, f64::max)
-}
-
-/// What every sampling round of a frame reads.
-struct Round<'a> {
-    world: &'a World,
-    settings: &'a TripletSettings,
-    prof: &'a Profiler,
-    bvh: &'a Bvh,
-    lights: &'a LightTrees,
-    irr_trees: &'a IrradianceTrees,
-    c2: f32,
-    stop: stages::estimate::StopRule,
-}
-
-impl Round<'_> {
-    /// Samples, visibility, cache and estimate for triplets `new` of `tile`.
-    fn sample_and_estimate(
-        &self,
-        tile: &mut Tile,
-        cache: &mut PairCache,
-        report: &mut TripletReport,
-        new: &[u32],
-        pass: Pass,
-    ) {
-        let (world, settings, prof, bvh, c2) = (self.world, self.settings, self.prof, self.bvh, self.c2);
-        let (lights, irr_trees) = (self.lights, self.irr_trees);
-        let req = prof.stage("samples", new.len(), || {
-            let r = stages::samples::run(world, settings, bvh, lights, irr_trees, tile, new, cache, c2, pass);
-            let n = r.samples.len();
-            (r, n)
-        });
-        let vis = prof.stage("visibility", req.missing.len() + req.diffuse_rays.len(), || {
-            let v = stages::visibility::run(world, bvh, lights, irr_trees, &req.missing, &req.diffuse_rays, c2);
-            let n = v.rays as usize;
-            (v, n)
-        });
-        report.samples += req.samples.len() as u64;
-        report.shadow_rays += vis.rays;
-        let mut req = req;
-        prof.stage("cache", req.missing.len(), || {
-            for ((key, slot), value) in req.missing.iter().zip(&vis.values) {
-                cache.insert(*key, *value);
-                req.values[*slot as usize] = *value;
-            }
-            ((), cache.len())
-        });
-        prof.stage("estimate", new.len(), || {
-            stages::estimate::run(
-                world,
-                settings,
-                lights,
-                irr_trees,
-                tile,
-                new,
-                &req.samples,
-                &req.values,
-                &vis.diffuse,
-                c2,
-                &self.stop,
-                pass,
-            );
-            ((), new.len())
-        });
-        prof.stage("cache", cache.len(), || {
-            cache.evict();
-            ((), cache.len())
-        });
-    }
 }
 
 /// The stats as pretty-printed JSON.

@@ -14,6 +14,35 @@ pub struct StageStats {
     pub seconds: f64,
     pub rows_in: u64,
     pub rows_out: u64,
+    /// Calls recorded as trace spans. Stages that run per pixel inside a parallel loop are
+    /// summed by each worker ([`LocalProfile`]) and merged: their calls are counted, but they
+    /// get no span each (a 256² frame makes ~10⁷ of them); the loop around them has its own.
+    pub spans: u64,
+}
+
+/// Stage totals kept by one worker without locking, merged into a [`Profiler`] with
+/// [`Profiler::merge`].
+#[derive(Debug, Clone, Default)]
+pub struct LocalProfile {
+    rows: Vec<(&'static str, StageStats)>,
+}
+
+impl LocalProfile {
+    /// Adds one call of stage `name` that took `dt`.
+    #[inline]
+    pub fn add(&mut self, name: &'static str, dt: Duration, rows_in: usize, rows_out: usize) {
+        let s = match self.rows.iter().position(|r| r.0 == name) {
+            Some(k) => &mut self.rows[k].1,
+            None => {
+                self.rows.push((name, StageStats::default()));
+                &mut self.rows.last_mut().expect("just pushed").1
+            }
+        };
+        s.calls += 1;
+        s.seconds += dt.as_secs_f64();
+        s.rows_in += rows_in as u64;
+        s.rows_out += rows_out as u64;
+    }
 }
 
 /// One span, for the trace-event export.
@@ -76,6 +105,7 @@ impl Profiler {
                 self.order.lock().unwrap_or_else(|e| e.into_inner()).push(name);
             }
             s.calls += 1;
+            s.spans += 1;
             s.seconds += dt.as_secs_f64();
             s.rows_in += rows_in as u64;
             s.rows_out += rows_out as u64;
@@ -99,6 +129,21 @@ impl Profiler {
             rows_out: rows_out as u64,
             thread,
         });
+    }
+
+    /// Adds a worker's totals (no spans: see [`StageStats::spans`]).
+    pub fn merge(&self, local: &LocalProfile) {
+        let mut stages = self.stages.lock().unwrap_or_else(|e| e.into_inner());
+        for (name, add) in &local.rows {
+            let s = stages.entry(name).or_default();
+            if s.calls == 0 && s.spans == 0 {
+                self.order.lock().unwrap_or_else(|e| e.into_inner()).push(name);
+            }
+            s.calls += add.calls;
+            s.seconds += add.seconds;
+            s.rows_in += add.rows_in;
+            s.rows_out += add.rows_out;
+        }
     }
 
     /// Wall time since the profiler was made.

@@ -91,14 +91,8 @@ fn build(name: &str) -> Built {
     let (lights, irr) = stages::trees::run(&vpls, &irr);
     lights.validate().unwrap();
     irr.validate().unwrap();
-    let (trees, weight) = stages::trees::run_tile(&world, &shading);
-    trees.validate(&shading, &weight).unwrap();
-    let tile = Tile {
-        shading,
-        trees,
-        weight,
-        ..Tile::default()
-    };
+    let tile = stages::trees::run_tile(&world, shading, None);
+    tile.trees.validate(&tile.shading, &tile.weight).unwrap();
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let (nk, ni) = (lights.vpls.len(), irr.points.len());
     let vis = (0..nk * ni)
@@ -389,7 +383,7 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
             shading: &tile.trees.nodes,
             s,
             w: tile.shading_weight(s),
-            rho_max: tile.rho_max(&b.world, s),
+            rho_max: tile.rho_max(s),
         };
         let (_, u, _) = triplet_bound(&clusters, b.c2, 4);
         sum.triples += 1;

@@ -161,8 +161,8 @@ fn stats_json_is_valid_and_has_the_documented_keys() {
     );
 }
 
-/// `--trace` writes Chrome trace events: one complete (`"X"`) event per stage call, so the
-/// events of each name are as many as the calls `--stats` counts for that stage.
+/// `--trace` writes Chrome trace events: one complete (`"X"`) event per traced stage call, so
+/// the events of each name are as many as the spans `--stats` counts for that stage.
 #[test]
 fn trace_json_has_one_span_per_stage_call() {
     let dir = TempDir::new("trace");
@@ -198,7 +198,9 @@ fn trace_json_has_one_span_per_stage_call() {
     for s in stats["stages"].as_array().unwrap() {
         let name = s["name"].as_str().unwrap();
         let spans = events.iter().filter(|e| e["ph"] == "X" && e["name"] == name).count();
-        assert_eq!(spans as u64, s["calls"].as_u64().unwrap(), "stage {name}");
+        // Per-pixel stages are merged worker totals with no span per call (`StageStats::spans`).
+        assert_eq!(spans as u64, s["spans"].as_u64().unwrap(), "stage {name}");
+        assert!(s["spans"].as_u64() <= s["calls"].as_u64(), "stage {name}");
     }
     assert!(
         events

@@ -35,7 +35,7 @@ use tricut::stages;
 use tricut::tables::bvh::Bvh;
 use tricut::tables::shading::VisiblePoints;
 use tricut::tables::tree::NodeTable;
-use tricut::tables::triplet::{Tile, TripletSettings};
+use tricut::tables::triplet::TripletSettings;
 use tricut::tables::vpl::VplKind;
 
 // ---------------------------------------------------------------------------------------------
@@ -273,13 +273,8 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
     visible.add(&shading);
     let (irr, _) = stages::irradiance::run(world, &visible);
     let (lights, irr) = stages::trees::run(&vpls, &irr);
-    let (trees, weight) = stages::trees::run_tile(world, &shading);
-    let tile = Tile {
-        shading,
-        trees,
-        weight,
-        ..Tile::default()
-    };
+    let tile = stages::trees::run_tile(world, shading, None);
+    tile.trees.validate(&tile.shading, &tile.weight).unwrap();
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let kinds: Vec<(VplKind, u32)> = VplKind::ALL
         .into_iter()
@@ -316,7 +311,7 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
                 shading: sn,
                 s,
                 w: tile.shading_weight(s),
-                rho_max: tile.rho_max(world, s),
+                rho_max: tile.rho_max(s),
             };
             let (_, u, _) = triplet_bound(&clusters, c2, 4);
             sum.pairs += 1;

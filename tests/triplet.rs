@@ -395,9 +395,19 @@ fn triplet_image_is_bit_identical_on_one_and_two_threads() {
     assert_bit_identical(&one, &two, "1 vs 2 threads");
     let (a, b) = (report(&one), report(&two));
     assert_eq!(
-        (a.triplets_created, a.shadow_rays, a.cache_hits, a.cache_misses),
-        (b.triplets_created, b.shadow_rays, b.cache_hits, b.cache_misses),
-        "the work done must not depend on the thread count either"
+        (a.triplets_created, a.samples, a.rounds),
+        (b.triplets_created, b.samples, b.rounds),
+        "the refinement must not depend on the thread count either"
+    );
+    // Two workers can miss the same (L, I) block at the same moment and both compute it (the
+    // same bits, see tables/cache.rs): the rays traced may differ by those duplicates, which
+    // are rare (a block is computed in microseconds, and each worker refines its own pixels).
+    let dup = (a.shadow_rays as f64 - b.shadow_rays as f64).abs() / a.shadow_rays.max(1) as f64;
+    assert!(
+        dup < 0.01,
+        "rays {} vs {}: {dup:.4} apart",
+        a.shadow_rays,
+        b.shadow_rays
     );
 }
 

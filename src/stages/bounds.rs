@@ -1,38 +1,42 @@
-//! Stage `bounds`: `U_j`, `e_j` and `A_j W_j I_j` of the round's new triplets (DESIGN.md
-//! §2.2), and whether each is summed exactly (its clusters hold no more point combinations
-//! than its sample budget).
+//! Stage `bounds`: `U_j`, `e_j` and `A_j W_j I_j` of a round's new triplets (docs/design.md,
+//! "Bounds"), and whether each is summed exactly (its clusters hold no more point
+//! combinations than its sample budget).
 //!
-//! Reads: the light and irradiance trees, the tile's shading trees, the new triplets'
-//! clusters. Writes: the triplets' `weight`, `bound`, `e` and `exact` columns.
+//! Reads: the round context (light and irradiance trees, dipoles), the tile's shading trees,
+//! the round's new triplet ids. Writes: the new triplets' `weight`, `bound`, `e` and `exact`
+//! columns.
 //!
-//! The geometric bounds run over columns: triplets are grouped by light kind (and object,
-//! for `R_d^u`), their node ids gathered into id columns, and the batched kernels of
-//! `kernels::bounds` evaluate them in lanes (packed SSE, checked in the assembly; they give
-//! the same bits as the scalar kernels of `kernels::cut`).
+//! The geometric bounds run over columns: the round's triplets are grouped by light kind
+//! (and object, for `R_d^u`), their node ids gathered into id columns, and the batched
+//! kernels of `kernels::bounds` evaluate them in lanes (packed SSE, checked in the assembly;
+//! they give the same bits as the scalar kernels of `kernels::cut`).
 
 use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_bounds_batch};
 use crate::kernels::cut::{bound_e, bound_u};
-use crate::scene::{MaterialKind, World};
-use crate::tables::tree::{IrradianceTrees, LightTrees};
-use crate::tables::triplet::{NO_NODE, Tile, TripletSettings};
+use crate::tables::round::RoundContext;
+use crate::tables::triplet::{NO_NODE, Tile, TripletTable};
 use crate::tables::vpl::VplKind;
 
-/// Runs the stage over triplets `new` of `tile`.
-pub fn run(
-    world: &World,
-    settings: &TripletSettings,
-    lights: &LightTrees,
-    irr: &IrradianceTrees,
-    tile: &mut Tile,
-    new: &[u32],
-    c2: f32,
-) {
-    let n = settings.samples;
+/// Scratch columns of the stage (a worker's, reused from round to round).
+#[derive(Debug, Default)]
+pub struct Scratch {
+    ids: Vec<u32>,
+    l: Vec<u32>,
+    i: Vec<u32>,
+    s: Vec<u32>,
+    g: Vec<f32>,
+    cos: Vec<f32>,
+    rd: Vec<f32>,
+}
+
+/// Runs the stage over triplets `new` of `triplets`.
+pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new: &[u32], scratch: &mut Scratch) {
+    let n = ctx.settings.samples;
+    let (lights, irr) = (ctx.lights, ctx.irr);
     // Cluster weights and the exact-sum test (scalar: a few loads per triplet).
     for &j in new {
         let j = j as usize;
-        let t = &tile.triplets;
-        let (l, i, s) = (t.l[j], t.i[j], t.s[j]);
+        let (l, i, s) = (triplets.l[j], triplets.i[j], triplets.s[j]);
         let w = tile.shading_weight(s);
         let a = if i == NO_NODE {
             1.0
@@ -42,59 +46,76 @@ pub fn run(
         let combos = u64::from(lights.nodes.count(l))
             * u64::from(if i == NO_NODE { 1 } else { irr.nodes.count(i) })
             * u64::from(tile.trees.nodes.count(s));
-        tile.triplets.weight[j] = a * w * lights.nodes.weight[l as usize];
-        tile.triplets.exact[j] = combos <= u64::from(n);
+        triplets.weight[j] = a * w * lights.nodes.weight[l as usize];
+        triplets.exact[j] = combos <= u64::from(n);
     }
-    // Geometric bounds in lanes, one group per (kind, object).
-    let mut groups: Vec<((u8, u32), Vec<u32>)> = Vec::new();
+    // Geometric bounds in lanes, one group per (kind, object); a round's triplets come from
+    // one pixel, which sees few objects, so the groups are found by a scan.
+    let mut keys: Vec<(u8, u32)> = Vec::new();
     for &j in new {
-        let j = j as usize;
-        let key = (tile.triplets.kind[j] as u8, tile.triplets.object[j]);
-        match groups.iter_mut().find(|g| g.0 == key) {
-            Some(g) => g.1.push(j as u32),
-            None => groups.push((key, vec![j as u32])),
+        let key = (triplets.kind[j as usize] as u8, triplets.object[j as usize]);
+        if !keys.contains(&key) {
+            keys.push(key);
         }
     }
-    for ((kind, object), ids) in groups {
+    let sc = scratch;
+    for (kind, object) in keys {
+        sc.ids.clear();
+        sc.ids.extend(
+            new.iter()
+                .copied()
+                .filter(|&j| (triplets.kind[j as usize] as u8, triplets.object[j as usize]) == (kind, object)),
+        );
         let kind = VplKind::ALL[kind as usize];
-        let t = &tile.triplets;
-        let l_ids: Vec<u32> = ids.iter().map(|&j| t.l[j as usize]).collect();
-        let s_ids: Vec<u32> = ids.iter().map(|&j| t.s[j as usize]).collect();
-        let mut g = vec![0.0f32; ids.len()];
-        let mut cos = vec![0.0f32; ids.len()];
-        let u: Vec<f64> = if object == u32::MAX {
+        let m = sc.ids.len();
+        sc.l.clear();
+        sc.l.extend(sc.ids.iter().map(|&j| triplets.l[j as usize]));
+        sc.s.clear();
+        sc.s.extend(sc.ids.iter().map(|&j| triplets.s[j as usize]));
+        sc.g.clear();
+        sc.g.resize(m, 0.0);
+        sc.cos.clear();
+        sc.cos.resize(m, 0.0);
+        if object == u32::MAX {
             pair_bounds_batch(
                 kind,
                 &lights.nodes,
-                &l_ids,
+                &sc.l,
                 &tile.trees.nodes,
-                &s_ids,
-                c2,
-                &mut g,
-                &mut cos,
+                &sc.s,
+                ctx.c2,
+                &mut sc.g,
+                &mut sc.cos,
             );
-            ids.iter()
-                .zip(&g)
-                .map(|(&j, g)| bound_u([tile.rho_max(world, t.s[j as usize]), *g, 1.0]))
-                .collect()
+            for (k, &j) in sc.ids.iter().enumerate() {
+                let j = j as usize;
+                let u = bound_u([tile.rho_max(triplets.s[j]), sc.g[k], 1.0]);
+                triplets.bound[j] = u;
+                triplets.e[j] = bound_e(triplets.weight[j], u, n);
+            }
         } else {
-            let MaterialKind::Translucent { dipole, .. } =
-                &world.materials[world.objects[object as usize].material as usize].kind
-            else {
-                continue;
-            };
-            let i_ids: Vec<u32> = ids.iter().map(|&j| t.i[j as usize]).collect();
-            pair_bounds_batch(kind, &lights.nodes, &l_ids, &irr.nodes, &i_ids, c2, &mut g, &mut cos);
-            let mut rd = vec![0.0f32; ids.len()];
-            rd_bounds_batch(dipole, &irr.nodes, &i_ids, &tile.trees.nodes, &s_ids, &mut rd);
-            (0..ids.len())
-                .map(|k| bound_u([rd[k], g[k], ft_bound(dipole.eta, cos[k])]))
-                .collect()
-        };
-        for (&j, u) in ids.iter().zip(u) {
-            let j = j as usize;
-            tile.triplets.bound[j] = u;
-            tile.triplets.e[j] = bound_e(tile.triplets.weight[j], u, n);
+            let Some(dipole) = ctx.dipole(object) else { continue };
+            sc.i.clear();
+            sc.i.extend(sc.ids.iter().map(|&j| triplets.i[j as usize]));
+            pair_bounds_batch(
+                kind,
+                &lights.nodes,
+                &sc.l,
+                &irr.nodes,
+                &sc.i,
+                ctx.c2,
+                &mut sc.g,
+                &mut sc.cos,
+            );
+            sc.rd.clear();
+            sc.rd.resize(m, 0.0);
+            rd_bounds_batch(dipole, &irr.nodes, &sc.i, &tile.trees.nodes, &sc.s, &mut sc.rd);
+            for (k, &j) in sc.ids.iter().enumerate() {
+                let j = j as usize;
+                let u = bound_u([sc.rd[k], sc.g[k], ft_bound(dipole.eta, sc.cos[k])]);
+                triplets.bound[j] = u;
+                triplets.e[j] = bound_e(triplets.weight[j], u, n);
+            }
         }
     }
 }

@@ -1,27 +1,25 @@
-//! Stage `heap`: seeds each pixel's cut with the root triplets and, in every later round,
-//! pops the triplets with the largest bound `e_j` from each pixel that is not done and
-//! splits one cluster of each (DESIGN.md §2.4).
+//! Stage `heap`: seeds a pixel's cut with the root triplets and, in every later round, pops
+//! the triplets with the largest bound `e_j` from it and splits one cluster of each
+//! (docs/design.md, "Refinement and stopping").
 //!
-//! Reads: the light and irradiance trees, the tile's shading trees, the pixels' cuts.
-//! Writes: the pixels' cuts (popped parents leave them) and new triplet rows (the children,
-//! whose bounds the `bounds` stage fills). Returns the range of new triplet ids.
+//! Reads: the round context (light and irradiance trees, settings), the tile's shading trees,
+//! the pixel's cut. Writes: the pixel's cut (popped parents leave it and its running sums)
+//! and new triplet rows (the children, whose bounds the `bounds` stage fills), listed in the
+//! round table's `new`.
 //!
-//! Each pixel pops `max(1, cut size / pop_divisor)` triplets: a number that depends only on
-//! its own state, never on other pixels or the tiling.
-
-use rayon::prelude::*;
+//! A round pops `max(1, cut size / pop_divisor)` triplets: a number that depends only on the
+//! pixel's own state, never on other pixels or the tiling.
 
 use crate::kernels::bounds::box_distance2;
 use crate::kernels::cut::{Clusters, triplet_bound};
-use crate::scene::{MaterialKind, World};
+use crate::tables::round::{PixelState, RoundContext, RoundTable};
 use crate::tables::tree::{IrradianceTrees, LightTrees, NodeTable};
-use crate::tables::triplet::{NO_NODE, SplitRule, Tile, TripletSettings};
+use crate::tables::triplet::{NO_NODE, SplitRule, Tile};
 use crate::tables::vpl::VplKind;
 
 /// A child triplet to create.
 #[derive(Debug, Clone, Copy)]
 struct Child {
-    pixel: u32,
     kind: VplKind,
     l: u32,
     i: u32,
@@ -104,160 +102,108 @@ fn children_of(c: &Child, w: Which, lights: &LightTrees, irr: &IrradianceTrees, 
 }
 
 /// `Σ e_child²` of splitting `c` at `w`.
-#[allow(clippy::too_many_arguments)]
-fn child_bound_cost(
-    world: &World,
-    settings: &TripletSettings,
-    lights: &LightTrees,
-    irr: &IrradianceTrees,
-    tile: &Tile,
-    c: &Child,
-    w: Which,
-    c2: f32,
-) -> Option<f64> {
-    let kids = children_of(c, w, lights, irr, tile)?;
+fn child_bound_cost(ctx: &RoundContext<'_>, tile: &Tile, c: &Child, w: Which) -> Option<f64> {
+    let kids = children_of(c, w, ctx.lights, ctx.irr, tile)?;
     let mut sum = 0.0;
     for k in &kids {
-        let dipole =
-            match (k.i != NO_NODE).then(|| &world.materials[world.objects[k.object as usize].material as usize].kind) {
-                Some(MaterialKind::Translucent { dipole, .. }) => Some(dipole),
-                _ => None,
-            };
+        let dipole = if k.i == NO_NODE { None } else { ctx.dipole(k.object) };
         let clusters = Clusters {
             kind: k.kind,
-            lights: &lights.nodes,
+            lights: &ctx.lights.nodes,
             l: k.l,
-            irr: dipole.map(|d| (&irr.nodes, k.i, d)),
+            irr: dipole.map(|d| (&ctx.irr.nodes, k.i, d)),
             shading: &tile.trees.nodes,
             s: k.s,
             w: tile.shading_weight(k.s),
-            rho_max: tile.rho_max(world, k.s),
+            rho_max: tile.rho_max(k.s),
         };
-        let e = triplet_bound(&clusters, c2, settings.samples).2;
+        let e = triplet_bound(&clusters, ctx.c2, ctx.settings.samples).2;
         sum += e * e;
     }
     Some(sum)
 }
 
-/// Seeds the cut of every pixel: (root L_κ, root I_o, S_p,o) for each light kind κ and each
-/// translucent object o the pixel sees, and (root L_κ, S_p,d) for its diffuse points.
-fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &mut Tile) -> Vec<u32> {
-    let mut new = Vec::new();
-    for p in 0..tile.trees.pixel_roots.len() {
-        let (b, e) = tile.trees.pixel_roots[p];
-        for r in b..e {
-            let root = tile.trees.roots[r as usize];
-            for kind in VplKind::ALL {
-                let Some(l) = lights.roots[kind as usize] else { continue };
-                if root.object == u32::MAX {
-                    new.push(
-                        tile.triplets
-                            .push(p as u32, kind, l, NO_NODE, root.node, root.node, u32::MAX),
-                    );
-                } else if let Some(Some(i)) = irr.roots.get(root.object as usize) {
-                    new.push(
-                        tile.triplets
-                            .push(p as u32, kind, l, *i, root.node, root.node, root.object),
-                    );
-                }
+/// Seeds the cut of pixel `local`: (root L_κ, root I_o, S_p,o) for each light kind κ and
+/// each translucent object o the pixel sees, and (root L_κ, S_p,d) for its diffuse points.
+fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, px: &mut PixelState, new: &mut Vec<u32>) {
+    let (b, e) = tile.trees.pixel_roots[px.local as usize];
+    for r in b..e {
+        let root = tile.trees.roots[r as usize];
+        for kind in VplKind::ALL {
+            let Some(l) = lights.roots[kind as usize] else { continue };
+            if root.object == u32::MAX {
+                new.push(px.triplets.push(kind, l, NO_NODE, root.node, root.node, u32::MAX));
+            } else if let Some(Some(i)) = irr.roots.get(root.object as usize) {
+                new.push(px.triplets.push(kind, l, *i, root.node, root.node, root.object));
             }
         }
     }
-    new
 }
 
-/// Runs the stage: seeds the cuts on the first call, pops and splits afterwards.
-pub fn run(
-    world: &World,
-    settings: &TripletSettings,
-    lights: &LightTrees,
-    irr: &IrradianceTrees,
-    tile: &mut Tile,
-    c2: f32,
-) -> Vec<u32> {
-    if tile.triplets.created == 0 {
-        return seed(lights, irr, tile);
+/// Runs the stage for one pixel: seeds its cut in its first round, pops and splits
+/// afterwards. Leaves `round.new` empty when the pixel is done.
+pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut RoundTable) {
+    round.new.clear();
+    if px.triplets.is_empty() {
+        seed(ctx.lights, ctx.irr, tile, px, &mut round.new);
+        return;
     }
-    let floor = 1e-6 * world.diagonal().max(f32::MIN_POSITIVE);
-    let divisor = settings.pop_divisor.max(1) as usize;
-    let max_cut = world.method.max_cut as usize;
-    // Pop in parallel over pixels (each pixel touches only its own cut), then append the
-    // children in pixel order so triplet ids are deterministic.
-    let mut cuts = std::mem::take(&mut tile.cuts);
-    let tile_ref = &*tile;
-    let children: Vec<(Vec<Child>, Vec<u32>)> = cuts
-        .par_iter_mut()
-        .enumerate()
-        .map(|(p, cut)| {
-            let mut out = Vec::new();
-            let mut parents = Vec::new();
-            if cut.done {
-                return (out, parents);
-            }
-            let pops = (cut.heap.len() / divisor).max(1);
-            for n in 0..pops {
-                // Each split adds one triplet to the cut (two children for one parent), and
-                // this round's 2n children join it only in `estimate`: count them here.
-                if cut.size() + 2 * n + 1 > max_cut {
-                    cut.done = true;
-                    cut.at_limit = true;
-                    break;
-                }
-                let Some(top) = cut.heap.pop() else { break };
-                let j = top.id as usize;
-                let t = &tile_ref.triplets;
-                // The parent leaves the running sums; its children join them in `estimate`.
-                cut.lum -= crate::physics::luminance_f64(t.est[j]);
-                cut.var -= t.var[j];
-                let c = Child {
-                    pixel: p as u32,
-                    kind: t.kind[j],
-                    l: t.l[j],
-                    i: t.i[j],
-                    s: t.s[j],
-                    s_root: t.s_root[j],
-                    object: t.object[j],
-                };
-                let which = match settings.split {
-                    SplitRule::Diagonal => split_by_diagonal(lights, irr, tile_ref, &c, floor),
-                    SplitRule::ChildBound => [Which::L, Which::I, Which::S]
-                        .into_iter()
-                        .filter_map(|w| {
-                            child_bound_cost(world, settings, lights, irr, tile_ref, &c, w, c2).map(|cost| (cost, w))
-                        })
-                        .min_by(|a, b| a.0.total_cmp(&b.0))
-                        .map(|x| x.1),
-                };
-                match which.and_then(|w| children_of(&c, w, lights, irr, tile_ref)) {
-                    Some(kids) => {
-                        cut.refined += 1;
-                        out.extend(kids);
-                        parents.push(top.id);
-                    }
-                    None => {
-                        // All three clusters are leaves: such a triplet is summed exactly
-                        // and never reaches the heap; keep it if it somehow does.
-                        cut.lum += crate::physics::luminance_f64(t.est[j]);
-                        cut.var += t.var[j];
-                        cut.heap.push(top);
-                        break;
-                    }
-                }
-            }
-            (out, parents)
-        })
-        .collect();
-    tile.cuts = cuts;
-    // Parents first (their rows are free for their children), then the children, in pixel
-    // order: the ids a pixel gets depend on the tile, but nothing it computes depends on ids.
-    let mut new = Vec::new();
-    for (kids, parents) in children {
-        for id in parents {
-            tile.triplets.release(id);
+    let cut = &mut px.cut;
+    if cut.done {
+        return;
+    }
+    let (lights, irr) = (ctx.lights, ctx.irr);
+    let divisor = ctx.settings.pop_divisor.max(1) as usize;
+    let pops = (cut.heap.len() / divisor).max(1);
+    let mut kids_out: Vec<Child> = Vec::with_capacity(2 * pops);
+    for n in 0..pops {
+        // Each split adds one triplet to the cut (two children for one parent), and this
+        // round's 2n children join it only in `estimate`: count them here.
+        if cut.size() + 2 * n + 1 > ctx.max_cut {
+            cut.done = true;
+            cut.at_limit = true;
+            break;
         }
-        for c in kids {
-            new.push(tile.triplets.push(c.pixel, c.kind, c.l, c.i, c.s, c.s_root, c.object));
+        let Some(top) = cut.heap.pop() else { break };
+        let j = top.id as usize;
+        let t = &px.triplets;
+        // The parent leaves the running sums; its children join them in `estimate`.
+        cut.lum -= crate::physics::luminance_f64(t.est[j]);
+        cut.var -= t.var[j];
+        let c = Child {
+            kind: t.kind[j],
+            l: t.l[j],
+            i: t.i[j],
+            s: t.s[j],
+            s_root: t.s_root[j],
+            object: t.object[j],
+        };
+        let which = match ctx.settings.split {
+            SplitRule::Diagonal => split_by_diagonal(lights, irr, tile, &c, ctx.split_floor),
+            SplitRule::ChildBound => [Which::L, Which::I, Which::S]
+                .into_iter()
+                .filter_map(|w| child_bound_cost(ctx, tile, &c, w).map(|cost| (cost, w)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|x| x.1),
+        };
+        match which.and_then(|w| children_of(&c, w, lights, irr, tile)) {
+            Some(kids) => {
+                cut.refined += 1;
+                kids_out.extend(kids);
+            }
+            None => {
+                // All three clusters are leaves: such a triplet is summed exactly and never
+                // reaches the heap; keep it if it somehow does.
+                cut.lum += crate::physics::luminance_f64(t.est[j]);
+                cut.var += t.var[j];
+                cut.heap.push(top);
+                break;
+            }
         }
     }
-    new
+    for c in kids_out {
+        round
+            .new
+            .push(px.triplets.push(c.kind, c.l, c.i, c.s, c.s_root, c.object));
+    }
 }

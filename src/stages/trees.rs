@@ -6,11 +6,13 @@
 //! trees (the point tables permuted into tree order, with prefix sums of sampling weight).
 
 use crate::scene::{MaterialKind, World};
+use crate::tables::film::Window;
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::{ShadingKind, ShadingTable};
 use crate::tables::tree::{
-    IrradianceTrees, LightTrees, ShadingTrees, build_irradiance_trees, build_light_trees, build_shading_trees,
+    IrradianceTrees, LightTrees, build_irradiance_trees, build_light_trees, build_shading_trees,
 };
+use crate::tables::triplet::Tile;
 use crate::tables::vpl::VplTable;
 
 /// The frame-level trees.
@@ -19,11 +21,14 @@ pub fn run(vpls: &VplTable, irr: &IrradianceTable) -> (LightTrees, IrradianceTre
     rayon::join(|| build_light_trees(vpls), || build_irradiance_trees(irr))
 }
 
-/// A tile's shading trees and each row's sampling weight: `w_s F_t(η, cos θ_o)/π` for
-/// translucent points, `w_s` for diffuse ones, 0 for the rest (which get no tree).
+/// A tile: its shading points, their trees and each row's sampling weight — `w_s F_t(η,
+/// cos θ_o)/π` for translucent points, `w_s` for diffuse ones, 0 for the rest and for the rows
+/// of pixels outside `window` (which get no tree, hence no triplets) — and each row's
+/// `max_c ρ_c/π`.
 #[must_use]
-pub fn run_tile(world: &World, shading: &ShadingTable) -> (ShadingTrees, Vec<f64>) {
-    let weight: Vec<f64> = (0..shading.len())
+pub fn run_tile(world: &World, shading: ShadingTable, window: Option<&Window>) -> Tile {
+    let width = world.render.width;
+    let mut weight: Vec<f64> = (0..shading.len())
         .map(|s| match shading.kind[s] {
             ShadingKind::Translucent => {
                 f64::from(shading.weight[s]) * f64::from(shading.ft_out[s]) / std::f64::consts::PI
@@ -35,5 +40,29 @@ pub fn run_tile(world: &World, shading: &ShadingTable) -> (ShadingTrees, Vec<f64
             ShadingKind::Background | ShadingKind::Emitter => 0.0,
         })
         .collect();
-    (build_shading_trees(shading, &weight), weight)
+    if let Some(window) = window {
+        for p in 0..shading.pixels() {
+            if !window.contains(shading.first_pixel + p as u32, width) {
+                for s in shading.pixel_rows(p) {
+                    weight[s] = 0.0;
+                }
+            }
+        }
+    }
+    let rho = (0..shading.len())
+        .map(|s| match shading.kind[s] {
+            ShadingKind::Diffuse => match world.materials[shading.material[s] as usize].kind {
+                MaterialKind::Diffuse { albedo } => albedo[0].max(albedo[1]).max(albedo[2]) / std::f32::consts::PI,
+                _ => 0.0,
+            },
+            _ => 0.0,
+        })
+        .collect();
+    let trees = build_shading_trees(&shading, &weight);
+    Tile {
+        shading,
+        trees,
+        weight,
+        rho,
+    }
 }

@@ -10,140 +10,46 @@ use crate::tables::vpl::VplKind;
 /// Irradiance node id of a diffuse pair (which has no irradiance cluster).
 pub const NO_NODE: u32 = u32::MAX;
 
-/// Triplets as columns. Ids are row indices; rows are only appended (a split parent stays
-/// in the table but leaves its pixel's cut).
-#[derive(Debug, Clone, Default)]
-pub struct TripletTable {
-    /// Tile-local pixel.
-    pub pixel: Vec<u32>,
-    pub kind: Vec<VplKind>,
-    /// Light node.
-    pub l: Vec<u32>,
-    /// Irradiance node, [`NO_NODE`] for a diffuse pair.
-    pub i: Vec<u32>,
-    /// Shading node (tile-local shading tree).
-    pub s: Vec<u32>,
-    /// Root of the shading tree that `s` belongs to; `s − s_root` is the sample stream `t`.
-    pub s_root: Vec<u32>,
-    /// Translucent object, or `u32::MAX` for a diffuse pair.
-    pub object: Vec<u32>,
-    /// `A_j W_j I_j` (W_j, A_j, I_j the clusters' weights; A_j = 1 for pairs).
-    pub weight: Vec<f64>,
-    /// `U_j`: every sample value's luminance lies in [0, U_j]. f64: `R_d^u G^u` scales as
-    /// 1/length⁴, which leaves f32 range (∞ or 0) for scenes below ~1e-10 or above ~1e10 units
-    /// (kernels/cut.rs).
-    pub bound: Vec<f64>,
-    /// `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`.
-    pub e: Vec<f64>,
-    /// Summed exactly (σ = 0) rather than sampled.
-    pub exact: Vec<bool>,
-    /// `Î_j`, RGB.
-    pub est: Vec<[f64; 3]>,
-    /// `σ̂_j²` on luminance.
-    pub var: Vec<f64>,
-    /// Rows whose triplet left its cut (split parents, exact and dropped triplets). New
-    /// triplets are appended, so the rows a round writes and reads are contiguous; `compact`
-    /// reclaims the dead rows. (Reusing dead rows in place kept the table small but scattered
-    /// every round's rows over it.)
-    pub dead: Vec<bool>,
-    pub dead_count: usize,
-    /// Triplets created over the table's life.
-    pub created: u64,
+columns! {
+    /// The triplets of one pixel as columns: every triplet or diffuse pair created while its
+    /// cut was refined. Ids are row indices; rows are only appended (a split parent stays in
+    /// the table but leaves the cut). One pixel's table lives in its worker's scratch while
+    /// the pixel is refined, so it stays in the CPU caches (a tile-wide table of 2.8 M rows
+    /// did not: popping and sampling waited on memory, 2026-12-16 profile of
+    /// bunny-skimmilk-large).
+    pub struct TripletTable {
+        pub kind: VplKind,
+        /// Light node.
+        pub l: u32,
+        /// Irradiance node, [`NO_NODE`] for a diffuse pair.
+        pub i: u32,
+        /// Shading node (tile-local shading tree).
+        pub s: u32,
+        /// Root of the shading tree that `s` belongs to; `s − s_root` is the sample stream `t`.
+        pub s_root: u32,
+        /// Translucent object, or `u32::MAX` for a diffuse pair.
+        pub object: u32,
+        /// `A_j W_j I_j` (W_j, A_j, I_j the clusters' weights; A_j = 1 for pairs).
+        pub weight: f64,
+        /// `U_j`: every sample value's luminance lies in [0, U_j]. f64: `R_d^u G^u` scales as
+        /// 1/length⁴, which leaves f32 range for scenes below ~1e-10 or above ~1e10 units.
+        pub bound: f64,
+        /// `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`.
+        pub e: f64,
+        /// Summed exactly (σ = 0) rather than sampled.
+        pub exact: bool,
+        /// `Î_j`, RGB.
+        pub est: [f64; 3],
+        /// `σ̂_j²` on luminance.
+        pub var: f64,
+    }
 }
 
 impl TripletTable {
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.pixel.len()
-    }
-
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.pixel.is_empty()
-    }
-
-    /// Marks a row whose triplet left its cut (a split parent, a dropped or exact triplet).
-    pub fn release(&mut self, id: u32) {
-        debug_assert!(!self.dead[id as usize], "triplet {id} released twice");
-        self.dead[id as usize] = true;
-        self.dead_count += 1;
-    }
-
-    /// Drops the dead rows and renumbers the live ones in order, rewriting the ids in the
-    /// pixels' heaps. A heap rebuilt from its own (valid) array is left as it was — heapify
-    /// swaps only where a child is larger — so pops and sums are unchanged, bit for bit.
-    pub fn compact(&mut self, cuts: &mut [PixelCut]) {
-        let n = self.len();
-        let mut remap = vec![u32::MAX; n];
-        let mut next = 0usize;
-        for j in 0..n {
-            if self.dead[j] {
-                continue;
-            }
-            remap[j] = next as u32;
-            if next != j {
-                self.pixel[next] = self.pixel[j];
-                self.kind[next] = self.kind[j];
-                self.l[next] = self.l[j];
-                self.i[next] = self.i[j];
-                self.s[next] = self.s[j];
-                self.s_root[next] = self.s_root[j];
-                self.object[next] = self.object[j];
-                self.weight[next] = self.weight[j];
-                self.bound[next] = self.bound[j];
-                self.e[next] = self.e[j];
-                self.exact[next] = self.exact[j];
-                self.est[next] = self.est[j];
-                self.var[next] = self.var[j];
-            }
-            next += 1;
-        }
-        self.pixel.truncate(next);
-        self.kind.truncate(next);
-        self.l.truncate(next);
-        self.i.truncate(next);
-        self.s.truncate(next);
-        self.s_root.truncate(next);
-        self.object.truncate(next);
-        self.weight.truncate(next);
-        self.bound.truncate(next);
-        self.e.truncate(next);
-        self.exact.truncate(next);
-        self.est.truncate(next);
-        self.var.truncate(next);
-        self.dead.clear();
-        self.dead.resize(next, false);
-        self.dead_count = 0;
-        for cut in cuts {
-            let mut entries = std::mem::take(&mut cut.heap).into_vec();
-            for entry in &mut entries {
-                entry.id = remap[entry.id as usize];
-                debug_assert!(entry.id != u32::MAX, "a heap entry pointed at a dead triplet");
-            }
-            cut.heap = BinaryHeap::from(entries);
-        }
-    }
-
-    /// Appends a triplet with its bound fields zeroed (the bounds stage fills them).
-    #[allow(clippy::too_many_arguments)]
-    pub fn push(&mut self, pixel: u32, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
-        self.created += 1;
-        self.dead.push(false);
-        let id = self.len() as u32;
-        self.pixel.push(pixel);
-        self.kind.push(kind);
-        self.l.push(l);
-        self.i.push(i);
-        self.s.push(s);
-        self.s_root.push(s_root);
-        self.object.push(object);
-        self.weight.push(0.0);
-        self.bound.push(0.0);
-        self.e.push(0.0);
-        self.exact.push(false);
-        self.est.push([0.0; 3]);
-        self.var.push(0.0);
-        id
+    /// Appends a triplet with its bound and estimate fields zeroed (the bounds and estimate
+    /// stages fill them).
+    pub fn push(&mut self, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
+        self.push_row(kind, l, i, s, s_root, object, 0.0, 0.0, 0.0, false, [0.0; 3], 0.0)
     }
 
     /// Sample stream `t` of triplet `j`: the position of its shading node in its pixel's tree.
@@ -155,24 +61,8 @@ impl TripletTable {
 
     /// Checks one length for all columns and that every value is finite and non-negative.
     pub fn validate(&self) -> Result<(), String> {
-        let n = self.len();
-        for (c, len) in [
-            ("kind", self.kind.len()),
-            ("l", self.l.len()),
-            ("i", self.i.len()),
-            ("s", self.s.len()),
-            ("s_root", self.s_root.len()),
-            ("object", self.object.len()),
-            ("weight", self.weight.len()),
-            ("bound", self.bound.len()),
-            ("e", self.e.len()),
-            ("exact", self.exact.len()),
-            ("est", self.est.len()),
-            ("var", self.var.len()),
-        ] {
-            super::check_len("triplets", c, len, n)?;
-        }
-        for j in 0..n {
+        self.check_columns()?;
+        for j in 0..self.len() {
             let ok = self.weight[j].is_finite()
                 && self.weight[j] >= 0.0
                 && self.bound[j].is_finite()
@@ -346,46 +236,17 @@ impl Default for TripletSettings {
     }
 }
 
-/// The sample requests of one round: row `r` is a sample of triplet `triplet[r]`, with
-/// shading row `s[r]` and either the index `value[r]` of its (k, i, H) in the round's value
-/// list (translucent triplets) or a VPL `k[r]` and a shadow ray `ray[r]` of the round's
-/// diffuse batch (diffuse pairs; `value[r] = u32::MAX`).
-#[derive(Debug, Clone, Default)]
-pub struct SampleTable {
-    pub triplet: Vec<u32>,
-    pub s: Vec<u32>,
-    pub value: Vec<u32>,
-    pub k: Vec<u32>,
-    pub ray: Vec<u32>,
-    /// For exactly summed triplets: the combination's weight `w_s A_i lum(Φ_k)`; 0 for
-    /// sampled rows.
-    pub exact_weight: Vec<f64>,
-    /// `[begin, end)` rows per new triplet, in the order of the round's new triplets.
-    pub ranges: Vec<(u32, u32)>,
-}
-
-impl SampleTable {
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.triplet.len()
-    }
-
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.triplet.is_empty()
-    }
-}
-
-/// One tile in flight: its shading points and trees, its triplets and its pixels' cuts.
-/// Only the tiles in flight hold these, so memory is bounded by the tile size.
+/// One tile in flight: its shading points and trees. Only the tile in flight holds these, so
+/// memory is bounded by the tile size.
 #[derive(Debug, Clone, Default)]
 pub struct Tile {
     pub shading: crate::tables::shading::ShadingTable,
     pub trees: crate::tables::tree::ShadingTrees,
     /// Sampling weight per shading row (see `stages::trees::run_tile`).
     pub weight: Vec<f64>,
-    pub triplets: TripletTable,
-    pub cuts: Vec<PixelCut>,
+    /// `max_c ρ_c/π` per shading row: diffuse rows' albedo, 0 for the rest (the `ρ/π` factor
+    /// of a diffuse pair's bound, read from the materials once per tile).
+    pub rho: Vec<f32>,
 }
 
 impl Tile {
@@ -423,16 +284,9 @@ impl Tile {
     /// Largest `ρ_c/π` over the diffuse rows of shading node `n` (the `ρ/π` factor of a
     /// diffuse pair's bound).
     #[must_use]
-    pub fn rho_max(&self, world: &crate::scene::World, n: u32) -> f32 {
+    pub fn rho_max(&self, n: u32) -> f32 {
         self.shading_rows(n)
-            .map(
-                |row| match world.materials[self.shading.material[row as usize] as usize].kind {
-                    crate::scene::MaterialKind::Diffuse { albedo } => {
-                        albedo[0].max(albedo[1]).max(albedo[2]) / std::f32::consts::PI
-                    }
-                    _ => 0.0,
-                },
-            )
+            .map(|row| self.rho[row as usize])
             .fold(0.0, f32::max)
     }
 
@@ -448,45 +302,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn triplet_compact_keeps_heap_order_and_row_data() {
+    fn triplet_table_push_fills_every_column() {
         let mut t = TripletTable::default();
-        let mut cut = PixelCut::default();
-        let mut r = crate::rng::Rng::new(9, 0, 0);
-        for j in 0..200u32 {
-            let id = t.push(0, VplKind::Surface, j, j + 1, j % 7, 0, 0);
-            t.e[id as usize] = r.next_f64();
-            t.est[id as usize] = [f64::from(j); 3];
-            // Every third row dies; the rest go into the heap.
-            if j % 3 == 0 {
-                t.release(id);
-            } else {
-                cut.heap
-                    .push(CutEntry::new(t.e[id as usize], j, j + 1, j % 7, VplKind::Surface, id));
-            }
-        }
-        let before: Vec<(u64, u32, [f64; 3])> = cut
-            .heap
-            .iter()
-            .map(|c| (c.e.to_bits(), c.tie, t.est[c.id as usize]))
-            .collect();
-        let mut cuts = [cut];
-        t.compact(&mut cuts);
-        assert_eq!(t.len(), 200 - 67);
-        assert_eq!(t.dead_count, 0);
-        let after: Vec<(u64, u32, [f64; 3])> = cuts[0]
-            .heap
-            .iter()
-            .map(|c| (c.e.to_bits(), c.tie, t.est[c.id as usize]))
-            .collect();
-        // Same entries in the same internal order, each still pointing at its own row's data.
-        assert_eq!(before, after);
-        assert!(t.validate().is_ok());
+        assert!(t.is_empty());
+        let id = t.push(VplKind::Surface, 3, NO_NODE, 5, 4, u32::MAX);
+        assert_eq!((id, t.len(), t.stream(0)), (0, 1, 1));
+        t.validate().unwrap();
+        t.est.push([0.0; 3]);
+        assert!(t.validate().is_err(), "a column of another length is caught");
     }
 
     #[test]
-    fn triplet_compact_of_empty_table_is_empty() {
-        let mut t = TripletTable::default();
-        t.compact(&mut []);
-        assert!(t.is_empty());
+    fn cut_entries_order_by_bound_then_tie() {
+        let a = CutEntry::new(1.0, 1, 2, 0, VplKind::Surface, 0);
+        let b = CutEntry::new(2.0, 1, 2, 0, VplKind::Surface, 1);
+        let mut h = BinaryHeap::from(vec![a, b]);
+        assert_eq!(h.pop().map(|e| e.id), Some(1));
     }
 }

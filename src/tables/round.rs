@@ -1,0 +1,179 @@
+//! The tables of one refinement round of one pixel (docs/design.md, "Refinement"): what the
+//! round's stages read in common ([`RoundContext`]), the pixel's own state ([`PixelState`]),
+//! and the rows the round's stages hand each other ([`RoundTable`]): the heap stage writes
+//! the new triplet ids, the samples stage one row per sample (from the cache where it can)
+//! and the blocks still missing, the visibility stage fills the missing rows and the
+//! visibility of every shadow ray, and the estimate stage reads the rows back.
+//!
+//! A pixel is refined from its first round to its last by one worker, so its tables stay in
+//! that worker's caches; pixels share work only through the (L, I) sample cache, whose
+//! entries are pure functions of their keys, so the image does not depend on which worker or
+//! in which order pixels ran.
+
+use crate::physics::Dipole;
+use crate::tables::bvh::{Bvh, ShadowRays};
+use crate::tables::cache::{BlockKey, SampleValue};
+use crate::tables::tree::{IrradianceTrees, LightTrees};
+use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable};
+
+/// Row marker: no shadow ray (the sample's value needs none, or is 0).
+pub const NO_RAY: u32 = u32::MAX;
+
+/// The stopping rule's constants.
+#[derive(Debug, Clone, Copy)]
+pub struct StopRule {
+    /// `z_{(1+α)/2}`.
+    pub z: f64,
+    pub epsilon: f64,
+    /// Absolute floor of the interval half-width (dark pixels).
+    pub floor: f64,
+}
+
+impl StopRule {
+    /// Whether a pixel with luminance `lum` and variance sum `var` has met its error.
+    #[inline]
+    #[must_use]
+    pub fn passes(&self, lum: f64, var: f64) -> bool {
+        self.z * var.max(0.0).sqrt() <= (self.epsilon * lum).max(self.floor)
+    }
+}
+
+/// What every round of a frame reads: the frame-level trees and BVH, the settings, and the
+/// few scene facts the round stages need (so they do not take the whole scene).
+#[derive(Debug, Clone, Copy)]
+pub struct RoundContext<'a> {
+    pub seed: u64,
+    pub settings: &'a TripletSettings,
+    pub bvh: &'a Bvh,
+    pub lights: &'a LightTrees,
+    pub irr: &'a IrradianceTrees,
+    /// Per object: its dipole if it is translucent.
+    pub dipoles: &'a [Option<Dipole>],
+    /// `c²` of the geometry term's clamp (`vpls.clamp` squared).
+    pub c2: f32,
+    /// Largest cut per pixel (`method.max_cut`).
+    pub max_cut: usize,
+    /// Distance floor of the split heuristic (a millionth of the scene diagonal).
+    pub split_floor: f32,
+    pub stop: StopRule,
+}
+
+impl RoundContext<'_> {
+    /// The dipole of translucent object `o` (`None` for a diffuse pair's `u32::MAX`).
+    #[inline]
+    #[must_use]
+    pub fn dipole(&self, o: u32) -> Option<&Dipole> {
+        self.dipoles.get(o as usize).and_then(Option::as_ref)
+    }
+}
+
+/// One pixel's triplets and cut while it is refined.
+#[derive(Debug, Clone, Default)]
+pub struct PixelState {
+    /// The image pixel.
+    pub pixel: u32,
+    /// Its index in the tile.
+    pub local: u32,
+    pub triplets: TripletTable,
+    pub cut: PixelCut,
+    /// Rounds run.
+    pub rounds: u32,
+}
+
+impl PixelState {
+    /// Empties the state for pixel `pixel` (tile-local `local`), keeping the allocations.
+    pub fn reset(&mut self, pixel: u32, local: u32) {
+        self.pixel = pixel;
+        self.local = local;
+        self.triplets.clear();
+        self.cut = PixelCut::default();
+        self.rounds = 0;
+    }
+}
+
+/// A block the cache did not have: its samples go to rows `row + m·reps + r` for
+/// `m < n, r < reps` (`reps` > 1 for an exact combination shared by several shading rows).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Missing {
+    pub key: BlockKey,
+    pub row: u32,
+    pub n: u32,
+    pub reps: u32,
+}
+
+columns! {
+    /// The sample rows of one round: row `r` is a sample of the round's `q`-th new triplet
+    /// for `r` in `ranges[q]`. A translucent sample holds the irradiance point and `H` of its
+    /// (L, I) block; a diffuse one its VPL's `ρ/π · Φ/lum(Φ) · G` (computed once, by the
+    /// samples stage) and its shadow ray, whose visibility multiplies it.
+    pub struct SampleRows {
+        /// Shading row.
+        pub s: u32,
+        /// The cached part: irradiance point and `H` (translucent), or `i = 0` and the diffuse
+        /// value before visibility.
+        pub value: SampleValue,
+        /// Shadow ray of a diffuse sample in the round's batch, or [`NO_RAY`].
+        pub ray: u32,
+        /// For exactly summed triplets: the combination's weight `w_s A_i lum(Φ_k)`; 0 for
+        /// sampled rows.
+        pub exact_weight: f64,
+    }
+}
+
+/// The round's tables (a worker's scratch, reused from round to round).
+#[derive(Debug, Clone, Default)]
+pub struct RoundTable {
+    /// The triplets the heap stage created this round (ids in the pixel's table).
+    pub new: Vec<u32>,
+    pub rows: SampleRows,
+    /// `[begin, end)` rows per new triplet, in the order of `new`.
+    pub ranges: Vec<(u32, u32)>,
+    /// Blocks to compute this round.
+    pub missing: Vec<Missing>,
+    /// Shadow rays of the round: the diffuse samples' (pushed by the samples stage), then the
+    /// missing blocks' (pushed by the visibility stage).
+    pub rays: ShadowRays,
+    /// Visibility per ray, 1 = unoccluded.
+    pub visible: Vec<u8>,
+    /// Counters of the round, for the report.
+    pub samples: u64,
+    pub rays_traced: u64,
+}
+
+impl RoundTable {
+    /// Empties the round, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.new.clear();
+        self.rows.clear();
+        self.ranges.clear();
+        self.missing.clear();
+        self.rays.clear();
+        self.visible.clear();
+    }
+
+    /// Checks the round's invariants: one length per column, one range per new triplet
+    /// tiling the rows, rays in range.
+    pub fn validate(&self) -> Result<(), String> {
+        self.rows.check_columns()?;
+        super::check_len("round", "ranges", self.ranges.len(), self.new.len())?;
+        let mut at = 0;
+        for (q, &(b, e)) in self.ranges.iter().enumerate() {
+            if b != at || e < b {
+                return Err(format!("round: range {q} is {b}..{e}, expected to start at {at}"));
+            }
+            at = e;
+        }
+        if at as usize != self.rows.len() {
+            return Err(format!("round: ranges end at {at}, rows are {}", self.rows.len()));
+        }
+        if let Some(r) = self
+            .rows
+            .ray
+            .iter()
+            .find(|&&r| r != NO_RAY && r as usize >= self.rays.len())
+        {
+            return Err(format!("round: ray {r} beyond the {} rays", self.rays.len()));
+        }
+        Ok(())
+    }
+}
