@@ -26,8 +26,10 @@ use std::path::Path;
 
 use glam::Vec3;
 use rayon::prelude::*;
-use tricut::kernels::bounds::{ft_bound, pair_bound, pair_bounds_batch, rd_bound, rd_bounds_batch};
-use tricut::kernels::cut::{Clusters, bound_u, triplet_bound};
+use tricut::kernels::bounds::{
+    ft_bound, pair_bound, pair_bounds_batch, rd_bound, rd_bound_rgb, rd_bounds_batch, rd_rgb_bounds_batch,
+};
+use tricut::kernels::cut::{Clusters, bound_u_rgb, triplet_bound};
 use tricut::kernels::gather::shadow_ray;
 use tricut::kernels::geometry::geometry_term;
 use tricut::physics::{Dipole, fresnel_transmittance, luminance_f64, per_unit_luminance};
@@ -237,15 +239,21 @@ fn check_triples(name: &str, seed: u64) -> Summary {
             shading: &tile.trees.nodes,
             s,
             w: tile.shading_weight(s),
-            rho_max: 0.0,
+            rho_max: [0.0; 3],
+            chroma: lights.chroma[l as usize],
         };
         let (weight, u, _) = triplet_bound(&clusters, b.c2, 4);
         let expect_weight = irr.nodes.weight[i as usize] * tile.shading_weight(s) * lights.nodes.weight[l as usize];
         assert_eq!(weight, expect_weight, "{name}: A W I of triplet ({l}, {i}, {s})");
         assert_eq!(
             u.to_bits(),
-            bound_u([rdu, pb.g, ftu]).to_bits(),
-            "{name}: U_j of triplet ({l}, {i}, {s}) is not R_d^u G^u F_t^u"
+            bound_u_rgb(
+                rd_bound_rgb(dipole, &irr.nodes, i, &tile.trees.nodes, s),
+                lights.chroma[l as usize],
+                [pb.g, ftu]
+            )
+            .to_bits(),
+            "{name}: U_j of triplet ({l}, {i}, {s}) is not the colour-weighted R_d^u G^u F_t^u"
         );
         checked_bounds.push(((kind, root.object), (l, i, s), (pb.g, pb.cos_recv, rdu)));
         sum.triples += 1;
@@ -341,8 +349,22 @@ fn assert_batches_equal_scalar(b: &Built, name: &str, checked: &[CheckedBound]) 
         pair_bounds_batch(kind, &b.lights.nodes, &l, &b.irr.nodes, &i, b.c2, &mut g, &mut cos);
         let dipole = dipole_of(&b.world, object);
         rd_bounds_batch(dipole, &b.irr.nodes, &i, &b.tile.trees.nodes, &s, &mut rd);
+        let mut rgb = vec![[0.0f32; 3]; n];
+        rd_rgb_bounds_batch(dipole, &b.irr.nodes, &i, &b.tile.trees.nodes, &s, &mut rgb);
         for (k, c) in rows.iter().enumerate() {
             let (sg, sc, srd) = c.2;
+            let (_, ci, cs) = c.1;
+            let scalar = rd_bound_rgb(dipole, &b.irr.nodes, ci, &b.tile.trees.nodes, cs);
+            assert_eq!(
+                rgb[k].map(f32::to_bits),
+                scalar.map(f32::to_bits),
+                "{name}: per-channel R_d^u batch vs scalar"
+            );
+            assert_eq!(
+                rgb[k][0].max(rgb[k][1]).max(rgb[k][2]).to_bits(),
+                rd[k].to_bits(),
+                "{name}: R_d^u is the largest channel"
+            );
             assert!(
                 g[k].to_bits() == sg.to_bits() && cos[k].to_bits() == sc.to_bits() && rd[k].to_bits() == srd.to_bits(),
                 "{name}: {kind:?} triple {:?}: batch ({}, {}, {}) vs scalar ({sg}, {sc}, {srd})",
@@ -384,6 +406,7 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
             s,
             w: tile.shading_weight(s),
             rho_max: tile.rho_max(s),
+            chroma: lights.chroma[l as usize],
         };
         let (_, u, _) = triplet_bound(&clusters, b.c2, 4);
         sum.triples += 1;

@@ -426,7 +426,12 @@ proptest! {
                 shading: &shade_nodes,
                 s: 0,
                 w: 1.0,
-                rho_max: 0.0,
+                rho_max: [0.0; 3],
+                // The cluster's largest Φ_c/lum(Φ), as `LightTrees::chroma` forms it.
+                chroma: phi.iter().fold([0.0f32; 3], |m, p| {
+                    let w = per_unit_luminance(*p).unwrap_or([0.0; 3]);
+                    std::array::from_fn(|c| m[c].max(w[c]))
+                }),
             };
             let (_, u, e) = triplet_bound(&clusters, c2, 4);
             prop_assert!(u.is_finite() && u >= 0.0 && e.is_finite() && e >= 0.0, "{kind:?}: U = {u}, e = {e}");

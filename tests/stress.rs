@@ -312,6 +312,7 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
                 s,
                 w: tile.shading_weight(s),
                 rho_max: tile.rho_max(s),
+                chroma: lights.chroma[l as usize],
             };
             let (_, u, _) = triplet_bound(&clusters, c2, 4);
             sum.pairs += 1;
@@ -353,7 +354,8 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
             shading: sn,
             s,
             w: tile.shading_weight(s),
-            rho_max: 0.0,
+            rho_max: [0.0; 3],
+            chroma: lights.chroma[l as usize],
         };
         let (_, u, _) = triplet_bound(&clusters, c2, 4);
         sum.triples += 1;

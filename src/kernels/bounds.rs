@@ -142,6 +142,55 @@ pub fn rd_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: 
     )
 }
 
+/// `R_d^u(I, S)` per channel: channel c of `R_d(|x_i − x_s|)` for points in the nodes is at
+/// most `out[c]`. The luminance bound weights these by the light cluster's colour
+/// (`kernels::cut::bound_u_rgb`), which is up to ~2.5× tighter than the largest channel for
+/// skim milk at r = 0 and more at distance, where the reddest channel dominates.
+#[inline]
+#[must_use]
+pub fn rd_bound_rgb(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: u32) -> [f32; 3] {
+    rd_rgb_core(
+        dipole,
+        irr.box_min(i),
+        irr.box_max(i),
+        shade.box_min(s),
+        shade.box_max(s),
+    )
+}
+
+/// [`rd_bound_rgb`] over id lists, bit-identical to the scalar form (the same lanes as
+/// [`rd_bounds_batch`]).
+///
+/// # Panics
+/// If the three slices do not have one length.
+pub fn rd_rgb_bounds_batch(
+    dipole: &Dipole,
+    irr: &NodeTable,
+    i_ids: &[u32],
+    shade: &NodeTable,
+    s_ids: &[u32],
+    out: &mut [[f32; 3]],
+) {
+    let n = i_ids.len();
+    assert!(
+        s_ids.len() == n && out.len() == n,
+        "rd_rgb_bounds_batch: slices of {n}, {}, {} rows",
+        s_ids.len(),
+        out.len()
+    );
+    for start in (0..n).step_by(LANES) {
+        let m = LANES.min(n - start);
+        let it = Lanes::gather(irr, &i_ids[start..start + m]);
+        let st = Lanes::gather(shade, &s_ids[start..start + m]);
+        let mut o = [[0.0f32; 3]; LANES];
+        for (k, o) in o.iter_mut().enumerate() {
+            let (a, b) = (it.lane(k), st.lane(k));
+            *o = rd_rgb_core(dipole, a.min, a.max, b.min, b.max);
+        }
+        out[start..start + m].copy_from_slice(&o[..m]);
+    }
+}
+
 /// [`pair_bound`] over id lists: `g_out[k], cos_out[k]` for the pair `(l_ids[k], r_ids[k])`,
 /// bit-identical to the scalar form. Node columns are gathered into lane arrays of
 /// [`LANES`] and the same straight-line core runs over the lanes.
@@ -363,8 +412,15 @@ fn directional_core(l: &NodeCone, r: &NodeCone) -> (f32, f32) {
 
 #[inline(always)]
 fn rd_core(dipole: &Dipole, a_min: [f32; 3], a_max: [f32; 3], b_min: [f32; 3], b_max: [f32; 3]) -> f32 {
+    let [r, g, b] = rd_rgb_core(dipole, a_min, a_max, b_min, b_max);
+    r.max(g).max(b)
+}
+
+/// Every channel of `R_d` at the (shrunk) squared minimum distance of two boxes, padded.
+#[inline(always)]
+fn rd_rgb_core(dipole: &Dipole, a_min: [f32; 3], a_max: [f32; 3], b_min: [f32; 3], b_max: [f32; 3]) -> [f32; 3] {
     let d2 = box_distance2(a_min, a_max, b_min, b_max) * (1.0 - D2_SHRINK);
-    pad(dipole.rd_max(d2))
+    dipole.rd(d2).map(pad)
 }
 
 /// `sin θ` from `cos θ` for θ ∈ [0, π]; `(1 − c)(1 + c)` avoids the cancellation of `1 − c²`.

@@ -1,10 +1,11 @@
 //! The bound of one triplet or pair (DESIGN.md §2.2) from its clusters: `A_j W_j I_j`,
-//! `U_j = R_d^u G^u F_t^u` (or `max ρ/π · G^u` for a diffuse pair) and
+//! `U_j = R_d^u G^u F_t^u` weighted by colour (or `ρ/π · G^u` for a diffuse pair, see
+//! [`bound_u_rgb`]) and
 //! `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`. The scalar form, used where a single triplet is
 //! bounded (the summed-child-bound split rule, tests); the bounds stage runs the batched
 //! kernels, which give the same bits.
 
-use crate::kernels::bounds::{ft_bound, pair_bound, rd_bound};
+use crate::kernels::bounds::{ft_bound, pair_bound, rd_bound_rgb};
 use crate::physics::Dipole;
 use crate::tables::tree::NodeTable;
 use crate::tables::vpl::VplKind;
@@ -21,8 +22,11 @@ pub struct Clusters<'a> {
     pub s: u32,
     /// `W` of the shading node (summed by the tile, see `Tile::shading_weight`).
     pub w: f64,
-    /// Largest `ρ_c/π` over the shading node's diffuse points (pairs only).
-    pub rho_max: f32,
+    /// Per channel, the largest `ρ_c/π` over the shading node's diffuse points (pairs only).
+    pub rho_max: [f32; 3],
+    /// Per channel, the largest `Φ_c/lum(Φ)` over the light node's VPLs
+    /// (`LightTrees::chroma`).
+    pub chroma: [f32; 3],
 }
 
 /// `U_j = R_d^u · G^u · F_t^u` (or `ρ_max/π · G^u`) from its f32 factors, multiplied in f64.
@@ -38,6 +42,25 @@ pub fn bound_u(factors: [f32; 3]) -> f64 {
     if u.is_finite() { u } else { f64::MAX }
 }
 
+/// Luminance weights in f64, as `physics::luminance_f64` applies them.
+const LUM: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// `U_j` weighted by colour: a sample's `lum f = Σ_c w_c a_c Φ_c/lum(Φ) · x` with `a_c` the
+/// per-channel factor (`R_d` or `ρ/π`) and `x` the grey ones (`G F_t V`), so
+/// `lum f ≤ Σ_c w_c a^u_c χ_c · Π x^u` with `χ_c` the light cluster's largest `Φ_c/lum(Φ)`.
+/// For a white cluster (χ = 1) this is the luminance of `a^u`, never above its largest
+/// channel, which was the bound before (DESIGN.md's `max_c`); multiplied in f64 like
+/// [`bound_u`].
+#[inline]
+#[must_use]
+pub fn bound_u_rgb(per_channel: [f32; 3], chroma: [f32; 3], grey: [f32; 2]) -> f64 {
+    let weighted: f64 = (0..3)
+        .map(|c| LUM[c] * f64::from(per_channel[c]) * f64::from(chroma[c]))
+        .sum();
+    let u = weighted * f64::from(grey[0]) * f64::from(grey[1]);
+    if u.is_finite() { u } else { f64::MAX }
+}
+
 /// `(A W I, U, e)` of a triplet with `n` samples.
 #[must_use]
 pub fn triplet_bound(c: &Clusters<'_>, c2: f32, n: u32) -> (f64, f64, f64) {
@@ -45,13 +68,13 @@ pub fn triplet_bound(c: &Clusters<'_>, c2: f32, n: u32) -> (f64, f64, f64) {
     let (weight, u) = match c.irr {
         Some((irr, i, dipole)) => {
             let pb = pair_bound(c.kind, c.lights, c.l, irr, i, c2);
-            let rd = rd_bound(dipole, irr, i, c.shading, c.s);
-            let u = bound_u([rd, pb.g, ft_bound(dipole.eta, pb.cos_recv)]);
+            let rd = rd_bound_rgb(dipole, irr, i, c.shading, c.s);
+            let u = bound_u_rgb(rd, c.chroma, [pb.g, ft_bound(dipole.eta, pb.cos_recv)]);
             (irr.weight[i as usize] * c.w * i_l, u)
         }
         None => {
             let pb = pair_bound(c.kind, c.lights, c.l, c.shading, c.s, c2);
-            (c.w * i_l, bound_u([c.rho_max, pb.g, 1.0]))
+            (c.w * i_l, bound_u_rgb(c.rho_max, c.chroma, [pb.g, 1.0]))
         }
     };
     (weight, u, bound_e(weight, u, n))

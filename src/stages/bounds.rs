@@ -1,4 +1,4 @@
-//! Stage `bounds`: `U_j`, `e_j` and `A_j W_j I_j` of a round's new triplets (docs/design.md,
+//! Stage `bounds`: `U_j` (weighted by colour, `kernels::cut::bound_u_rgb`), `e_j` and `A_j W_j I_j` of a round's new triplets (docs/design.md,
 //! "Bounds"), and whether each is summed exactly (its clusters hold no more point
 //! combinations than its sample budget).
 //!
@@ -11,8 +11,8 @@
 //! kernels of `kernels::bounds` evaluate them in lanes (packed SSE, checked in the assembly;
 //! they give the same bits as the scalar kernels of `kernels::cut`).
 
-use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_bounds_batch};
-use crate::kernels::cut::{bound_e, bound_u};
+use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_rgb_bounds_batch};
+use crate::kernels::cut::{bound_e, bound_u_rgb};
 use crate::tables::round::RoundContext;
 use crate::tables::triplet::{NO_NODE, Tile, TripletTable};
 use crate::tables::vpl::VplKind;
@@ -26,7 +26,7 @@ pub struct Scratch {
     s: Vec<u32>,
     g: Vec<f32>,
     cos: Vec<f32>,
-    rd: Vec<f32>,
+    rd: Vec<[f32; 3]>,
 }
 
 /// Runs the stage over triplets `new` of `triplets`.
@@ -89,7 +89,8 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
             );
             for (k, &j) in sc.ids.iter().enumerate() {
                 let j = j as usize;
-                let u = bound_u([tile.rho_max(triplets.s[j]), sc.g[k], 1.0]);
+                let chroma = lights.chroma[triplets.l[j] as usize];
+                let u = bound_u_rgb(tile.rho_max(triplets.s[j]), chroma, [sc.g[k], 1.0]);
                 triplets.bound[j] = u;
                 triplets.e[j] = bound_e(triplets.weight[j], u, n);
             }
@@ -108,11 +109,12 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
                 &mut sc.cos,
             );
             sc.rd.clear();
-            sc.rd.resize(m, 0.0);
-            rd_bounds_batch(dipole, &irr.nodes, &sc.i, &tile.trees.nodes, &sc.s, &mut sc.rd);
+            sc.rd.resize(m, [0.0; 3]);
+            rd_rgb_bounds_batch(dipole, &irr.nodes, &sc.i, &tile.trees.nodes, &sc.s, &mut sc.rd);
             for (k, &j) in sc.ids.iter().enumerate() {
                 let j = j as usize;
-                let u = bound_u([sc.rd[k], sc.g[k], ft_bound(dipole.eta, sc.cos[k])]);
+                let chroma = lights.chroma[triplets.l[j] as usize];
+                let u = bound_u_rgb(sc.rd[k], chroma, [sc.g[k], ft_bound(dipole.eta, sc.cos[k])]);
                 triplets.bound[j] = u;
                 triplets.e[j] = bound_e(triplets.weight[j], u, n);
             }

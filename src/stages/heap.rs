@@ -116,6 +116,7 @@ fn child_bound_cost(ctx: &RoundContext<'_>, tile: &Tile, c: &Child, w: Which) ->
             s: k.s,
             w: tile.shading_weight(k.s),
             rho_max: tile.rho_max(k.s),
+            chroma: ctx.lights.chroma[k.l as usize],
         };
         let e = triplet_bound(&clusters, ctx.c2, ctx.settings.samples).2;
         sum += e * e;

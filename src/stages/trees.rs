@@ -24,7 +24,7 @@ pub fn run(vpls: &VplTable, irr: &IrradianceTable) -> (LightTrees, IrradianceTre
 /// A tile: its shading points, their trees and each row's sampling weight — `w_s F_t(η,
 /// cos θ_o)/π` for translucent points, `w_s` for diffuse ones, 0 for the rest and for the rows
 /// of pixels outside `window` (which get no tree, hence no triplets) — and each row's
-/// `max_c ρ_c/π`.
+/// `ρ_c/π`.
 #[must_use]
 pub fn run_tile(world: &World, shading: ShadingTable, window: Option<&Window>) -> Tile {
     let width = world.render.width;
@@ -52,10 +52,10 @@ pub fn run_tile(world: &World, shading: ShadingTable, window: Option<&Window>) -
     let rho = (0..shading.len())
         .map(|s| match shading.kind[s] {
             ShadingKind::Diffuse => match world.materials[shading.material[s] as usize].kind {
-                MaterialKind::Diffuse { albedo } => albedo[0].max(albedo[1]).max(albedo[2]) / std::f32::consts::PI,
-                _ => 0.0,
+                MaterialKind::Diffuse { albedo } => albedo.map(|a| a / std::f32::consts::PI),
+                _ => [0.0; 3],
             },
-            _ => 0.0,
+            _ => [0.0; 3],
         })
         .collect();
     let trees = build_shading_trees(&shading, &weight);

@@ -274,9 +274,16 @@ impl PairCache {
         let held = (shard.young.values.len() + shard.old.values.len()) as u64;
         self.peak.fetch_max(held * SHARDS as u64, Ordering::Relaxed);
         if 2 * shard.young.values.len() >= self.shard_capacity {
-            let old = std::mem::take(&mut shard.young);
-            let dropped = std::mem::replace(&mut shard.old, old);
-            self.evictions.fetch_add(dropped.values.len() as u64, Ordering::Relaxed);
+            // The dropped generation's allocations become the new young one's, so a shard
+            // allocates only while it first fills (growing vectors and maps by doubling
+            // showed as 8% of a render in memmove, 2026-12-16 profile of bunny-marble-area).
+            let mut young = std::mem::take(&mut shard.old);
+            let dropped_values = young.values.len() as u64;
+            young.map.clear();
+            young.values.clear();
+            let old = std::mem::replace(&mut shard.young, young);
+            shard.old = old;
+            self.evictions.fetch_add(dropped_values, Ordering::Relaxed);
         }
     }
 

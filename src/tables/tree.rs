@@ -597,6 +597,9 @@ pub struct LightTrees {
     /// widened to f64), `len = n + 1`. The sampling weight of VPL `k` is
     /// `prefix[k+1] − prefix[k]`.
     pub prefix: Vec<f64>,
+    /// Per node, the largest `Φ_c/lum(Φ)` per channel over its VPLs (the colour weighting of
+    /// the luminance bound, `kernels::cut::bound_u_rgb`).
+    pub chroma: Vec<[f32; 3]>,
 }
 
 /// Builds the light trees (DESIGN.md §2.1). Surface VPLs: split by normal first (median on
@@ -645,13 +648,29 @@ pub fn build_light_trees(vpls: &VplTable) -> LightTrees {
     let prefix = prefix_sum(sorted.phi.iter().map(|c| luminance_f64(c.map(f64::from))));
     let rgb = |k: usize| sorted.phi[k].map(f64::from);
     let nodes = into_table(recs, &prefix, Some(&rgb));
+    let chroma = node_chroma(&nodes, &sorted.phi);
     LightTrees {
         order,
         vpls: sorted,
         nodes,
         roots: [r[0], r[1], r[2]],
         prefix,
+        chroma,
     }
+}
+
+/// Per node, the largest `Φ_c/lum(Φ)` per channel over its VPLs, from the same
+/// `physics::per_unit_luminance` the samples use (so no sample's colour exceeds it), over
+/// each node's range (O(n log n) for the whole forest).
+fn node_chroma(nodes: &NodeTable, phi: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let unit: Vec<[f32; 3]> = phi
+        .iter()
+        .map(|p| crate::physics::per_unit_luminance(*p).unwrap_or([0.0; 3]))
+        .collect();
+    let max3 = |a: [f32; 3], b: [f32; 3]| std::array::from_fn(|c| a[c].max(b[c]));
+    (0..nodes.len())
+        .map(|n| (nodes.begin[n]..nodes.end[n]).fold([0.0; 3], |m, k| max3(m, unit[k as usize])))
+        .collect()
 }
 
 impl LightTrees {

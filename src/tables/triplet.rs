@@ -244,9 +244,9 @@ pub struct Tile {
     pub trees: crate::tables::tree::ShadingTrees,
     /// Sampling weight per shading row (see `stages::trees::run_tile`).
     pub weight: Vec<f64>,
-    /// `max_c ρ_c/π` per shading row: diffuse rows' albedo, 0 for the rest (the `ρ/π` factor
-    /// of a diffuse pair's bound, read from the materials once per tile).
-    pub rho: Vec<f32>,
+    /// `ρ_c/π` per shading row: diffuse rows' albedo, 0 for the rest (the `ρ/π` factor of a
+    /// diffuse pair's bound, read from the materials once per tile).
+    pub rho: Vec<[f32; 3]>,
 }
 
 impl Tile {
@@ -281,13 +281,14 @@ impl Tile {
         last
     }
 
-    /// Largest `ρ_c/π` over the diffuse rows of shading node `n` (the `ρ/π` factor of a
-    /// diffuse pair's bound).
+    /// Per channel, the largest `ρ_c/π` over the diffuse rows of shading node `n` (the `ρ/π`
+    /// factor of a diffuse pair's bound).
     #[must_use]
-    pub fn rho_max(&self, n: u32) -> f32 {
-        self.shading_rows(n)
-            .map(|row| self.rho[row as usize])
-            .fold(0.0, f32::max)
+    pub fn rho_max(&self, n: u32) -> [f32; 3] {
+        self.shading_rows(n).fold([0.0; 3], |m, row| {
+            let r = self.rho[row as usize];
+            [m[0].max(r[0]), m[1].max(r[1]), m[2].max(r[2])]
+        })
     }
 
     /// The shading rows of node `n`.
