@@ -168,12 +168,19 @@ pub fn estimate(world: &World, settings: &TripletSettings) -> MemoryEstimate {
         ),
         (format!("film of {w}x{h} pixels"), mul(&[pixels, FILM_PIXEL_BYTES])),
     ];
-    match world.method.method {
-        Method::Reference | Method::JensenBuhler => parts.push((
+    let method = world.method.method;
+    if matches!(method, Method::Reference | Method::JensenBuhler) {
+        parts.push((
             format!("shading table of {w}x{h}x{spp} = {points} points"),
             mul(&[points, SHADING_ROW_BYTES, SHADING_BUILD_FACTOR]).saturating_add(mul(&[pixels, 36])),
-        )),
-        Method::Triplet => {
+        ));
+    }
+    // `auto` may run either: it is checked against the larger (the triplet's parts, and the
+    // reference's full shading table only if it is the larger).
+    let reference_table = mul(&[points, SHADING_ROW_BYTES, SHADING_BUILD_FACTOR]).saturating_add(mul(&[pixels, 36]));
+    match method {
+        Method::Reference | Method::JensenBuhler => {}
+        Method::Triplet | Method::Auto => {
             parts.push((
                 format!("tile of {tile_points} shading points"),
                 mul(&[
@@ -189,6 +196,15 @@ pub fn estimate(world: &World, settings: &TripletSettings) -> MemoryEstimate {
                 format!("sample cache of {} entries", settings.cache_capacity),
                 mul(&[settings.cache_capacity as u64, CACHE_ENTRY_BYTES]),
             ));
+            let triplet: u64 = parts.iter().rev().take(3).map(|p| p.1).fold(0, u64::saturating_add);
+            if method == Method::Auto && reference_table > triplet {
+                parts.push((
+                    format!(
+                        "auto: the reference's shading table of {w}x{h}x{spp} = {points} points, beyond the triplet's"
+                    ),
+                    reference_table - triplet,
+                ));
+            }
         }
     }
     MemoryEstimate { parts }

@@ -29,6 +29,7 @@ use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Window};
 use crate::tables::round::{PixelState, RoundContext, RoundTable, StopRule};
 use crate::tables::shading::{ShadingKind, ShadingTable, VisiblePoints};
+use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::triplet::{Pass, SplitRule, Tile, TripletSettings};
 
 /// How to run a frame.
@@ -71,7 +72,10 @@ pub struct Counts {
 pub struct FrameStats {
     pub tricut_version: &'static str,
     pub scene: String,
+    /// The method that ran (for `auto`, the one it chose).
     pub method: &'static str,
+    /// What `auto` chose and why (`None` when the method was named).
+    pub auto: Option<AutoReport>,
     pub width: u32,
     pub height: u32,
     pub spp: u32,
@@ -221,14 +225,31 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let mut film = Film::new(w as usize, h as usize);
     let mut triplet_report = None;
     let mut jb_report = None;
-    match world.method.method {
+    let mut setup = None;
+    let mut auto = None;
+    let method = match world.method.method {
+        Method::Auto => {
+            let ts = prepare_triplet(world, opts, &prof, &vpls, &irr, &vpl_report)?;
+            let probe = prof.stage("probe", PROBE_PIXELS, || {
+                let p = probe_triplet(world, &bvh, &ts, opts);
+                let n = p.as_ref().map_or(0, |p| p.pixels);
+                (p, n)
+            })?;
+            interrupted()?;
+            let costs = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &probe);
+            let choice = costs.choose();
+            if choice == Method::Triplet {
+                setup = Some(ts);
+            }
+            auto = Some(AutoReport::new(choice, &costs, &probe));
+            choice
+        }
+        m => m,
+    };
+    match method {
         Method::Reference | Method::JensenBuhler => {
             let shading = stages::shading::run(world, &bvh, 0, pixels);
-            let bar = progress_bar(
-                opts.progress,
-                (irr.len() + shading.len()) as u64,
-                world.method.method.name(),
-            );
+            let bar = progress_bar(opts.progress, (irr.len() + shading.len()) as u64, method.name());
             let tick = |n: u64| bar.inc(n);
             let (e, rays) = prof.stage("gather", irr.len(), || {
                 let r = stages::gather::run(world, &bvh, &vpls, &irr, &tick);
@@ -237,7 +258,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             });
             counts.shadow_rays += rays;
             interrupted()?;
-            if world.method.method == Method::JensenBuhler {
+            if method == Method::JensenBuhler {
                 let trees = prof.stage("trees", irr.len(), || {
                     let t = crate::tables::tree::build_irradiance_trees(&irr);
                     let n = t.nodes.len();
@@ -260,15 +281,17 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             bar.finish_and_clear();
             interrupted()?;
         }
-        Method::Triplet => {
+        Method::Triplet | Method::Auto => {
+            let ts = match setup {
+                Some(ts) => ts,
+                None => prepare_triplet(world, opts, &prof, &vpls, &irr, &vpl_report)?,
+            };
             let report = render_triplet(
                 world,
                 opts,
                 &prof,
                 &bvh,
-                &vpls,
-                &irr,
-                &vpl_report,
+                ts,
                 &bands,
                 &window,
                 &mut film,
@@ -292,7 +315,8 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let stats = FrameStats {
         tricut_version: env!("CARGO_PKG_VERSION"),
         scene: world.source.display().to_string(),
-        method: world.method.method.name(),
+        method: method.name(),
+        auto,
         width: w,
         height: h,
         spp: world.render.spp,
@@ -347,22 +371,42 @@ fn count_shading(t: &ShadingTable, c: &mut Counts) {
     c.shading_points += t.len();
 }
 
-/// The triplet method (DESIGN.md §2, §4): trees for the frame, then per tile, rounds of
-/// heap → bounds → samples → visibility → estimate until every pixel is done.
-#[allow(clippy::too_many_arguments)]
-fn render_triplet(
+/// What the triplet method needs before its first pixel: the frame's trees and the scene
+/// facts its round stages read.
+struct TripletSetup {
+    lights: LightTrees,
+    irr_trees: IrradianceTrees,
+    dipoles: Vec<Option<crate::physics::Dipole>>,
+    albedo: Vec<[f32; 3]>,
+    stop: StopRule,
+}
+
+impl TripletSetup {
+    fn context<'a>(&'a self, world: &World, settings: &'a TripletSettings, bvh: &'a Bvh) -> RoundContext<'a> {
+        RoundContext {
+            seed: world.render.seed,
+            settings,
+            bvh,
+            lights: &self.lights,
+            irr: &self.irr_trees,
+            dipoles: &self.dipoles,
+            c2: world.vpls.clamp * world.vpls.clamp,
+            max_cut: world.method.max_cut as usize,
+            split_floor: 1e-6 * world.diagonal().max(f32::MIN_POSITIVE),
+            stop: self.stop,
+        }
+    }
+}
+
+/// Builds the frame-level trees and the round context's tables (stage `trees`).
+fn prepare_triplet(
     world: &World,
     opts: &FrameOptions,
     prof: &Profiler,
-    bvh: &Bvh,
     vpls: &crate::tables::vpl::VplTable,
     irr: &crate::tables::irradiance::IrradianceTable,
     vpl_report: &stages::vpls::VplReport,
-    bands: &[(u32, u32)],
-    window: &Window,
-    film: &mut Film,
-    budget: u64,
-) -> Result<TripletReport> {
+) -> Result<TripletSetup> {
     let settings = &opts.triplet;
     if settings.samples == 0 || !(settings.sigma_floor >= 0.0) || settings.tile_pixels == 0 {
         return Err(Error::usage(format!(
@@ -370,7 +414,6 @@ fn render_triplet(
             settings.samples, settings.sigma_floor, settings.tile_pixels
         )));
     }
-    let c2 = world.vpls.clamp * world.vpls.clamp;
     let (lights, irr_trees) = prof.stage("trees", vpls.len() + irr.len(), || {
         let r = stages::trees::run(vpls, irr);
         let n = r.0.nodes.len() + r.1.nodes.len();
@@ -390,6 +433,172 @@ fn render_triplet(
         epsilon: world.method.epsilon,
         floor: world.method.epsilon * settings.dark_floor * scale,
     };
+    let dipoles = world
+        .objects
+        .iter()
+        .map(|o| match &world.materials[o.material as usize].kind {
+            MaterialKind::Translucent { dipole, .. } => Some(dipole.clone()),
+            _ => None,
+        })
+        .collect();
+    let albedo = world
+        .materials
+        .iter()
+        .map(|m| match m.kind {
+            MaterialKind::Diffuse { albedo } => albedo,
+            _ => [0.0; 3],
+        })
+        .collect();
+    Ok(TripletSetup {
+        lights,
+        irr_trees,
+        dipoles,
+        albedo,
+        stop,
+    })
+}
+
+/// Pixels the `auto` probe refines (at most; a grid over the whole image, never over one
+/// window, so that every window of a frame makes the same choice).
+const PROBE_PIXELS: usize = 48;
+
+/// What the `auto` probe measured: the triplet method's work on a grid of pixels.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Probe {
+    pub pixels: usize,
+    pub samples: u64,
+    pub rays: u64,
+    pub triplets: u64,
+}
+
+/// Refines a grid of up to [`PROBE_PIXELS`] pixels of the whole image with the triplet
+/// method, one at a time on this thread with a cache of its own, so the counts are a
+/// function of the scene alone (no timing, no thread count: the choice is reproducible).
+fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &FrameOptions) -> Result<Probe> {
+    let (w, h) = (world.render.width, world.render.height);
+    let side = (PROBE_PIXELS as f64).sqrt().ceil() as u32;
+    let (nx, ny) = (side.min(w), side.min(h));
+    let ctx = ts.context(world, &opts.triplet, bvh);
+    let cache = PairCache::new(opts.triplet.cache_capacity.min(1 << 20));
+    let mut worker = Worker::default();
+    let limits = Limits {
+        validate: false,
+        check_rows: &|_| Ok(()),
+    };
+    let mut probe = Probe::default();
+    for gy in 0..ny {
+        for gx in 0..nx {
+            interrupted()?;
+            // Cell centres of an nx × ny grid.
+            let (x, y) = ((2 * gx + 1) * w / (2 * nx), (2 * gy + 1) * h / (2 * ny));
+            let pixel = y * w + x;
+            let shading = stages::shading::run(world, bvh, pixel, 1);
+            let tile = stages::trees::run_tile(world, shading, None);
+            let r = refine_pixel(&ctx, &tile, &ts.albedo, &cache, &mut worker, pixel, 0, &limits)?;
+            probe.pixels += 1;
+            probe.samples += r.samples;
+            probe.rays += r.rays;
+            probe.triplets += r.created;
+        }
+    }
+    Ok(probe)
+}
+
+/// Core-seconds per unit of work, measured on the 2-core Xeon VM (2026-12-16, release build,
+/// medians over the bench scenes, with other processes running, so upper figures): a shadow
+/// ray of the exact gather with its G and F_t, ~0.3 µs; one `R_d` term of the reference's
+/// shading sum (blocked, vectorised), ~5 ns; one triplet sample with its share of the
+/// refinement and of the rays at the hit rates of a full render, ~0.75 µs.
+const CORE_S_PER_RAY: f64 = 0.3e-6;
+const CORE_S_PER_RD: f64 = 5e-9;
+const CORE_S_PER_SAMPLE: f64 = 0.75e-6;
+
+/// Estimated core-seconds of the two methods `auto` chooses from, for the whole frame.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Costs {
+    pub reference_rays: f64,
+    pub reference_rd_terms: f64,
+    pub reference_core_seconds: f64,
+    pub triplet_samples: f64,
+    pub triplet_core_seconds: f64,
+}
+
+impl Costs {
+    /// From the frame's counts (the culling pass's shading kinds, VPLs and irradiance points)
+    /// and the probe: the reference traces |V|·|I| + |V|·|S_diffuse| rays and sums
+    /// |S_translucent|·|I| terms; the triplet draws the probe's samples per pixel.
+    #[must_use]
+    pub fn estimate(counts: &Counts, vpls: usize, irradiance: usize, pixels: u32, probe: &Probe) -> Self {
+        let (v, i) = (vpls as f64, irradiance as f64);
+        let rays = v * i + v * counts.shading_diffuse as f64;
+        let rd = counts.shading_translucent as f64 * i;
+        let samples = probe.samples as f64 / probe.pixels.max(1) as f64 * f64::from(pixels);
+        Self {
+            reference_rays: rays,
+            reference_rd_terms: rd,
+            reference_core_seconds: rays * CORE_S_PER_RAY + rd * CORE_S_PER_RD,
+            triplet_samples: samples,
+            triplet_core_seconds: samples * CORE_S_PER_SAMPLE,
+        }
+    }
+
+    /// The cheaper method; the exact one on a tie.
+    #[must_use]
+    pub fn choose(&self) -> Method {
+        if self.triplet_core_seconds < self.reference_core_seconds {
+            Method::Triplet
+        } else {
+            Method::Reference
+        }
+    }
+}
+
+/// `auto`'s choice, for `--stats` and the message on stderr.
+#[derive(Debug, Clone, Serialize)]
+pub struct AutoReport {
+    pub chose: &'static str,
+    pub reason: String,
+    pub costs: Costs,
+    pub probe: Probe,
+}
+
+impl AutoReport {
+    fn new(chose: Method, costs: &Costs, probe: &Probe) -> Self {
+        let reason = format!(
+            "estimated {:.3} core-s for reference ({:.2e} shadow rays, {:.2e} R_d terms) against {:.3} core-s for \
+             triplet ({:.0} samples per pixel over a probe of {} pixels)",
+            costs.reference_core_seconds,
+            costs.reference_rays,
+            costs.reference_rd_terms,
+            costs.triplet_core_seconds,
+            probe.samples as f64 / probe.pixels.max(1) as f64,
+            probe.pixels
+        );
+        Self {
+            chose: chose.name(),
+            reason,
+            costs: *costs,
+            probe: *probe,
+        }
+    }
+}
+
+/// The triplet method (docs/design.md): per tile, every pixel refined by its rounds of
+/// heap → bounds → samples → visibility → estimate until it is done.
+#[allow(clippy::too_many_arguments)]
+fn render_triplet(
+    world: &World,
+    opts: &FrameOptions,
+    prof: &Profiler,
+    bvh: &Bvh,
+    ts: TripletSetup,
+    bands: &[(u32, u32)],
+    window: &Window,
+    film: &mut Film,
+    budget: u64,
+) -> Result<TripletReport> {
+    let settings = &opts.triplet;
+    let stop = ts.stop;
     let mut report = TripletReport {
         z: stop.z,
         dark_floor: stop.floor,
@@ -403,34 +612,8 @@ fn render_triplet(
         cache_capacity: settings.cache_capacity,
         ..TripletReport::default()
     };
-    let dipoles: Vec<Option<crate::physics::Dipole>> = world
-        .objects
-        .iter()
-        .map(|o| match &world.materials[o.material as usize].kind {
-            MaterialKind::Translucent { dipole, .. } => Some(dipole.clone()),
-            _ => None,
-        })
-        .collect();
-    let albedo: Vec<[f32; 3]> = world
-        .materials
-        .iter()
-        .map(|m| match m.kind {
-            MaterialKind::Diffuse { albedo } => albedo,
-            _ => [0.0; 3],
-        })
-        .collect();
-    let ctx = RoundContext {
-        seed: world.render.seed,
-        settings,
-        bvh,
-        lights: &lights,
-        irr: &irr_trees,
-        dipoles: &dipoles,
-        c2,
-        max_cut: world.method.max_cut as usize,
-        split_floor: 1e-6 * world.diagonal().max(f32::MIN_POSITIVE),
-        stop,
-    };
+    let ctx = ts.context(world, settings, bvh);
+    let albedo = &ts.albedo;
     let cache = PairCache::new(settings.cache_capacity);
     let threads = rayon::current_num_threads();
     let limits = Limits {

@@ -101,7 +101,8 @@ struct OverrideArgs {
     /// Seed of every random choice.
     #[arg(long)]
     seed: Option<u64>,
-    /// triplet | reference | jensen-buhler.
+    /// auto | triplet | reference | jensen-buhler (auto: the cheaper of reference and triplet
+    /// for this scene, from a cost model and a probe of 48 pixels).
     #[arg(long)]
     method: Option<String>,
     /// Relative error bound ε (triplet).
@@ -378,6 +379,10 @@ fn render(args: &RenderArgs) -> Result<()> {
     // Staged files are removed when `staged` drops without a commit.
     tricut::interrupt::check()?;
     staged.commit()?;
+    if let Some(a) = &frame.stats.auto {
+        // Said even with -q: which method produced the image is part of the result.
+        eprintln!("auto: chose {}: {}", a.chose, a.reason);
+    }
     if !args.quiet {
         eprint!("{}", frame.profiler.table(frame.stats.seconds));
         eprintln!(

@@ -125,7 +125,7 @@ pub struct MethodFile {
 impl Default for MethodFile {
     fn default() -> Self {
         Self {
-            name: "triplet".into(),
+            name: "auto".into(),
             epsilon: 0.02,
             alpha: 0.95,
             max_error: 0.05,
@@ -339,7 +339,7 @@ clamp = 0.0
 count = 65536
 
 [method]
-name = "triplet"
+name = "auto"
 epsilon = 0.02
 alpha = 0.95
 max_error = 0.05

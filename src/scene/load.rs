@@ -479,7 +479,7 @@ impl Loader<'_> {
         let method = Method::parse(name).ok_or_else(|| {
             self.err(
                 at,
-                format!("unknown method \"{name}\"; expected one of triplet, reference, jensen-buhler"),
+                format!("unknown method \"{name}\"; expected one of auto, triplet, reference, jensen-buhler"),
             )
         })?;
         Ok(MethodSettings {
@@ -1041,7 +1041,7 @@ mod tests {
         );
         assert_eq!((w.vpls.count, w.vpls.bounces), (16384, 1));
         assert_eq!(w.irradiance_count, 65536);
-        assert_eq!(w.method.method, Method::Triplet);
+        assert_eq!(w.method.method, Method::Auto);
         assert_eq!(
             (w.method.epsilon, w.method.alpha, w.method.max_error),
             (0.02, 0.95, 0.05)

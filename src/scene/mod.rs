@@ -50,6 +50,10 @@ pub struct VplSettings {
 /// `[method] name`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
+    /// The cheapest of `reference` and `triplet` expected for this scene (the schedule
+    /// decides from a cost model and a probe, `frame::render`); never `jensen-buhler`, which
+    /// gives no error bound.
+    Auto,
     Triplet,
     Reference,
     JensenBuhler,
@@ -60,6 +64,7 @@ impl Method {
     #[must_use]
     pub fn parse(name: &str) -> Option<Self> {
         match name {
+            "auto" => Some(Self::Auto),
             "triplet" => Some(Self::Triplet),
             "reference" => Some(Self::Reference),
             "jensen-buhler" => Some(Self::JensenBuhler),
@@ -70,6 +75,7 @@ impl Method {
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
+            Self::Auto => "auto",
             Self::Triplet => "triplet",
             Self::Reference => "reference",
             Self::JensenBuhler => "jensen-buhler",
