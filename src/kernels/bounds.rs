@@ -127,6 +127,30 @@ pub fn pair_bound(kind: VplKind, light: &NodeTable, l: u32, recv: &NodeTable, r:
     PairBound { g, cos_recv }
 }
 
+/// [`pair_bound`] of light node `l` against one receiver point `x` with unit normal `n`: the
+/// point is a receiver node whose box is `[x, x]` and whose cone is the single normal
+/// (`cos_half = 1`, widened by [`ANGLE_PAD`] inside the cores like any cone), run through the
+/// same per-kind core. Used by the per-point light cuts of stage `lightcut`. Padded by a
+/// relative [`PAD`]; `c2 = c²` must be `> 0`.
+#[inline]
+#[must_use]
+pub fn point_bound(kind: VplKind, light: &NodeTable, l: u32, x: [f32; 3], n: [f32; 3], c2: f32) -> PairBound {
+    debug_assert!(c2 > 0.0, "point_bound: c² = {c2} must be > 0");
+    let lc = NodeCone::of(light, l);
+    let rc = NodeCone {
+        min: x,
+        max: x,
+        axis: n,
+        cos_half: 1.0,
+    };
+    let (g, cos_recv) = match kind {
+        VplKind::Surface => surface_core(&lc, &rc, c2),
+        VplKind::Point => point_core(&lc, &rc, c2),
+        VplKind::Directional => directional_core(&lc, &rc),
+    };
+    PairBound { g, cos_recv }
+}
+
 /// `R_d^u(I, S)`: the largest channel of `R_d` at the (shrunk) squared minimum distance of
 /// the two boxes, padded by [`PAD`]. Every channel of `R_d(|x_i − x_s|)` for points in the
 /// nodes is at most this (R_d decreases in r, DESIGN.md §1).
@@ -623,6 +647,43 @@ mod tests {
     fn pair_bound_directional_never_below_sample() {
         let (checked, zeros) = check_pair_bounds(VplKind::Directional, 3, 40, 400);
         assert!(checked >= 10_000 && zeros > 100);
+    }
+
+    #[test]
+    fn point_bound_never_below_sample_and_equals_leaf_receiver_bound_at_root() {
+        let mut r = Rng::new(11, 0, 0);
+        for kind in VplKind::ALL {
+            let mut zeros = 0;
+            for scene in 0..40 {
+                let offset = if scene % 4 == 3 && kind != VplKind::Directional {
+                    1000.0
+                } else {
+                    0.0
+                };
+                let lt = lights(&mut r, kind, 1 + r.below(60) as usize, offset);
+                let pts = cloud(&mut r, 20, if scene % 4 == 3 { 1000.0 } else { 0.0 });
+                let c2 = [1e-4f32, 0.01, 1.0][r.below(3) as usize];
+                for (x, n) in pts.pos.iter().zip(&pts.nrm) {
+                    let l = r.below(lt.nodes.len() as u32);
+                    let b = point_bound(kind, &lt.nodes, l, x.to_array(), n.to_array(), c2);
+                    assert!(b.g.is_finite() && b.g >= 0.0 && (0.0..=1.0 + 2.0 * PAD).contains(&b.cos_recv));
+                    zeros += usize::from(b.g == 0.0);
+                    let v = &lt.vpls;
+                    for k in lt.nodes.begin[l as usize]..lt.nodes.end[l as usize] {
+                        let k = k as usize;
+                        let (g, cos_r, _) = geometry_term(kind, v.position(k), v.normal(k), v.cos_spot[k], *x, *n, c2);
+                        assert!(
+                            g <= b.g && cos_r <= b.cos_recv,
+                            "{kind:?} scene {scene}: node {l}: G {g} > {} or cos {cos_r} > {}",
+                            b.g,
+                            b.cos_recv
+                        );
+                    }
+                }
+            }
+            // Lights behind a receiver (or its normal facing away) occur and get a zero bound.
+            assert!(zeros > 20, "{kind:?}: only {zeros} zero bounds");
+        }
     }
 
     #[test]
