@@ -9,6 +9,7 @@ pub mod gather;
 pub mod heap;
 pub mod irradiance;
 pub mod jensen_buhler;
+pub mod lightcut;
 pub mod reference;
 pub mod samples;
 pub mod shading;
