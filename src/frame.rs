@@ -2,6 +2,7 @@
 //!
 //! ```text
 //! load ─► bvh ─► vpls ─► shading (culling pass) ─► irradiance ─┬─► gather ─► reference (or trees ─► jensen_buhler) ─► film
+//!                                                               ├─► trees ─► lightcut ─► trees ─► jensen_buhler ─► film
 //!                                                               └─► trees ─► per tile: shading ─► trees
 //!                                                                   ─► rounds of heap ─► bounds ─► samples
 //!                                                                   ─► visibility ─► cache ─► estimate ─► film
@@ -16,8 +17,9 @@ use crate::error::{Error, Result};
 use crate::interrupt::check as interrupted;
 use crate::kernels::normal::normal_quantile;
 use crate::profile::{Profiler, StageStats};
-use crate::scene::{Method, World};
+use crate::scene::{JbIrradiance, Method, World};
 use crate::stages;
+use crate::stages::jensen_buhler::JensenBuhlerReport;
 use crate::tables::bvh::Bvh;
 use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Window};
@@ -224,11 +226,36 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 world.method.method.name(),
             );
             let tick = |n: u64| bar.inc(n);
-            let (e, rays) = prof.stage("gather", irr.len(), || {
-                let r = stages::gather::run(world, &bvh, &vpls, &irr, &tick);
-                let n = r.0.len();
-                (r, n)
-            });
+            // Jensen–Buhler's default E_i comes from per-point light cuts over the light
+            // trees; the reference (and `irradiance = "exact"`) gathers every VPL.
+            let lightcut = (world.method.method == Method::JensenBuhler
+                && world.method.irradiance == JbIrradiance::Lightcut)
+                .then_some(stages::lightcut::LightcutSettings {
+                    error: world.method.lightcut_error,
+                    max_cut: stages::lightcut::DEFAULT_MAX_CUT,
+                });
+            let mut lightcut_report = None;
+            let (e, rays) = if let Some(settings) = lightcut {
+                let lights = prof.stage("trees", vpls.len(), || {
+                    let t = crate::tables::tree::build_light_trees(&vpls);
+                    let n = t.nodes.len();
+                    (t, n)
+                });
+                check(opts.validate, "light trees", lights.validate())?;
+                let (e, rays, report) = prof.stage("lightcut", irr.len(), || {
+                    let r = stages::lightcut::run(world, &bvh, &lights, &irr, &settings, &tick);
+                    let n = r.0.len();
+                    (r, n)
+                });
+                lightcut_report = Some(report);
+                (e, rays)
+            } else {
+                prof.stage("gather", irr.len(), || {
+                    let r = stages::gather::run(world, &bvh, &vpls, &irr, &tick);
+                    let n = r.0.len();
+                    (r, n)
+                })
+            };
             counts.shadow_rays += rays;
             interrupted()?;
             if world.method.method == Method::JensenBuhler {
@@ -244,7 +271,10 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                     (r, pixels as usize)
                 });
                 counts.shadow_rays += r;
-                jb_report = Some(report);
+                jb_report = Some(JensenBuhlerReport {
+                    lightcut: lightcut_report,
+                    ..report
+                });
             } else {
                 counts.shadow_rays += prof.stage("reference", shading.len(), || {
                     let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);

@@ -116,6 +116,12 @@ struct OverrideArgs {
     /// Maximum cut size per pixel (triplet).
     #[arg(long)]
     max_cut: Option<u32>,
+    /// Irradiance of jensen-buhler: lightcut (per-point light cuts, the default) | exact.
+    #[arg(long)]
+    jb_irradiance: Option<String>,
+    /// Relative error of jensen-buhler's per-point light cuts [scene default: 0.02].
+    #[arg(long)]
+    lightcut_error: Option<f64>,
     /// VPLs in total.
     #[arg(long)]
     vpls: Option<u32>,
@@ -138,6 +144,8 @@ impl OverrideArgs {
             vpls: self.vpls,
             irradiance_points: self.irradiance_points,
             max_cut: self.max_cut,
+            jb_irradiance: self.jb_irradiance.clone(),
+            lightcut_error: self.lightcut_error,
         }
     }
 }
@@ -504,6 +512,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         ("--max-error", o.max_error.map(|v| v.to_string())),
         ("--alpha", o.alpha.map(|v| v.to_string())),
         ("--max-cut", o.max_cut.map(|v| v.to_string())),
+        ("--lightcut-error", o.lightcut_error.map(|v| v.to_string())),
         ("--vpls", o.vpls.map(|v| v.to_string())),
         ("--irradiance-points", o.irradiance_points.map(|v| v.to_string())),
     ] {

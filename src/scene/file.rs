@@ -111,7 +111,9 @@ impl Default for IrradianceFile {
 }
 
 /// `[method]`. `max_cut` is not in SCENES.md yet (it may add keys); it caps the cut size per
-/// pixel of the triplet method.
+/// pixel of the triplet method. `irradiance` and `lightcut_error` are added keys too: where
+/// jensen-buhler's E_i comes from (`"lightcut"`, the default, or `"exact"`) and the relative
+/// error of its per-point light cuts.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MethodFile {
@@ -120,6 +122,8 @@ pub struct MethodFile {
     pub alpha: f64,
     pub max_error: f64,
     pub max_cut: u32,
+    pub irradiance: String,
+    pub lightcut_error: f64,
 }
 
 impl Default for MethodFile {
@@ -130,6 +134,8 @@ impl Default for MethodFile {
             alpha: 0.95,
             max_error: 0.05,
             max_cut: 100_000,
+            irradiance: "lightcut".into(),
+            lightcut_error: 0.02,
         }
     }
 }

@@ -31,11 +31,11 @@ use std::path::{Path, PathBuf};
 
 use glam::{DVec3, Vec3};
 
-use super::file::{LightFile, MaterialFile, SceneFile, ShapeFile, parse_scene_file};
+use super::file::{LightFile, MaterialFile, MethodFile, SceneFile, ShapeFile, parse_scene_file};
 use super::mesh::{self, Transform, Tri};
 use super::{
-    Camera, EnvMap, Light, Material, MaterialKind, Method, MethodSettings, Object, Overrides, RenderSettings,
-    VplSettings, World,
+    Camera, EnvMap, JbIrradiance, Light, Material, MaterialKind, Method, MethodSettings, Object, Overrides,
+    RenderSettings, VplSettings, World,
 };
 use crate::error::{Error, Result};
 use crate::physics::{Dipole, find_preset, preset_names};
@@ -495,7 +495,26 @@ impl Loader<'_> {
                 f64::INFINITY,
             )?,
             max_cut: self.count("method.max_cut", "--max-cut", m.max_cut, ov.max_cut, 1, MAX_CUT)?,
+            irradiance: self.jb_irradiance(m, ov)?,
+            lightcut_error: self.open(
+                "method.lightcut_error",
+                "--lightcut-error",
+                m.lightcut_error,
+                ov.lightcut_error,
+                0.0,
+                1.0,
+            )?,
         })
+    }
+
+    /// `[method] irradiance` or `--jb-irradiance`.
+    fn jb_irradiance(&self, m: &MethodFile, ov: &Overrides) -> Result<JbIrradiance> {
+        let (name, at) = match &ov.jb_irradiance {
+            Some(n) => (n.as_str(), At::Flag("--jb-irradiance")),
+            None => (m.irradiance.as_str(), At::Key("method.irradiance")),
+        };
+        JbIrradiance::parse(name)
+            .ok_or_else(|| self.err(at, format!("unknown irradiance \"{name}\"; expected lightcut or exact")))
     }
 
     /// Eye, target, unit up and fov, in the file's coordinates (re-centred later).

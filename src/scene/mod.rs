@@ -89,6 +89,39 @@ pub struct MethodSettings {
     pub max_error: f64,
     /// Maximum cut size per pixel (triplet).
     pub max_cut: u32,
+    /// Where jensen-buhler's irradiance E_i comes from (`[method] irradiance`).
+    pub irradiance: JbIrradiance,
+    /// Walter's relative error of the per-point light cuts (`[method] lightcut_error`).
+    pub lightcut_error: f64,
+}
+
+/// `[method] irradiance`: how the jensen-buhler baseline computes E_i at its irradiance
+/// points. The default is `Lightcut`, the variant a practitioner would run; `Exact` is the
+/// reference's gather (every VPL, every point).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JbIrradiance {
+    Lightcut,
+    Exact,
+}
+
+impl JbIrradiance {
+    /// Parses `lightcut` or `exact`.
+    #[must_use]
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "lightcut" => Some(Self::Lightcut),
+            "exact" => Some(Self::Exact),
+            _ => None,
+        }
+    }
+
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lightcut => "lightcut",
+            Self::Exact => "exact",
+        }
+    }
 }
 
 /// What a material does to light. (The translucent variant is large; a scene has a handful
@@ -233,4 +266,8 @@ pub struct Overrides {
     pub vpls: Option<u32>,
     pub irradiance_points: Option<u32>,
     pub max_cut: Option<u32>,
+    /// `--jb-irradiance`: `lightcut` or `exact`.
+    pub jb_irradiance: Option<String>,
+    /// `--lightcut-error`.
+    pub lightcut_error: Option<f64>,
 }

@@ -21,8 +21,8 @@
 //! not depend on the thread count. With `max_error` so small that no node passes the test, every
 //! point is summed exactly and the image equals the reference up to the f64 summation order.
 //!
-//! Reads: the irradiance trees (points in tree order), E_i per irradiance row (stage `gather`,
-//! original order), the shading table, VPLs and the BVH (diffuse points), the world (max_error,
+//! Reads: the irradiance trees (points in tree order), E_i per irradiance row (stage `gather`
+//! or stage `lightcut`, original order), the shading table, VPLs and the BVH (diffuse points), the world (max_error,
 //! materials). Writes: the film's pixel values; returns the shadow rays and a report.
 
 use arrayvec::ArrayVec;
@@ -64,6 +64,10 @@ pub struct JensenBuhlerReport {
     pub points_summed: u64,
     /// `(nodes_approximated + points_summed) / traversals`: R_d terms per shading point.
     pub mean_terms: f64,
+    /// Figures of the per-point light cuts that gave E_i (stage `lightcut`); absent when E_i
+    /// came from the exact gather. Filled in by the frame.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lightcut: Option<crate::stages::lightcut::LightcutReport>,
 }
 
 /// What a traversal reads of every node it visits, packed into one cache line (the columns of
@@ -317,6 +321,7 @@ fn report(max_error: f64, tree_nodes: usize, work: Work) -> JensenBuhlerReport {
         nodes_approximated: work.approximated,
         points_summed: work.points,
         mean_terms: (work.approximated + work.points) as f64 / work.traversals.max(1) as f64,
+        lightcut: None,
     }
 }
 
