@@ -107,8 +107,8 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
 
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    // Header, the reference, two triplet and two Jensen–Buhler settings.
-    assert_eq!(lines.len(), 6, "{csv}");
+    // Header, the reference, two triplet settings and two for each Jensen–Buhler variant.
+    assert_eq!(lines.len(), 8, "{csv}");
     let header: Vec<&str> = lines[0].split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let methods: Vec<&str> = lines[1..]
@@ -117,7 +117,15 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
         .collect();
     assert_eq!(
         methods,
-        ["reference", "triplet", "triplet", "jensen-buhler", "jensen-buhler"]
+        [
+            "reference",
+            "triplet",
+            "triplet",
+            "jensen-buhler",
+            "jensen-buhler",
+            "jensen-buhler-exact",
+            "jensen-buhler-exact"
+        ]
     );
     for l in &lines[1..] {
         let cells: Vec<&str> = l.split(',').collect();
@@ -133,7 +141,12 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     let rows = json["scenes"][0]["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 5);
+    assert_eq!(rows.len(), 7);
+    // The light-cut variant's rows record its stage; the exact one's the gather.
+    for (r, stage) in [(&rows[3], "lightcut"), (&rows[5], "gather")] {
+        let stages = r["stages"].as_array().unwrap();
+        assert!(stages.iter().any(|s| s["name"] == stage), "{stages:?}");
+    }
     // The triplet rows carry their stats and a calibration figure in [0, 1].
     for r in &rows[1..3] {
         assert!(r["samples"].as_u64().unwrap() > 0);

@@ -3,9 +3,10 @@
 //!
 //! For each scene: load it, compute the exact reference (method `reference`) or reuse it from
 //! `OUT/cache/<key>.exr`, then sweep each method's knob — the triplet's ε, Jensen–Buhler's
-//! `max_error` — with `reps` runs per setting, and compare every image with the reference.
-//! The key ([`reference_key`]) is a 64-bit FNV-1a hash of everything that changes the
-//! reference image. Results go to `results.csv`, `results.json`, two SVG plots and a Markdown
+//! `max_error` for each of its two irradiance variants (light cuts, then the exact gather:
+//! rows `jensen-buhler` and `jensen-buhler-exact`) — with `reps` runs per setting, and compare
+//! every image with the reference. The key ([`reference_key`]) is a 64-bit FNV-1a hash of
+//! everything that changes the reference image. Results go to `results.csv`, `results.json`, two SVG plots and a Markdown
 //! report, written together at the end ([`crate::output::Staged`]).
 
 use std::path::{Path, PathBuf};
@@ -17,7 +18,7 @@ use super::metrics::{self, ImageView, Metrics};
 use crate::error::{Error, Result};
 use crate::frame::{self, FrameOptions};
 use crate::output::{self, Staged};
-use crate::scene::{self, Method, Overrides, World};
+use crate::scene::{self, JbIrradiance, Method, Overrides, World};
 
 /// The ε at which the report's calibration table is read (DESIGN.md §6's headline table).
 pub const CALIBRATION_EPSILONS: [f64; 3] = [0.01, 0.02, 0.05];
@@ -88,6 +89,8 @@ pub fn reference_key(world: &World, overrides: &Overrides) -> Result<u64> {
     ov.method = None;
     ov.epsilon = None;
     ov.max_error = None;
+    ov.jb_irradiance = None;
+    ov.lightcut_error = None;
     h.field(format!("{ov:?}").as_bytes());
     let r = &world.render;
     for v in [
@@ -237,7 +240,8 @@ pub struct ReferenceInfo {
 pub struct Row {
     pub date: String,
     pub scene: String,
-    /// `reference`, `triplet` or `jensen-buhler`.
+    /// `reference`, `triplet`, `jensen-buhler` (E_i from light cuts) or `jensen-buhler-exact`
+    /// ([`method_name`]).
     pub method: &'static str,
     /// `epsilon`, `max_error`, or empty for the reference.
     pub knob_name: &'static str,
@@ -318,6 +322,11 @@ fn check_options(opts: &BenchOptions) -> Result<()> {
         return Err(Error::usage(
             "bench sweeps the method and its knobs itself: drop --method, --epsilon and --max-error \
              (use --epsilons and --max-errors)",
+        ));
+    }
+    if opts.overrides.jb_irradiance.is_some() {
+        return Err(Error::usage(
+            "bench runs both jensen-buhler irradiance variants itself: drop --jb-irradiance",
         ));
     }
     if !(opts.rep_budget.is_finite() && opts.rep_budget >= 0.0) {
@@ -463,6 +472,16 @@ fn reference(
     Ok((rgb, info))
 }
 
+/// The method's name in the rows: `jensen-buhler` is the light-cut variant (the default),
+/// `jensen-buhler-exact` the one whose E_i is the exact gather.
+#[must_use]
+pub fn method_name(world: &World) -> &'static str {
+    match (world.method.method, world.method.irradiance) {
+        (Method::JensenBuhler, JbIrradiance::Exact) => "jensen-buhler-exact",
+        (m, _) => m.name(),
+    }
+}
+
 /// Runs one method setting `reps` times and compares it with the reference.
 fn measure(
     world: &World,
@@ -486,7 +505,7 @@ fn measure(
             opts,
             format_args!(
                 "{label}: {} {}={} rep {}/{}: {dt:.3} s",
-                world.method.method.name(),
+                method_name(world),
                 knob.0,
                 knob.1,
                 rep + 1,
@@ -520,7 +539,7 @@ fn measure(
     let mut out = row(
         world,
         &m,
-        (world.method.method.name(), knob.0, Some(knob.1)),
+        (method_name(world), knob.0, Some(knob.1)),
         times.len() as u32,
         (time_median, time_min, time_max),
         stats.counts.shadow_rays,
@@ -641,11 +660,15 @@ pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
             w.method.epsilon = eps;
             rows.push(measure(&w, &reference, opts, ("epsilon", eps), &label)?);
         }
-        for &me in &opts.max_errors {
-            let mut w = world.clone();
-            w.method.method = Method::JensenBuhler;
-            w.method.max_error = me;
-            rows.push(measure(&w, &reference, opts, ("max_error", me), &label)?);
+        // Both irradiance variants of jensen-buhler, each its own method row set.
+        for irradiance in [JbIrradiance::Lightcut, JbIrradiance::Exact] {
+            for &me in &opts.max_errors {
+                let mut w = world.clone();
+                w.method.method = Method::JensenBuhler;
+                w.method.irradiance = irradiance;
+                w.method.max_error = me;
+                rows.push(measure(&w, &reference, opts, ("max_error", me), &label)?);
+            }
         }
         results.scenes.push(SceneResult {
             scene: name.clone(),
