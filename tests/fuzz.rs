@@ -657,6 +657,9 @@ fn fuzz_command_line_settings_never_panic_or_hang() {
             max_cut: Some(max_cut),
             // Jensen–Buhler's knob from the same hostile reals (an index drawn from the cut size).
             max_error: Some(reals.get(max_cut as usize % (2 * reals.len())).copied().unwrap_or(0.05)),
+            // Both irradiance variants of jensen-buhler, and light-cut errors from the same reals.
+            jb_irradiance: Some(["lightcut", "exact"][(seed % 2) as usize].to_string()),
+            lightcut_error: Some(reals.get(vpls as usize % (2 * reals.len())).copied().unwrap_or(0.02)),
         };
         let opts = FrameOptions {
             crop: cropped.then_some(Window { x0, y0, x1, y1 }),

@@ -650,7 +650,7 @@ mod tests {
     }
 
     #[test]
-    fn point_bound_never_below_sample_and_equals_leaf_receiver_bound_at_root() {
+    fn point_bound_never_below_sample() {
         let mut r = Rng::new(11, 0, 0);
         for kind in VplKind::ALL {
             let mut zeros = 0;
@@ -660,7 +660,8 @@ mod tests {
                 } else {
                     0.0
                 };
-                let lt = lights(&mut r, kind, 1 + r.below(60) as usize, offset);
+                let nl = 1 + r.below(60) as usize;
+                let lt = lights(&mut r, kind, nl, offset);
                 let pts = cloud(&mut r, 20, if scene % 4 == 3 { 1000.0 } else { 0.0 });
                 let c2 = [1e-4f32, 0.01, 1.0][r.below(3) as usize];
                 for (x, n) in pts.pos.iter().zip(&pts.nrm) {

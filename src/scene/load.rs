@@ -1513,8 +1513,14 @@ mod tests {
             vpls: Some(10),
             irradiance_points: Some(20),
             max_cut: Some(30),
+            jb_irradiance: Some("exact".into()),
+            lightcut_error: Some(0.1),
         };
         let w = load_scene_str(CAMERA, Path::new("t.toml"), &ov).unwrap();
+        assert_eq!(
+            (w.method.irradiance, w.method.lightcut_error),
+            (JbIrradiance::Exact, 0.1)
+        );
         assert_eq!(
             (w.render.width, w.render.height, w.render.spp, w.render.seed),
             (8, 6, 2, 9)
