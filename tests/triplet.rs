@@ -72,6 +72,8 @@ fn overrides(size: Size, epsilon: f64, seed: u64) -> Overrides {
         vpls: Some(size.vpls),
         irradiance_points: Some(size.irradiance),
         max_cut: None,
+        jb_irradiance: None,
+        lightcut_error: None,
     }
 }
 
