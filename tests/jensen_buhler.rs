@@ -762,7 +762,9 @@ fn jensen_buhler_irradiance_key_and_flags_are_read_and_checked() {
         let arg = format!("{flag}={bad}");
         let o = run_tricut(["render", scene, "-q", "-o", out.to_str().unwrap(), &arg]);
         let err = stderr_of(&o);
-        assert!(!o.status.success() && err.contains(flag) && err.contains(bad), "{err}");
+        // Exit 2: a command line that cannot be done (docs/errors.md).
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(flag) && err.contains(bad), "{err}");
         assert!(!err.contains("panicked"), "{err}");
     }
     assert!(dir.entries().is_empty(), "no output file: {:?}", dir.entries());
