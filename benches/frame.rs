@@ -6,7 +6,7 @@
 //! `tricut render scenes/bunny.toml --width 32 --height 32 --spp 1 --vpls 256
 //! --irradiance-points 4096 --method M`), loaded once outside the timing; default frame
 //! options (no progress bar, no validation, default triplet settings). One iteration is one
-//! frame. Whole-scene figures at full size are the CLI's job (STYLE.md item 7); this group
+//! frame. Whole-scene figures at full size are the CLI's job (docs/design.md §9 item 7); this group
 //! tracks the fixed cost of a frame and of the triplet method's bookkeeping.
 
 mod common;

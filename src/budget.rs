@@ -1,5 +1,5 @@
 //! Memory limits: what a render's tables will need, estimated before anything is allocated,
-//! and the limit it must stay under (DESIGN.md §7: bad input is a message, not a crash).
+//! and the limit it must stay under (docs/design.md §7: bad input is a message, not a crash).
 //!
 //! The scene loader already caps every count (`scene::load::MAX_*`), but counts that are each
 //! within their cap can still multiply into more memory than the machine has: 4096 × 4096

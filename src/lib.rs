@@ -1,6 +1,6 @@
 //! tricut: many-light rendering of translucent materials with a per-pixel error bound, after
 //! Nabata and Iwasaki, "Adaptive Irradiance Sampling for Many-Light Rendering of Subsurface
-//! Scattering", IEEE TVCG 2022. See DESIGN.md for the physics, the algorithm and the stages.
+//! Scattering", IEEE TVCG 2022. See docs/design.md for the physics, the algorithm and the stages.
 //!
 //! Layers import only downward: `physics`, `rng`, `error` → `tables`, `kernels` → `scene`
 //! → `stages` → `frame` → `eval` → the CLI in `main.rs`.

@@ -29,7 +29,7 @@ enum Command {
     Render(RenderArgs),
     /// Print what a scene holds and what rendering it will cost.
     Info(InfoArgs),
-    /// Compare an image against a reference (DESIGN.md §6): relMSE, RMSE, fraction of lit
+    /// Compare an image against a reference (docs/design.md §6): relMSE, RMSE, fraction of lit
     /// pixels within ε, largest relative error, bias; optionally a false-colour heat map.
     Compare(CompareArgs),
     /// Run time against error for every method against a cached exact reference, the

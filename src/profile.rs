@@ -1,4 +1,4 @@
-//! Stage profiling (STYLE.md item 5): every stage runs through [`Profiler::stage`], which
+//! Stage profiling (docs/design.md §9 item 5): every stage runs through [`Profiler::stage`], which
 //! records calls, wall time and rows in/out under the stage's name.
 
 use std::collections::BTreeMap;

@@ -1,6 +1,6 @@
 //! Counter-based random streams. Every random decision of a frame is drawn from a stream
 //! keyed by the scene seed and what it is for (a pixel, a light path, an (L, I) pair), never
-//! by a thread or a schedule, so images do not depend on the thread count (DESIGN.md §4).
+//! by a thread or a schedule, so images do not depend on the thread count (docs/design.md §4).
 
 /// SplitMix64 finaliser (Steele, Lea and Flood 2014): a bijective 64-bit mixer.
 #[inline]

@@ -1,4 +1,4 @@
-//! The bounds of DESIGN.md §2.2 hold on the trees the renderer really builds: random
+//! The bounds of docs/design.md §2.2 hold on the trees the renderer really builds: random
 //! (light node, irradiance node, shading node) triples drawn from the trees of the shipped
 //! scenes, checked against every point combination (or 10³ random ones) inside them.
 //!
@@ -10,12 +10,12 @@
 //! Per triple j = (L, I, S) and point combination (k, i, s) the sample is evaluated the way the
 //! `visibility` and `estimate` stages evaluate it (`H = Φ_k/lum Φ_k · F_t · G` in f32, then
 //! `f = R_d(|x_i − x_s|) · H`), and checked against the bounds with no tolerance at all: the
-//! bounds are padded outward by a relative 1e-5 (DESIGN.md §2.2) precisely so that f32 rounding
+//! bounds are padded outward by a relative 1e-5 (docs/design.md §2.2) precisely so that f32 rounding
 //! never puts a sample above them, so any sample above is a bug.
 //!
 //! On triples small enough to enumerate (≤ 10⁴ combinations) the exact standard deviation of
 //! `lum f` (visibility included, as the renderer sees it) under the sampling distribution of
-//! DESIGN.md §2.3 (k ∝ lum Φ_k, i ∝ A_i, s ∝ w_s F_t,s) is also checked against Popoviciu's
+//! docs/design.md §2.3 (k ∝ lum Φ_k, i ∝ A_i, s ∝ w_s F_t,s) is also checked against Popoviciu's
 //! `U_j / 2`, the bound `e_j` is built on.
 
 // `!(v <= bound)` is how this file (like the crate) says "above the bound, NaN included": a

@@ -1,4 +1,4 @@
-//! Bad input through the `tricut` binary (SCENES.md, DESIGN.md §7): every case exits with the
+//! Bad input through the `tricut` binary (docs/scenes.md, docs/design.md §7): every case exits with the
 //! documented code (1 bad input, 2 usage), prints one line `tricut: error: FILE: ITEM: DETAIL`
 //! naming the file and the offending key, material or value, does not panic, and leaves no
 //! output behind — neither the `-o`/`--png`/`--stats` targets nor a temporary file beside them.

@@ -1,4 +1,4 @@
-//! The DESIGN.md §6 metrics on small hand-made images with known answers, and `tricut compare`.
+//! The docs/design.md §6 metrics on small hand-made images with known answers, and `tricut compare`.
 
 mod common;
 

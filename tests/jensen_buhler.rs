@@ -1,4 +1,4 @@
-//! The `jensen-buhler` baseline (DESIGN.md §3) against the exact reference of the same scene,
+//! The `jensen-buhler` baseline (docs/design.md §3) against the exact reference of the same scene,
 //! seed and point counts (§1, §6): its exact limit, its error falling with `max_error`, its
 //! accuracy at the default `max_error` on the slab and the Cornell box's sphere, thread-count
 //! determinism and crop windows (§7, §8), and the `--max-error` flag.
@@ -323,7 +323,7 @@ fn max_error_flag_with_bad_value_is_rejected_naming_flag_and_value() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The time-against-error sweep of DESIGN.md §3 (a measurement, not run by default).
+// The time-against-error sweep of docs/design.md §3 (a measurement, not run by default).
 
 /// The shipped scene at its own size: the common stages once (the gather of E_i is shared by
 /// both methods), then the reference's per-pixel sum and, for each `max_error`, the

@@ -1,4 +1,4 @@
-//! The files `tricut render` writes (DESIGN.md §5) and the `info` and `--help` commands.
+//! The files `tricut render` writes (docs/design.md §5) and the `info` and `--help` commands.
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Property tests (proptest) of the physics kernels, the bounds of DESIGN.md §2.2 and the
+//! Property tests (proptest) of the physics kernels, the bounds of docs/design.md §2.2 and the
 //! cluster trees of §2.1, over inputs far wider than the shipped scenes use.
 //!
 //! - R_d is finite, ≥ 0 and non-increasing in r for any valid material (σ_a ≥ 0, σ_s' > 0 over
@@ -124,7 +124,7 @@ fn cluster() -> impl Strategy<Value = ClusterSpec> {
 }
 
 /// A scene scale `10^[−3, 3]` and an offset of the whole configuration (0 or 10³ scene units:
-/// the re-centred coordinates of DESIGN.md §7 are never farther out than the scene's size).
+/// the re-centred coordinates of docs/design.md §7 are never farther out than the scene's size).
 fn placement() -> impl Strategy<Value = (f64, DVec3)> {
     (
         decades(-3.0, 3.0),
@@ -184,7 +184,7 @@ fn make_cluster(r: &mut Rng, spec: &ClusterSpec, scale: f64, offset: DVec3, m: u
 }
 
 /// A directional light cluster: travel directions inside the cone; its "box" is the box of
-/// those directions (DESIGN.md §2.1: the directional tree is bounded in direction space).
+/// those directions (docs/design.md §2.1: the directional tree is bounded in direction space).
 fn make_directional(r: &mut Rng, axis: DVec3, half: f64, m: usize) -> Cluster {
     let dirs: Vec<Vec3> = (0..m).map(|_| in_cone(r, axis, half).as_vec3()).collect();
     let lo = dirs.iter().fold(Vec3::INFINITY, |a, d| a.min(*d));
@@ -248,11 +248,11 @@ fn rd_r2s(d: &Dipole) -> Vec<f32> {
 proptest! {
     #![proptest_config(config())]
 
-    /// The f64 profile is finite, ≥ 0 and non-increasing in r, exactly (DESIGN.md §1: "R_d
+    /// The f64 profile is finite, ≥ 0 and non-increasing in r, exactly (docs/design.md §1: "R_d
     /// decreases monotonically in r"). The f32 kernel is finite and ≥ 0 everywhere (NaN and
     /// negative r² included), and non-increasing up to the relative `PAD` = 1e-5 of the bounds:
     /// it is a product of the rounded `(1 + x)` and a polynomial `e^{−x}`, which need not be
-    /// monotone to the last ulp, and R_d^u is padded by exactly that much (DESIGN.md §2.2).
+    /// monotone to the last ulp, and R_d^u is padded by exactly that much (docs/design.md §2.2).
     #[test]
     fn rd_any_valid_material_is_finite_nonnegative_and_nonincreasing(d in material()) {
         let r2s = rd_r2s(&d);
@@ -381,7 +381,7 @@ proptest! {
     /// G^u and the receiver cosine bound of all three VPL kinds (`pair_bound`), F_t^u, R_d^u and
     /// the triplet bound `U_j = R_d^u G^u F_t^u` against every sampled combination of a VPL in
     /// L, an irradiance point in I and a shading point in S, with no tolerance (the bounds are
-    /// padded for f32 rounding, DESIGN.md §2.2). f is formed as the visibility and estimate
+    /// padded for f32 rounding, docs/design.md §2.2). f is formed as the visibility and estimate
     /// stages form it: `H = (Φ_k/lum Φ_k) · (F_t G)`, then `R_d(|x_i − x_s|) · H` in f64.
     #[test]
     fn pair_rd_and_triplet_bounds_at_or_above_every_sample(
@@ -457,7 +457,7 @@ proptest! {
     /// Clusters behind a cone: the receiver box lies beyond 90° + θ_c (plus the boxes' own
     /// angular size and the 1e-3 angle pad) from the light cone's axis, so no direction from L
     /// to R is within 90° of any normal in the cone. The cosine bound must be exactly 0 (so the
-    /// renderer drops the triplet, DESIGN.md §2.2), and so must G^u of a surface light and of a
+    /// renderer drops the triplet, docs/design.md §2.2), and so must G^u of a surface light and of a
     /// point light seen by a receiver cone facing away; every sample is 0 too.
     #[test]
     fn cone_bound_of_box_behind_cone_is_zero(

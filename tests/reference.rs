@@ -1,4 +1,4 @@
-//! The exact reference (DESIGN.md §1) against closed forms, and the invariances DESIGN.md §4,
+//! The exact reference (docs/design.md §1) against closed forms, and the invariances docs/design.md §4,
 //! §7 and §8 promise: thread-count and translation invariance, crop windows, no NaN/Inf.
 
 mod common;
@@ -54,7 +54,7 @@ fn shifted(v: &Value, by: f64) -> Value {
 // ---------------------------------------------------------------------------------------------
 // Slab: the dipole's closed form at the centre of a wide slab.
 
-/// `R_d_total` of DESIGN.md §1, computed here from the coefficients (not by the crate), so the
+/// `R_d_total` of docs/design.md §1, computed here from the coefficients (not by the crate), so the
 /// test also checks `Dipole::total_reflectance`.
 fn rd_total_closed_form(sigma_s_prime: [f64; 3], sigma_a: [f64; 3], eta: f64) -> [f64; 3] {
     let f_dr = -1.440 / (eta * eta) + 0.710 / eta + 0.668 + 0.0636 * eta;
@@ -103,7 +103,7 @@ fn slab_pixel(text: &str, seed: u64) -> ([f64; 3], [f64; 3]) {
     (frame.film.rgb[0], tail)
 }
 
-/// The check of DESIGN.md §1 and scenes/slab.toml for one material.
+/// The check of docs/design.md §1 and scenes/slab.toml for one material.
 fn check_slab(preset_name: &str) {
     let preset = find_preset(preset_name).expect("preset");
     let eta = preset.eta;
@@ -216,7 +216,7 @@ fn bunny_reference_one_and_two_threads_are_bit_identical() {
 
 #[test]
 fn bunny_own_method_one_and_two_threads_are_bit_identical() {
-    // DESIGN.md §4 and §7 hold for every method, not only the reference: the scene's own method
+    // docs/design.md §4 and §7 hold for every method, not only the reference: the scene's own method
     // (triplet) with the small overrides, through the binary with RAYON_NUM_THREADS, comparing
     // the EXR bytes (beauty and the relerr / cut / converged layers).
     let dir = TempDir::new("threads-own");
@@ -279,7 +279,7 @@ fn scene_without_translucent_material_creates_no_irradiance_points() {
 
 #[test]
 fn translucent_object_out_of_view_generates_no_irradiance_points() {
-    // DESIGN.md §2.6: points are generated only on translucent objects the camera sees. A marble
+    // docs/design.md §2.6: points are generated only on translucent objects the camera sees. A marble
     // sphere behind the camera, a diffuse floor in view.
     let text = r#"[render]
 width = 8
@@ -412,7 +412,7 @@ fn bunny_translated_far_from_origin_renders_like_untranslated() {
         edge.len()
     );
 
-    // 10⁴ as asked; 10⁶ is DESIGN.md §7's example, where plain f32 would be off by 0.06 units.
+    // 10⁴ as asked; 10⁶ is docs/design.md §7's example, where plain f32 would be off by 0.06 units.
     for offset in [10_000.0, 1e6] {
         let far = load_text_as(&translate_scene(&text, offset), "bunny", &ov);
         assert!((far.origin - near.origin - glam::DVec3::splat(offset)).length() < 1e-6);
@@ -432,7 +432,7 @@ fn check_translated(
     let mut worst = (0.0f64, 0usize);
     for p in (0..a.rgb.len()).filter(|&p| !edge[p]) {
         for c in 0..3 {
-            // 1e-3 relative (DESIGN.md §7). Re-centring in f64 leaves the f32 scene equal to a
+            // 1e-3 relative (docs/design.md §7). Re-centring in f64 leaves the f32 scene equal to a
             // few ulps (~1e-7 relative); a flipped shadow ray would change a pixel by ~1/64.
             let d = rel_diff(a.rgb[p][c], b.rgb[p][c]);
             if d > worst.0 {
@@ -461,7 +461,7 @@ fn check_translated(
 
 #[test]
 fn bunny_crop_windows_merged_match_full_render_bit_for_bit() {
-    // DESIGN.md §8: windows rendered separately merge into the one render, for the reference
+    // docs/design.md §8: windows rendered separately merge into the one render, for the reference
     // and for the scene's own method (triplet).
     for method in [Some("reference".to_string()), None] {
         let ov = Overrides {
@@ -550,7 +550,7 @@ fn diffuse_floor_under_point_light_matches_inverse_square_law() {
     const INTENSITY: [f64; 3] = [2.0, 1.0, 4.0];
     // (light height, floor point under the camera, clamp): cos θ = 1, 0.89, 0.71, 0.45 at
     // d ≫ c, and one case where the light is closer than the clamping distance c, so that
-    // G = cos θ / c² (DESIGN.md §1).
+    // G = cos θ / c² (docs/design.md §1).
     let cases = [
         (1.0, 0.0, 0.01),
         (1.0, 0.5, 0.01),
@@ -659,7 +659,7 @@ fn cornell_light_seen_directly_shows_its_radiance() {
     let pixels = emitter_pixels(&world);
     assert!(!pixels.is_empty(), "the camera should see the ceiling light");
     let film = render_world(&world).film;
-    // Emitter: L_s = L_e exactly (DESIGN.md §1), nothing added, in every pixel that sees only it.
+    // Emitter: L_s = L_e exactly (docs/design.md §1), nothing added, in every pixel that sees only it.
     for p in pixels {
         assert_eq!(film.rgb[p], [17.0, 12.0, 4.0], "pixel {p}");
     }
@@ -695,7 +695,7 @@ fn emitter_quad_seen_from_front_shows_radiance_and_from_back_black() {
 
 #[test]
 fn environment_seen_directly_shows_its_radiance() {
-    // No geometry: every camera ray escapes and sees the constant environment (DESIGN.md §1,
+    // No geometry: every camera ray escapes and sees the constant environment (docs/design.md §1,
     // background radiance in the shading table's `direct`).
     let text = "[render]\nwidth = 4\nheight = 3\nspp = 4\n\
                 [camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 0.0]\n\

@@ -1,4 +1,4 @@
-//! Numerical stability under hostile input (DESIGN.md §7): scenes scaled by 10⁻³ and 10³
+//! Numerical stability under hostile input (docs/design.md §7): scenes scaled by 10⁻³ and 10³
 //! (and 10⁻¹² to 10¹²), moved 10⁴ and 10⁶ units from the origin, extreme materials, lights
 //! touching and grazing the translucent surface, one very bright VPL among 10⁵ dim ones, 10⁶
 //! tiny VPLs, VPLs of subnormal flux, degenerate triangles and inconsistent winding.
@@ -8,8 +8,8 @@
 //! Every case renders through `frame::render` with `validate: true`, which runs every table's
 //! `validate()` (finite values, tree invariants) after its stage, so no NaN or Inf reaches a
 //! table; the film is checked finite and ≥ 0 here. Then each case is checked against its exact
-//! reference (DESIGN.md §6: the fraction of lit pixels within ε) or an invariant, and its trees'
-//! bounds (DESIGN.md §2.2) are checked against point samples as tests/bounds_hold.rs does
+//! reference (docs/design.md §6: the fraction of lit pixels within ε) or an invariant, and its trees'
+//! bounds (docs/design.md §2.2) are checked against point samples as tests/bounds_hold.rs does
 //! (samples formed the way the stages form them, no tolerance: the bounds are padded for f32).
 //!
 //! Renders are small (at most 24×24 pixels, 1 spp) so the file runs in seconds in release.
@@ -147,7 +147,7 @@ impl Sphere {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Renders and metrics (DESIGN.md §6).
+// Renders and metrics (docs/design.md §6).
 
 fn render_with(world: &World, method: Method) -> Frame {
     let mut w = world.clone();
@@ -188,7 +188,7 @@ fn half_width(f: &Frame, p: usize) -> f64 {
     }
 }
 
-/// Fraction of lit pixels within ε required of every case. DESIGN.md §2.4 asks for α = 0.95
+/// Fraction of lit pixels within ε required of every case. docs/design.md §2.4 asks for α = 0.95
 /// measured; 0.85 per case because a case has 30–340 lit pixels (a binomial fraction at 0.95
 /// has σ = 0.012–0.04 there, and sharing correlates neighbours, so an honest 0.95 can read
 /// below 0.90) and these are single seeds; the pooled fraction over a test's cases must still
@@ -473,7 +473,7 @@ fn assert_same_triplet(what: &str, a: &Frame, b: &Frame, edge: &[bool], round: f
 // Scale and translation.
 
 /// Geometry × s, `mm_per_unit` ÷ s and point intensities × s² leave every dimensionless
-/// quantity of DESIGN.md §1 unchanged (σ·r, A_i R_d, I/d² · area): the clamp (1% of the
+/// quantity of docs/design.md §1 unchanged (σ·r, A_i R_d, I/d² · area): the clamp (1% of the
 /// scene diagonal by default) and the dark-pixel floor (a fraction of light power over the
 /// bounding sphere's area) scale with it. Checked at s = 10⁻³ and 10³ against s = 1.
 /// Tolerances: the reference 1e-3 relative per non-edge pixel (s is not a power of two, so
@@ -552,7 +552,7 @@ fn sphere_at_scales_1e_minus_12_to_1e12_renders_like_scale_1() {
     }
 }
 
-/// DESIGN.md §7: a scene far from the origin renders like the same scene near it (the loader
+/// docs/design.md §7: a scene far from the origin renders like the same scene near it (the loader
 /// re-centres in f64). The sphere and everything else moved by 10⁴ and 10⁶ (f32 spacing there
 /// is 0.001 and 0.0625 units, against a sphere of radius 1). Tolerances as for scaling, where
 /// the rounding is the same kind (the re-centred f32 coordinates differ by at most an ulp).
@@ -620,7 +620,7 @@ const EXTREMES: [(&str, &str, f64); 4] = [
     ),
 ];
 
-/// Each extreme material's dipole against its closed-form total diffuse reflectance (DESIGN.md
+/// Each extreme material's dipole against its closed-form total diffuse reflectance (docs/design.md
 /// §1), by quadrature of the f64 profile: 1e-4 relative (the trapezoid rule on the log grid
 /// converges as h² ≈ 2e-8; what is left is the 1e12 z_r cut-off, which drops
 /// ∫_{r>R} ≈ (α'/2)(z_r + z_v)/R ≈ 1e-11 for spectralon's 1/r³ tail). Spectralon's total is
@@ -802,7 +802,7 @@ fn light_on_surface_and_grazing_light_and_view_render_within_epsilon() {
 // Many VPLs.
 
 /// One point light 10⁵ times brighter than each of 10⁵ dim point lights (one VPL each, all in
-/// the point-light tree, DESIGN.md §2.1): half the power in one VPL. A diffuse wall hides the
+/// the point-light tree, docs/design.md §2.1): half the power in one VPL. A diffuse wall hides the
 /// bright light from the sphere's left half, which only the dim ones light. Direct light only,
 /// 12×12 pixels and 256 irradiance points before culling keep the reference at ~3·10⁷ rays.
 #[test]

@@ -1,4 +1,4 @@
-//! The triplet method (DESIGN.md §2) against the exact reference of the same scene, seed and
+//! The triplet method (docs/design.md §2) against the exact reference of the same scene, seed and
 //! point counts (§1, §6), and the promises of §2.5–2.6 and §7: convergence at small ε, the
 //! exact limit, calibration of the stopping test, thread-count determinism, work skipped where
 //! a scene does not need it, sharing that changes cost and not the answer, consistent stats,
@@ -6,7 +6,7 @@
 //!
 //! Every render is small (at most 32×32 pixels, 1–4 spp, 64–128 VPLs, 512–16,384 irradiance
 //! points) and runs through `frame::render` with `validate: true`, so every table's
-//! invariants are checked along the way. Metrics follow DESIGN.md §6 (see [`rel_mse`],
+//! invariants are checked along the way. Metrics follow docs/design.md §6 (see [`rel_mse`],
 //! [`lit_mask`], [`within_epsilon`]).
 
 mod common;
@@ -285,7 +285,7 @@ fn triplet_with_exact_budget_equals_reference_to_f32_rounding() {
 // Calibration of the stopping test.
 
 /// ε = 0.05, α = 0.95, seeds 1–3, bunny and Cornell box: the fraction of lit pixels whose
-/// measured error is within ε must be ≥ 0.90 (DESIGN.md §2.4: "at least α", measured). 0.90
+/// measured error is within ε must be ≥ 0.90 (docs/design.md §2.4: "at least α", measured). 0.90
 /// and not 0.95: with ~230 lit bunny pixels per seed a binomial fraction at p = 0.95 has a
 /// standard deviation of 0.014, and sharing correlates neighbouring pixels, so a per-seed
 /// fraction honestly at 0.95 can read 0.92; 0.90 is 3.5σ below α per seed. Measured: 0.94–0.97
@@ -366,7 +366,7 @@ fn triplet_on_slab_at_epsilon_0_05_has_90_percent_of_lit_pixels_within_epsilon()
     let (frac, bias) = (ok as f64 / lit as f64, signed / lit as f64);
     eprintln!("slab: {ok}/{lit} = {frac:.3} within ε = 0.05, mean signed relative error {bias:.2e}");
     assert!(frac >= 0.90, "slab pooled: {ok}/{lit} = {frac:.3} < 0.90 within ε");
-    // The optional-stopping bias of DESIGN.md §2.4: measured −5.05e-3 (−0.10 ε) with the
+    // The optional-stopping bias of docs/design.md §2.4: measured −5.05e-3 (−0.10 ε) with the
     // default σ floor 0.2 (−1.3e-2 with 0.1). 0.2 ε guards against it growing; removing it
     // (re-sampling the final cut) is the evaluation issue's work.
     assert!(
@@ -378,7 +378,7 @@ fn triplet_on_slab_at_epsilon_0_05_has_90_percent_of_lit_pixels_within_epsilon()
 // ---------------------------------------------------------------------------------------------
 // Determinism.
 
-/// DESIGN.md §4, §7: every pixel draws from its own streams and reductions run in a fixed
+/// docs/design.md §4, §7: every pixel draws from its own streams and reductions run in a fixed
 /// order, so an image does not depend on the thread count. Bit for bit, beauty and AOVs.
 #[test]
 fn triplet_image_is_bit_identical_on_one_and_two_threads() {
@@ -402,7 +402,7 @@ fn triplet_image_is_bit_identical_on_one_and_two_threads() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Work that a scene does not need is skipped (DESIGN.md §2.6).
+// Work that a scene does not need is skipped (docs/design.md §2.6).
 
 /// The Cornell box with its marble sphere made white: no irradiance points, and so no (L, I)
 /// cache lookups (only translucent triplets use the cache); the diffuse pairs still render
@@ -473,7 +473,7 @@ fn triplet_on_background_only_view_does_no_work() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Sharing (DESIGN.md §2.5).
+// Sharing (docs/design.md §2.5).
 
 /// Sharing on and off are the same estimator with different random numbers (and sharing on
 /// correlates pixels, not triplets of one pixel), so per pixel the two answers differ by a
@@ -532,7 +532,7 @@ fn triplet_with_and_without_sharing_agree_within_estimated_error() {
 }
 
 /// With sharing on, a pixel's cut depends only on its own state and its streams are keyed by
-/// what they sample, never by the tile (DESIGN.md §2.4–2.5): tiles of 64 pixels (4-row bands
+/// what they sample, never by the tile (docs/design.md §2.4–2.5): tiles of 64 pixels (4-row bands
 /// of a 16-pixel-wide image) and one 4096-pixel tile give the same bits. At 4 spp the shading
 /// node ids of a pixel differ between the two tilings (they are tile-local) while its stream
 /// numbers t must not. (Tiles are always processed top to bottom; there is no setting for
@@ -557,7 +557,7 @@ fn triplet_with_sharing_is_independent_of_tile_size() {
 }
 
 /// Every cache entry is a pure function of its key, so evicting it and recomputing it later
-/// gives the same bits (DESIGN.md §2.5: "results do not depend on eviction"): a 1000-entry
+/// gives the same bits (docs/design.md §2.5: "results do not depend on eviction"): a 1000-entry
 /// cache, which must evict, against the default 2²² entries, which need not.
 #[test]
 fn triplet_with_sharing_is_independent_of_cache_capacity() {
@@ -626,7 +626,7 @@ fn triplet_at_default_max_cut_has_no_pixel_at_limit() {
 }
 
 /// With max_cut = 8 most lit pixels cannot reach ε = 0.02 with 8 triplets: they stop at the
-/// limit, which is reported (DESIGN.md §2.4: "reported, never silent") in the stats and as
+/// limit, which is reported (docs/design.md §2.4: "reported, never silent") in the stats and as
 /// converged = 0 in the film — the same pixels — and no cut exceeds 8.
 #[test]
 fn triplet_with_max_cut_8_reports_pixels_at_limit() {
@@ -656,7 +656,7 @@ fn triplet_with_max_cut_8_reports_pixels_at_limit() {
     }
 }
 
-/// max_cut is a maximum (DESIGN.md §2.4: "a maximum cut size per pixel"): no pixel's cut may
+/// max_cut is a maximum (docs/design.md §2.4: "a maximum cut size per pixel"): no pixel's cut may
 /// exceed it, whatever the number of triplets a round pops. At ε = 0.001 the bunny's cuts grow
 /// past 100 in rounds that pop several triplets at once.
 #[test]
@@ -687,7 +687,7 @@ fn triplet_cut_never_exceeds_max_cut() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Split rules (DESIGN.md §2.4).
+// Split rules (docs/design.md §2.4).
 
 /// Both rules refine the same unbiased estimator; only the cuts differ. At ε = 0.02 each must
 /// converge (no pixel at the cut limit), have ≥ 90% of lit pixels within its own interval

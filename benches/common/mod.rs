@@ -1,4 +1,4 @@
-//! Seeded, fixed inputs shared by the benches (STYLE.md item 7): the shipped bunny scene and
+//! Seeded, fixed inputs shared by the benches (docs/design.md §9 item 7): the shipped bunny scene and
 //! random point clouds drawn from `tricut::rng::Rng` streams, so every run times the same data.
 
 // Each bench file compiles this module on its own and uses only some of it.

@@ -1,5 +1,5 @@
 //! `tricut bench`: run time against error for every method on the same points, against the
-//! same exact reference (DESIGN.md §3, §6), with the calibration of the triplet method.
+//! same exact reference (docs/design.md §3, §6), with the calibration of the triplet method.
 //!
 //! For each scene: load it, compute the exact reference (method `reference`) or reuse it from
 //! `OUT/cache/<key>.exr`, then sweep each method's knob — the triplet's ε, Jensen–Buhler's
@@ -19,7 +19,7 @@ use crate::frame::{self, FrameOptions};
 use crate::output::{self, Staged};
 use crate::scene::{self, Method, Overrides, World};
 
-/// The ε at which the report's calibration table is read (DESIGN.md §6's headline table).
+/// The ε at which the report's calibration table is read (docs/design.md §6's headline table).
 pub const CALIBRATION_EPSILONS: [f64; 3] = [0.01, 0.02, 0.05];
 /// Default sweep of the triplet's ε: the calibration's three and one coarser (0.005 cost
 /// ~2.5× the time of 0.01 on the bench scenes, 2026-12-14, and is left to `--epsilons`).

@@ -1,8 +1,8 @@
-//! The false-colour image of the relative luminance error (DESIGN.md §5), with a colour bar.
+//! The false-colour image of the relative luminance error (docs/design.md §5), with a colour bar.
 //!
 //! Scale: log10 of `|lum Î − lum I| / lum I` from 10⁻⁴ (bottom of the bar) to 1 (top); smaller
 //! errors, exact zeros included, take the bottom colour and larger ones the top. The range is
-//! fixed so that two heat maps can be compared by eye. Unlit pixels (DESIGN.md §6) are grey.
+//! fixed so that two heat maps can be compared by eye. Unlit pixels (docs/design.md §6) are grey.
 //!
 //! The colour map is this crate's own: five sRGB anchors from dark blue-violet through blue,
 //! teal and yellow-green to pale yellow, interpolated linearly in sRGB. Lightness rises

@@ -1,4 +1,4 @@
-//! Error of an image against a reference, exactly as DESIGN.md §6 defines it.
+//! Error of an image against a reference, exactly as docs/design.md §6 defines it.
 //!
 //! - `relMSE = mean over pixels and channels of (Î − I)² / (I² + δ_c²)`, `δ_c = 0.1 ×` the mean
 //!   of the reference's channel `c` (per channel, so a dim channel is not drowned by a bright
@@ -151,7 +151,7 @@ pub fn relative_luminance_errors(image: &ImageView, reference: &ImageView) -> Re
         .collect())
 }
 
-/// Compares `image` against `reference` (DESIGN.md §6), with the within-ε fraction for each of
+/// Compares `image` against `reference` (docs/design.md §6), with the within-ε fraction for each of
 /// `epsilons`.
 ///
 /// # Errors

@@ -1,5 +1,5 @@
 //! Evaluation, a layer above [`crate::frame`]: the error of an image against a reference
-//! (DESIGN.md §6), its false-colour heat map, and `tricut bench` — run time against error for
+//! (docs/design.md §6), its false-colour heat map, and `tricut bench` — run time against error for
 //! every method, the calibration of the triplet method, and their report.
 
 pub mod bench;

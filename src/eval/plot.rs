@@ -110,7 +110,7 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
             .configure_mesh()
             .x_labels(12)
             .y_labels(12)
-            .x_desc("relMSE (DESIGN.md §6)")
+            .x_desc("relMSE (docs/design.md §6)")
             .y_desc("median wall time (s)")
             .x_label_formatter(&|v| tick_label(*v))
             .y_label_formatter(&|v| tick_label(*v))

@@ -199,7 +199,7 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     let _ = writeln!(
         s,
         "Run time against error for every method on the same VPLs, irradiance points and shading \
-         points, against the same exact reference (DESIGN.md §3, §6). Error definitions: DESIGN.md §6 \
+         points, against the same exact reference (docs/design.md §3, §6). Error definitions: docs/design.md §6 \
          (relMSE with δ = 0.1 × channel mean; within ε over lit pixels).\n"
     );
     let _ = writeln!(s, "## How to reproduce\n\n```sh\n{}\n```\n", r.command);

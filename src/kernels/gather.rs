@@ -1,4 +1,4 @@
-//! Exact gathering of light at one point from every VPL, with visibility (DESIGN.md §1):
+//! Exact gathering of light at one point from every VPL, with visibility (docs/design.md §1):
 //! `Σ_k Φ_k F_t(η, cos θ_k) G(y_k, x) V(y_k, x)`, accumulated in f64 in VPL order.
 
 use glam::Vec3;

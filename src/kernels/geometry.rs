@@ -1,4 +1,4 @@
-//! The geometry term `G(y_k, x)` of DESIGN.md §1 for the three VPL kinds.
+//! The geometry term `G(y_k, x)` of docs/design.md §1 for the three VPL kinds.
 
 use glam::Vec3;
 

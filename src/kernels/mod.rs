@@ -1,5 +1,5 @@
 //! Kernels: small pure functions over points and clusters that several stages share — the
-//! geometry term of DESIGN.md §1 and the cluster bounds of §2.2.
+//! geometry term of docs/design.md §1 and the cluster bounds of §2.2.
 
 pub mod bounds;
 pub mod cut;

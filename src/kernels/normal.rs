@@ -1,5 +1,5 @@
 //! Quantiles of the standard normal distribution, for the confidence interval of the
-//! stopping test (DESIGN.md §2.4: `z_{(1+α)/2}`).
+//! stopping test (docs/design.md §2.4: `z_{(1+α)/2}`).
 
 /// The standard normal quantile `Φ⁻¹(p)` for `p` in (0, 1), by P. J. Acklam's rational
 /// approximation (relative error below 1.15e-9 over the whole range).

@@ -1,4 +1,4 @@
-//! The subsurface sum `Σ_i w_i R_d(|x_i − x_s|)` over a column of points (DESIGN.md §1), in
+//! The subsurface sum `Σ_i w_i R_d(|x_i − x_s|)` over a column of points (docs/design.md §1), in
 //! lanes: squared distances and R_d of a block of 16 points are computed as straight-line
 //! loops over the block, which rustc vectorises (packed `sqrtps`/`divps`/`mulps` in the R_d
 //! kernel), and each block's products are added to f64 accumulators.

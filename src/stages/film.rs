@@ -1,6 +1,6 @@
 //! Stage `film`: writes the frame's outputs — an EXR with the beauty and the AOV layers
 //! `relerr`, `cut` and `converged`, and on request a tone-mapped sRGB PNG preview
-//! (DESIGN.md §5). Every file is written to a temporary name and renamed, all together.
+//! (docs/design.md §5). Every file is written to a temporary name and renamed, all together.
 //!
 //! Reads: the film. Writes: files.
 

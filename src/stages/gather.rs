@@ -1,5 +1,5 @@
 //! Stage `gather`: the exact incident irradiance `E_i = Σ_k Φ_k F_t(η, cos θ_ik) G V` at every
-//! irradiance point (DESIGN.md §1, §3 "reference").
+//! irradiance point (docs/design.md §1, §3 "reference").
 //!
 //! Reads: VPLs, irradiance points, the BVH, the world (η per object, clamp). Writes: one RGB
 //! column of E_i (f64 sums, stored f64) and the shadow-ray count.

@@ -1,4 +1,4 @@
-//! Stage `jensen_buhler`: the hierarchical baseline of DESIGN.md §3 (Jensen & Buhler 2002,
+//! Stage `jensen_buhler`: the hierarchical baseline of docs/design.md §3 (Jensen & Buhler 2002,
 //! "A Rapid Hierarchical Rendering Technique for Translucent Materials", SIGGRAPH 2002, §4).
 //! Every translucent shading point `x_s` sums its object's irradiance tree top-down: a node
 //! whose box does not contain `x_s` and whose solid angle seen from `x_s` is small,

@@ -1,4 +1,4 @@
-//! Stage `reference`: the exact pixel sums of DESIGN.md §1 for a fixed scene, seed and point
+//! Stage `reference`: the exact pixel sums of docs/design.md §1 for a fixed scene, seed and point
 //! counts — every translucent shading point summed over every irradiance point of its object,
 //! every diffuse shading point over every VPL with visibility, emitters and background seen
 //! directly (the per-pixel sum shared with `jensen_buhler`, in `stages::shade`). f64

@@ -1,4 +1,4 @@
-//! The per-pixel sum of DESIGN.md §1 that the exact-sum stages `reference` and
+//! The per-pixel sum of docs/design.md §1 that the exact-sum stages `reference` and
 //! `jensen_buhler` share: `I_p = Σ_s w_s L_s` with the direct term, the diffuse gather over
 //! every VPL with visibility, and `F_t(η, cos θ_o)/π` times a translucent sum that each stage
 //! computes its own way (all irradiance points, or a hierarchy over them). f64 accumulation

@@ -1,5 +1,5 @@
 //! Stage `shading`: traces `spp` stratified jittered camera rays per pixel (box filter,
-//! weight 1/spp each) and classifies what they see (DESIGN.md §1).
+//! weight 1/spp each) and classifies what they see (docs/design.md §1).
 //!
 //! Reads: the world (camera, materials, environment), the BVH. Writes: a shading table for a
 //! range of pixels (a tile, or the whole frame).

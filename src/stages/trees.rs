@@ -1,6 +1,6 @@
 //! Stage `trees`: clusters the VPLs (one tree per kind) and the irradiance points (one tree
 //! per translucent object) for the whole frame, and each tile's shading points (per pixel,
-//! split first by object), DESIGN.md §2.1.
+//! split first by object), docs/design.md §2.1.
 //!
 //! Reads: the VPL, irradiance and shading tables. Writes: the light, irradiance and shading
 //! trees (the point tables permuted into tree order, with prefix sums of sampling weight).

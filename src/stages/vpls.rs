@@ -1,6 +1,6 @@
 //! Stage `vpls`: turns every light of the world into virtual point lights, and traces
 //! `vpls.bounces` bounces of light paths over the diffuse surfaces (instant radiosity,
-//! Keller 1997; DESIGN.md §1 "VPLs" and the appendix "VPLs by light tracing").
+//! Keller 1997; docs/design.md §1 "VPLs" and the appendix "VPLs by light tracing").
 //!
 //! Reads: the world (lights, emitter and diffuse triangles), the BVH. Writes: the VPL table.
 //!
@@ -32,7 +32,7 @@ pub struct VplReport {
     pub indirect: usize,
     pub paths: usize,
     /// Total power of the VPL set per kind (luminance, W): πΣΦ surface, 4πΣΦ point,
-    /// πR_s²ΣΦ directional — the energy check of DESIGN.md's appendix.
+    /// πR_s²ΣΦ directional — the energy check of docs/design.md's appendix.
     pub power_surface: f64,
     pub power_point: f64,
     pub power_directional: f64,

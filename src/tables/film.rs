@@ -1,6 +1,6 @@
-//! The film: per-pixel sums of a frame and their AOVs (DESIGN.md §5).
+//! The film: per-pixel sums of a frame and their AOVs (docs/design.md §5).
 
-/// A crop window of the image, `[x0, x1) × [y0, y1)` in pixels (DESIGN.md §8: windows
+/// A crop window of the image, `[x0, x1) × [y0, y1)` in pixels (docs/design.md §8: windows
 /// rendered separately merge into the same image as one render).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Window {
@@ -82,7 +82,7 @@ impl Film {
         self.rgb.iter().map(|p| p.map(|v| v as f32)).collect()
     }
 
-    /// Checks lengths and that no NaN or Inf reached the film (DESIGN.md §7).
+    /// Checks lengths and that no NaN or Inf reached the film (docs/design.md §7).
     pub fn validate(&self) -> Result<(), String> {
         let n = self.width * self.height;
         super::check_len("film", "rgb", self.rgb.len(), n)?;

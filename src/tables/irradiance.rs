@@ -1,5 +1,5 @@
 //! The irradiance table: points on the translucent surfaces at which incident irradiance is
-//! gathered (DESIGN.md §1), each standing for an area `A_i` of the surface.
+//! gathered (docs/design.md §1), each standing for an area `A_i` of the surface.
 
 use glam::Vec3;
 

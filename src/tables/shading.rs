@@ -1,4 +1,4 @@
-//! The shading table: the points the camera sees, `spp` per pixel (DESIGN.md §1).
+//! The shading table: the points the camera sees, `spp` per pixel (docs/design.md §1).
 
 use glam::Vec3;
 
@@ -16,7 +16,7 @@ pub enum ShadingKind {
 }
 
 /// Positions of the translucent shading points of a frame, per object: what irradiance
-/// culling needs (DESIGN.md §2.6), gathered tile by tile so the whole frame's shading table
+/// culling needs (docs/design.md §2.6), gathered tile by tile so the whole frame's shading table
 /// never has to be held at once.
 #[derive(Debug, Clone, Default)]
 pub struct VisiblePoints {

@@ -1,4 +1,4 @@
-//! The VPL table (DESIGN.md §1, "VPLs"): every virtual point light of the frame.
+//! The VPL table (docs/design.md §1, "VPLs"): every virtual point light of the frame.
 
 use glam::Vec3;
 

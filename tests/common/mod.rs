@@ -191,7 +191,7 @@ pub fn film_bits(rgb: &[[f64; 3]]) -> Vec<[u64; 3]> {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Metrics of DESIGN.md §6, written apart from `tricut::eval::metrics` so that the tests of
+// Metrics of docs/design.md §6, written apart from `tricut::eval::metrics` so that the tests of
 // the methods do not lean on the code they would also have to catch.
 
 /// Rec. 709 luminance.
@@ -242,7 +242,7 @@ pub fn within_epsilon(img: &[[f64; 3]], reference: &[[f64; 3]], epsilon: f64) ->
     (ok, lit.iter().filter(|l| **l).count())
 }
 
-/// Renders `world` once per window (DESIGN.md §8) and merges the windows' pixels into one
+/// Renders `world` once per window (docs/design.md §8) and merges the windows' pixels into one
 /// image. Asserts that every pixel outside a window stays 0 and is marked not converged.
 ///
 /// # Panics
