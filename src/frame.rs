@@ -1,4 +1,4 @@
-//! The schedule: the stages of a frame in order, each through the profiler (DESIGN.md §4).
+//! The schedule: the stages of a frame in order, each through the profiler (docs/design.md §4).
 //!
 //! ```text
 //! load ─► bvh ─► vpls ─► shading (culling pass) ─► irradiance ─┬─► gather ─► reference (or trees ─► jensen_buhler) ─► film
@@ -341,7 +341,7 @@ fn count_shading(t: &ShadingTable, c: &mut Counts) {
     c.shading_points += t.len();
 }
 
-/// The triplet method (DESIGN.md §2, §4): trees for the frame, then per tile, rounds of
+/// The triplet method (docs/design.md §2, §4): trees for the frame, then per tile, rounds of
 /// heap → bounds → samples → visibility → estimate until every pixel is done.
 #[allow(clippy::too_many_arguments)]
 fn render_triplet(
@@ -544,7 +544,7 @@ fn render_triplet(
 
 /// The largest fraction of incident light any object of the scene sends back: the largest
 /// albedo channel of a diffuse material, the largest total diffuse reflectance `R_d,total`
-/// of a translucent one (DESIGN.md §1). The dark-pixel floor is relative to a surface this
+/// of a translucent one (docs/design.md §1). The dark-pixel floor is relative to a surface this
 /// bright, not to a white one: a scene made only of a material of albedo 10⁻⁴ has every
 /// pixel below a white surface's floor and would stop at its first triplets (found by
 /// `tests/stress.rs`, `dark_material_alone_converges_within_epsilon`).

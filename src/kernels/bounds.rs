@@ -1,4 +1,4 @@
-//! Upper bounds of the triplet method over cluster-tree nodes (DESIGN.md §2.2 and its
+//! Upper bounds of the triplet method over cluster-tree nodes (docs/design.md §2.2 and its
 //! Appendix): the geometry bound `G^u(L, I)` of Walter et al., "Multidimensional Lightcuts",
 //! SIGGRAPH 2006 (the cosine bound of a normal cone against a box of directions from
 //! Walter et al., "Lightcuts", SIGGRAPH 2005), the receiver-side cosine bound that gives
@@ -9,7 +9,7 @@
 //! lanes of [`LANES`] and run the same `#[inline(always)]` cores over them, auto-vectorise and
 //! equal the scalar forms bit for bit.
 //!
-//! **Conservative rounding** (DESIGN.md §2.2: "f32 rounding never puts a sample above the
+//! **Conservative rounding** (docs/design.md §2.2: "f32 rounding never puts a sample above the
 //! bound"). Beyond the final relative pad of [`PAD`] = 1e-5:
 //! - the rotated box of difference vectors is widened by [`ROT_EPS`] times the L1 size of the
 //!   box corners, covering the rounding of `R − L`, of the rotation and of a basis that is
@@ -28,14 +28,14 @@
 //!   `R_d`, covering the ~5e-7 relative rounding of `|x − y|²` (R_d's relative slope in r² is
 //!   up to ~45 at the e^{−87} cutoff, so this matters for R_d more than for G).
 //!
-//! Squared distances are clamped below by `c²` (DESIGN.md §1), which must be `> 0` for the
+//! Squared distances are clamped below by `c²` (docs/design.md §1), which must be `> 0` for the
 //! geometry bounds to be finite.
 
 use crate::physics::{Dipole, fresnel_transmittance};
 use crate::tables::tree::NodeTable;
 use crate::tables::vpl::VplKind;
 
-/// Relative outward pad on every bound (DESIGN.md §2.2).
+/// Relative outward pad on every bound (docs/design.md §2.2).
 pub const PAD: f32 = 1e-5;
 /// Widening of every cone half-angle, radians (module docs).
 pub const ANGLE_PAD: f32 = 1e-3;
@@ -50,7 +50,7 @@ pub const D2_SHRINK: f32 = 1e-6;
 pub const LANES: usize = 8;
 
 /// `d² = Σ_axis max(0, a_min − b_max, b_min − a_max)²`, the squared minimum distance
-/// between two boxes (DESIGN.md Appendix); 0 when they touch or overlap.
+/// between two boxes (docs/design.md Appendix); 0 when they touch or overlap.
 #[inline]
 #[must_use]
 pub fn box_distance2(a_min: [f32; 3], a_max: [f32; 3], b_min: [f32; 3], b_max: [f32; 3]) -> f32 {
@@ -60,7 +60,7 @@ pub fn box_distance2(a_min: [f32; 3], a_max: [f32; 3], b_min: [f32; 3], b_max: [
 }
 
 /// Upper bound on `cos θ` between any unit vector within the cone `(axis, cos_half)` and any
-/// direction in the box `[d_min, d_max]` (DESIGN.md Appendix, "Cosine bound of a normal cone
+/// direction in the box `[d_min, d_max]` (docs/design.md Appendix, "Cosine bound of a normal cone
 /// against a box", Walter et al. 2005/2006): the box's corners are rotated into a frame with
 /// z = `axis` (per output axis the min/max over the 8 corners is the sum of per-component
 /// min/max products, the same float values), `θ_min` is bounded from the `z1 > 0` or `z1 ≤ 0`
@@ -95,7 +95,7 @@ pub struct PairBound {
 }
 
 /// `F_t^u = F_t(η, cos_recv)` padded by a relative [`PAD`]. F_t rises with the cosine for
-/// 1 ≤ η ≤ 3 (DESIGN.md Appendix), but the f32 kernel's rounding is not monotone where F_t
+/// 1 ≤ η ≤ 3 (docs/design.md Appendix), but the f32 kernel's rounding is not monotone where F_t
 /// is flat (near cos = 1 at η = 3 a sample's F_t was seen 1 ulp above the unpadded value), so
 /// a bound that must hold on its own uses this. May exceed 1 by [`PAD`].
 #[inline]
@@ -105,7 +105,7 @@ pub fn ft_bound(eta: f32, cos_recv: f32) -> f32 {
 }
 
 /// `G^u` and the receiver cosine bound of light node `l` (a tree of `kind`) against receiver
-/// node `r` (irradiance or shading tree), DESIGN.md §2.2, as in Multidimensional Lightcuts:
+/// node `r` (irradiance or shading tree), docs/design.md §2.2, as in Multidimensional Lightcuts:
 /// - surface: `cosL^u · cosR^u / max(d²_min, c²)`, `cosL^u` from the light cone against
 ///   `D = [R_min − L_max, R_max − L_min]`, `cosR^u` from the receiver cone against `−D`;
 /// - point/spot: `cosR^u / max(d²_min, c²)` (no emitter cosine; the spot profile is ≤ 1);
@@ -129,7 +129,7 @@ pub fn pair_bound(kind: VplKind, light: &NodeTable, l: u32, recv: &NodeTable, r:
 
 /// `R_d^u(I, S)`: the largest channel of `R_d` at the (shrunk) squared minimum distance of
 /// the two boxes, padded by [`PAD`]. Every channel of `R_d(|x_i − x_s|)` for points in the
-/// nodes is at most this (R_d decreases in r, DESIGN.md §1).
+/// nodes is at most this (R_d decreases in r, docs/design.md §1).
 #[inline]
 #[must_use]
 pub fn rd_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: u32) -> f32 {

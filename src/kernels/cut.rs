@@ -1,4 +1,4 @@
-//! The bound of one triplet or pair (DESIGN.md §2.2) from its clusters: `A_j W_j I_j`,
+//! The bound of one triplet or pair (docs/design.md §2.2) from its clusters: `A_j W_j I_j`,
 //! `U_j = R_d^u G^u F_t^u` (or `max ρ/π · G^u` for a diffuse pair) and
 //! `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`. The scalar form, used where a single triplet is
 //! bounded (the summed-child-bound split rule, tests); the bounds stage runs the batched

@@ -1,7 +1,7 @@
 //! The dipole diffusion profile R_d(r) of Jensen, Marschner, Levoy and Hanrahan, "A Practical
 //! Model for Subsurface Light Transport", SIGGRAPH 2001 (the multiple-scattering term; the
 //! single-scattering term is not used by tricut), with the closed-form integrals the renderer
-//! needs for checks and for error bounds. Formulas as in DESIGN.md §1:
+//! needs for checks and for error bounds. Formulas as in docs/design.md §1:
 //!
 //! ```text
 //! σ_t' = σ_s' + σ_a    α' = σ_s'/σ_t'    σ_tr = sqrt(3 σ_a σ_t')
@@ -86,7 +86,7 @@ impl Dipole {
     /// # Errors
     /// A message naming the channel and value if any channel has a non-finite value,
     /// σ_a < 0, σ_s' < 0, σ_t' = σ_s' + σ_a ≤ 0 or outside [1e-15, 1e15] (f32 range of R_d),
-    /// or if η is not in [1, 3] (DESIGN.md §1: F_t is monotone there).
+    /// or if η is not in [1, 3] (docs/design.md §1: F_t is monotone there).
     pub fn new(sigma_s_prime: [f64; 3], sigma_a: [f64; 3], eta: f64) -> Result<Self, String> {
         for c in 0..3 {
             let (s, a) = (sigma_s_prime[c], sigma_a[c]);
@@ -210,7 +210,7 @@ impl Dipole {
     }
 
     /// Closed-form total diffuse reflectance ∫ R_d dA per channel:
-    /// `(α'/2)(1 + e^{−(4/3) A sqrt(3(1−α'))}) e^{−sqrt(3(1−α'))}` (DESIGN.md §1).
+    /// `(α'/2)(1 + e^{−(4/3) A sqrt(3(1−α'))}) e^{−sqrt(3(1−α'))}` (docs/design.md §1).
     #[must_use]
     pub fn total_reflectance(&self) -> [f64; 3] {
         let a = self.boundary_a;

@@ -1,14 +1,14 @@
 //! Dielectric Fresnel terms for light crossing a smooth boundary from air (index 1) into a
 //! material of relative index η, and the diffuse Fresnel reflectance F_dr of the dipole.
 //!
-//! The exact unpolarised reflectance follows DESIGN.md, Appendix "Fresnel" (the usual
+//! The exact unpolarised reflectance follows docs/design.md, Appendix "Fresnel" (the usual
 //! s/p decomposition written with `s = sqrt(η² − 1 + c²)`, which is `η cos θ_t` by Snell's law):
 //!
 //! ```text
 //! r_s = ((c − s)/(c + s))²     r_p = ((η² c − s)/(η² c + s))²     F_r = (r_s + r_p)/2
 //! ```
 //!
-//! Domain and guards (DESIGN.md §1 accepts 1 ≤ η ≤ 3):
+//! Domain and guards (docs/design.md §1 accepts 1 ≤ η ≤ 3):
 //! * the cosine is clamped to [0, 1] first; a NaN cosine is treated as 0 (grazing, so
 //!   F_t = 0 and a broken sample contributes nothing instead of a NaN);
 //! * η ≤ 1 (and a NaN η) is treated as an index-matched boundary: F_r = 0, F_t = 1 exactly.
@@ -67,7 +67,7 @@ pub fn fresnel_transmittance_f64(eta: f64, cos_i: f64) -> f64 {
 }
 
 /// Diffuse Fresnel reflectance F_dr: the hemispherically averaged internal reflectance, as the
-/// polynomial fit of Egan & Hilgeman (1979) quoted by Jensen et al. 2001 (DESIGN.md §1):
+/// polynomial fit of Egan & Hilgeman (1979) quoted by Jensen et al. 2001 (docs/design.md §1):
 /// `F_dr = −1.440/η² + 0.710/η + 0.668 + 0.0636 η`. Meant for 1 ≤ η ≤ 3; note the fit is not 0
 /// at η = 1 (it gives 0.0016), which is the fit's error, kept for agreement with the literature.
 #[inline]

@@ -1,11 +1,11 @@
-//! Physics of tricut (DESIGN.md §1): the dipole diffusion BSSRDF of Jensen, Marschner, Levoy
+//! Physics of tricut (docs/design.md §1): the dipole diffusion BSSRDF of Jensen, Marschner, Levoy
 //! and Hanrahan, "A Practical Model for Subsurface Light Transport", SIGGRAPH 2001
 //! ([`dipole`]), the dielectric Fresnel terms it is wrapped in ([`fresnel`]), and the measured
 //! materials of that paper ([`presets`]).
 //!
 //! Units: every coefficient handed to [`Dipole::new`] is already in inverse *scene* units
 //! (`σ_mm · mm_per_unit`); R_d comes back in 1/scene-unit². Kernels are f32, references and
-//! closed forms f64 (DESIGN.md §7).
+//! closed forms f64 (docs/design.md §7).
 
 pub mod dipole;
 pub mod fresnel;
@@ -39,7 +39,7 @@ pub fn luminance_f64(rgb: [f64; 3]) -> f64 {
 }
 
 /// `rgb / lum(rgb)` per channel: the colour of a VPL's sample weight `Φ_k / lum(Φ_k)`, whose
-/// luminance is one (DESIGN.md §2.2), or `None` when the luminance is not `> 0`. The
+/// luminance is one (docs/design.md §2.2), or `None` when the luminance is not `> 0`. The
 /// luminance and the quotient are f64, with [`luminance_f64`] — the same luminance as the light
 /// trees' prefix sums, which the estimate multiplies back — so the result is finite (every
 /// channel of a non-negative `rgb` is at most 1/0.0722) and accurate for any finite `rgb`,

@@ -1,11 +1,11 @@
-//! The scene file as written: serde structs that mirror `SCENES.md` key for key.
+//! The scene file as written: serde structs that mirror `docs/scenes.md` key for key.
 //!
 //! Nothing here is validated beyond its TOML type; [`super::load`] checks ranges, resolves
 //! presets and names, and turns these rows into a [`super::World`]. Every struct denies
-//! unknown fields, because SCENES.md promises that a typo is an error naming the key rather
+//! unknown fields, because docs/scenes.md promises that a typo is an error naming the key rather
 //! than a scene that silently renders something else.
 //!
-//! Defaults are the ones SCENES.md lists. Where SCENES.md gives a key no default and does not
+//! Defaults are the ones docs/scenes.md lists. Where docs/scenes.md gives a key no default and does not
 //! mark it required, the example value on that page is used (the camera, the geometry of the
 //! primitive shapes), or a neutral value where the example is a scene choice rather than a
 //! default (light powers 1, albedo 0.8, emitter radiance 1); `super::load` documents each.
@@ -55,7 +55,7 @@ impl Default for RenderFile {
     }
 }
 
-/// `[camera]`. The table is required; its keys default to the SCENES.md example.
+/// `[camera]`. The table is required; its keys default to the docs/scenes.md example.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraFile {
@@ -110,7 +110,7 @@ impl Default for IrradianceFile {
     }
 }
 
-/// `[method]`. `max_cut` is not in SCENES.md yet (it may add keys); it caps the cut size per
+/// `[method]`. `max_cut` is not in docs/scenes.md yet (it may add keys); it caps the cut size per
 /// pixel of the triplet method.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -155,7 +155,7 @@ pub struct MaterialFile {
 }
 
 impl MaterialFile {
-    /// The keys present in this entry besides `name` and `type`, in SCENES.md order.
+    /// The keys present in this entry besides `name` and `type`, in docs/scenes.md order.
     #[must_use]
     pub fn present_keys(&self) -> Vec<&'static str> {
         [
@@ -272,7 +272,7 @@ pub struct LightFile {
 }
 
 impl LightFile {
-    /// The keys present in this entry besides `type`, in SCENES.md order.
+    /// The keys present in this entry besides `type`, in docs/scenes.md order.
     #[must_use]
     pub fn present_keys(&self) -> Vec<&'static str> {
         [
@@ -316,7 +316,7 @@ pub struct ParseError {
 pub(crate) mod tests {
     use super::*;
 
-    /// The complete example of SCENES.md, with `map` uncommented in a second environment light.
+    /// The complete example of docs/scenes.md, with `map` uncommented in a second environment light.
     pub(crate) const EXAMPLE: &str = r#"
 [render]
 width = 256

@@ -1,14 +1,14 @@
-//! Scene loading: a `SCENES.md` file and the command-line overrides become a validated,
+//! Scene loading: a `docs/scenes.md` file and the command-line overrides become a validated,
 //! re-centred [`World`].
 //!
 //! Order: parse ([`super::file`]), apply overrides, validate every setting, material, shape
-//! and light (every message names the file, the item and the value; DESIGN.md §7), build the
+//! and light (every message names the file, the item and the value; docs/design.md §7), build the
 //! shapes in f64 ([`super::mesh`]), re-centre on the f64 bounding-box centre, and only then
 //! convert to f32. Nothing non-finite reaches a table.
 //!
-//! Defaults where SCENES.md is silent:
+//! Defaults where docs/scenes.md is silent:
 //! - diffuse `albedo` = [0.8, 0.8, 0.8] ([`DEFAULT_ALBEDO`]); emitter `radiance` = [1, 1, 1];
-//! - `[camera]` keys: the SCENES.md example (eye [0, 0.1, 0.4], target [0, 0.05, 0], up +y,
+//! - `[camera]` keys: the docs/scenes.md example (eye [0, 0.1, 0.4], target [0, 0.05, 0], up +y,
 //!   fov 35);
 //! - lights: `position` = [0, 0, 0], `direction` = [0, −1, 0] (straight down), spot
 //!   `angle` = 30°, `intensity` / `irradiance` = [1, 1, 1]; an environment light with neither
@@ -56,9 +56,9 @@ pub const MAX_IRRADIANCE_POINTS: u32 = 1 << 25;
 /// Largest `method.max_cut` (2²⁴ triplets per pixel).
 pub const MAX_CUT: u32 = 1 << 24;
 
-/// Index of refraction without a preset (SCENES.md).
+/// Index of refraction without a preset (docs/scenes.md).
 pub const DEFAULT_ETA: f64 = 1.3;
-/// Diffuse albedo when `albedo` is not given (SCENES.md gives none): a light grey that still
+/// Diffuse albedo when `albedo` is not given (docs/scenes.md gives none): a light grey that still
 /// shows interreflection.
 pub const DEFAULT_ALBEDO: [f64; 3] = [0.8; 3];
 /// Emitter radiance when `radiance` is not given.
@@ -115,7 +115,7 @@ pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<World> {
 /// `path`'s directory, and every message names `path`.
 ///
 /// # Errors
-/// An input error naming the file, the item and the value for anything SCENES.md or DESIGN.md
+/// An input error naming the file, the item and the value for anything docs/scenes.md or docs/design.md
 /// §7 rules out; a usage error naming the flag for an out-of-range override.
 pub fn load_scene_str(text: &str, path: &Path, overrides: &Overrides) -> Result<World> {
     let file = parse_scene_file(text).map_err(|e| {
@@ -291,7 +291,7 @@ impl Loader<'_> {
             self.warn("lights", "no lights and no emitter shapes: the image will be black");
         }
 
-        // Re-centre (DESIGN.md §7): the f64 box of every transformed triangle; its centre becomes
+        // Re-centre (docs/design.md §7): the f64 box of every transformed triangle; its centre becomes
         // the origin, so f32 spends its precision where the geometry is.
         let f64_bounds = built
             .iter()
@@ -1132,7 +1132,7 @@ mod tests {
         rejects("[render]\nwidth = 4\n", &["test.toml: scene: missing field `camera`"]);
     }
 
-    /// Every line of the SCENES.md example deleted, and every value replaced by hostile ones
+    /// Every line of the docs/scenes.md example deleted, and every value replaced by hostile ones
     /// (negative, zero, huge, NaN, ∞, out of u32, wrong type): each must load or fail with a
     /// message naming the file, and none may panic.
     #[test]

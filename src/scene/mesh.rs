@@ -1,7 +1,7 @@
 //! Shape geometry in f64: OBJ meshes, quads, icospheres and boxes as triangle soups, the
 //! shape transform, degenerate-triangle removal and winding repair.
 //!
-//! Everything here stays in f64 (DESIGN.md §7): triangles only become f32 after the loader has
+//! Everything here stays in f64 (docs/design.md §7): triangles only become f32 after the loader has
 //! re-centred the whole scene, so a mesh placed at 10⁶ keeps the precision it has at the origin.
 //! A triangle is `[v0, v1, v2]`; its geometric normal is `(v1 − v0) × (v2 − v0)`, the convention
 //! of [`crate::tables::triangles::TriangleTable`].
@@ -35,7 +35,7 @@ pub const SPHERE_SUBDIVISIONS: u32 = 4;
 /// are degenerate: a normal computed from them is noise, and in f32 they may collapse to zero.
 pub const DEGENERATE_AREA: f64 = 1e-12;
 
-/// Uniform scale, then a rotation about +y, then a translation (SCENES.md, `[[shapes]]`).
+/// Uniform scale, then a rotation about +y, then a translation (docs/scenes.md, `[[shapes]]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transform {
     pub scale: f64,

@@ -1,6 +1,6 @@
-//! Scenes: the TOML format of `SCENES.md`, loaded into a [`World`] that every stage reads.
+//! Scenes: the TOML format of `docs/scenes.md`, loaded into a [`World`] that every stage reads.
 //!
-//! Everything is parsed, transformed and re-centred in f64 (DESIGN.md §7) and only then
+//! Everything is parsed, transformed and re-centred in f64 (docs/design.md §7) and only then
 //! becomes f32, so a scene far from the origin renders like the same scene near it.
 
 pub mod file;
@@ -219,7 +219,7 @@ impl World {
     }
 }
 
-/// Command-line values that override the scene file (SCENES.md, last paragraph).
+/// Command-line values that override the scene file (docs/scenes.md, last paragraph).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     pub width: Option<u32>,

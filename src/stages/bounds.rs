@@ -1,4 +1,4 @@
-//! Stage `bounds`: `U_j`, `e_j` and `A_j W_j I_j` of the round's new triplets (DESIGN.md
+//! Stage `bounds`: `U_j`, `e_j` and `A_j W_j I_j` of the round's new triplets (docs/design.md
 //! §2.2), and whether each is summed exactly (its clusters hold no more point combinations
 //! than its sample budget).
 //!

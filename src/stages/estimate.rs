@@ -1,5 +1,5 @@
 //! Stage `estimate`: `Î_j` and `σ̂_j²` of the round's new triplets from their samples, then
-//! each pixel's sums and its stopping test (DESIGN.md §2.3–2.4).
+//! each pixel's sums and its stopping test (docs/design.md §2.3–2.4).
 //!
 //! `f = R_d(|x_i − x_s|) · H(k, i)` for a translucent sample and `ρ/π · Φ_k/lum(Φ_k) · G · V`
 //! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)`; `σ̂_j = max(sample std of the mean,

@@ -1,6 +1,6 @@
 //! Stage `heap`: seeds each pixel's cut with the root triplets and, in every later round,
 //! pops the triplets with the largest bound `e_j` from each pixel that is not done and
-//! splits one cluster of each (DESIGN.md §2.4).
+//! splits one cluster of each (docs/design.md §2.4).
 //!
 //! Reads: the light and irradiance trees, the tile's shading trees, the pixels' cuts.
 //! Writes: the pixels' cuts (popped parents leave them) and new triplet rows (the children,

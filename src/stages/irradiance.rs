@@ -1,5 +1,5 @@
 //! Stage `irradiance`: places irradiance points on the translucent surfaces the camera sees
-//! (DESIGN.md §1 and §2.6).
+//! (docs/design.md §1 and §2.6).
 //!
 //! Reads: the world (translucent objects, their triangles and materials) and the visible
 //! translucent shading points of the whole frame (culling needs every visible point, so it runs before any tile).
@@ -28,7 +28,7 @@ use crate::stages::sampling::{build_cdf, triangle_barycentric};
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::VisiblePoints;
 
-/// Relative dipole tail left out by culling (DESIGN.md §2.6).
+/// Relative dipole tail left out by culling (docs/design.md §2.6).
 pub const TAIL_FRACTION: f64 = 1e-3;
 
 /// Per-object culling figures for `--stats`.

@@ -1,4 +1,4 @@
-//! Stage `samples`: the sample requests of the round's new triplets (DESIGN.md §2.3, §2.5).
+//! Stage `samples`: the sample requests of the round's new triplets (docs/design.md §2.3, §2.5).
 //!
 //! A sampled translucent triplet (L, I, S) takes its `n_j` (k, i) samples from the shared
 //! streams of its (L, I) pair: sample m of stream t (t = the position of S in its pixel's

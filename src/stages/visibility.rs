@@ -1,5 +1,5 @@
 //! Stage `visibility`: computes the cache entries the round asked for and the diffuse
-//! samples' visibility, with every shadow ray of the round in one batch (DESIGN.md §2.5,
+//! samples' visibility, with every shadow ray of the round in one batch (docs/design.md §2.5,
 //! §4 "visibility batches").
 //!
 //! For each missing key it derives (k, i) — from the pair's shared stream, or as given for an

@@ -1,4 +1,4 @@
-//! The (L, I) sample cache of DESIGN.md §2.5: the shading-independent part of a sample —
+//! The (L, I) sample cache of docs/design.md §2.5: the shading-independent part of a sample —
 //! the VPL k, the irradiance point i and `H = Φ_k/lum(Φ_k) · F_t · G · V` with its shadow ray
 //! — keyed by what determines it, never by the pixel that asked. Every entry is a pure
 //! function of its key, so evicting one and recomputing it later gives the same bits.

@@ -1,12 +1,12 @@
-//! Cluster trees over the three point sets of the triplet method (DESIGN.md §2.1): VPLs,
+//! Cluster trees over the three point sets of the triplet method (docs/design.md §2.1): VPLs,
 //! irradiance points and shading points, each sorted so that every tree node covers a
 //! contiguous range of its (permuted) point table, with f64 prefix sums of the sampling
 //! weight so that drawing a point inside a node is one binary search.
 //!
 //! The node data — bounding box, normal cone, weight sum — is what the bounds of
-//! [`crate::kernels::bounds`] (DESIGN.md §2.2) read: the box and cone follow Walter et al.,
+//! [`crate::kernels::bounds`] (docs/design.md §2.2) read: the box and cone follow Walter et al.,
 //! "Lightcuts: A Scalable Approach to Illumination", SIGGRAPH 2005, and "Multidimensional
-//! Lightcuts", SIGGRAPH 2006; the split-by-normal-first rule for surface VPLs is DESIGN.md
+//! Lightcuts", SIGGRAPH 2006; the split-by-normal-first rule for surface VPLs is docs/design.md
 //! §2.1's answer to the prototype's longest-axis trees, which mixed floor and area-light VPLs
 //! for several levels.
 //!
@@ -23,7 +23,7 @@
 //!
 //! **Weights.** A node's `weight` is `prefix[end] − prefix[begin]`, the very difference that
 //! [`point_probability`] divides by, so `weight · p(j) = prefix[j+1] − prefix[j]` up to one
-//! rounding (DESIGN.md §2.1: the probability a point is drawn with is the one the estimate
+//! rounding (docs/design.md §2.1: the probability a point is drawn with is the one the estimate
 //! divides by). It equals the plain sum of the points' weights to ~1e-15 relative.
 
 use rayon::prelude::*;
@@ -42,7 +42,7 @@ pub const NONE: u32 = u32::MAX;
 const PAR_THRESHOLD: usize = 4096;
 
 /// A mean normal shorter than this (relative to a unit vector) means the normals cancel
-/// (e.g. a closed object's root): the cone is the full sphere (DESIGN.md §2.1).
+/// (e.g. a closed object's root): the cone is the full sphere (docs/design.md §2.1).
 const CANCEL_LEN: f64 = 1e-6;
 
 /// Binary tree nodes as columns. Every node covers the contiguous range `[begin, end)` of
@@ -51,7 +51,7 @@ const CANCEL_LEN: f64 = 1e-6;
 ///
 /// The normal cone is `(axis, cos_half)`: every normal `n` in the node has
 /// `axis · n ≥ cos_half` (computed in f32). `cos_half = −1` is the full sphere (then `axis`
-/// is `+z` and meaningless). Point/spot light trees have no emitter cone (DESIGN.md §2.1: the
+/// is `+z` and meaningless). Point/spot light trees have no emitter cone (docs/design.md §2.1: the
 /// emitter cosine bound is 1; the spot profile is ≤ 1) and store `cos_half = −1`. For
 /// directional lights the box and the cone are over the unit *travel directions*.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -359,7 +359,7 @@ enum Split {
     /// Median on the longest box axis.
     Position,
     /// If the cone is wider than 90° (`cos_half < 0`), median on the normal component with
-    /// the largest spread; otherwise as `Position` (DESIGN.md §2.1, surface VPLs).
+    /// the largest spread; otherwise as `Position` (docs/design.md §2.1, surface VPLs).
     NormalFirst,
 }
 
@@ -582,7 +582,7 @@ fn gather<T: Copy>(col: &[T], order: &[u32]) -> Vec<T> {
 // ---------------------------------------------------------------------------------------------
 // Light trees.
 
-/// The three light trees (DESIGN.md §2.1), one per [`VplKind`], in one node table.
+/// The three light trees (docs/design.md §2.1), one per [`VplKind`], in one node table.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LightTrees {
     /// Sorted position → original VPL row.
@@ -599,7 +599,7 @@ pub struct LightTrees {
     pub prefix: Vec<f64>,
 }
 
-/// Builds the light trees (DESIGN.md §2.1). Surface VPLs: split by normal first (median on
+/// Builds the light trees (docs/design.md §2.1). Surface VPLs: split by normal first (median on
 /// the normal component of largest spread) while a node's cone is wider than 90°, otherwise
 /// median on the longest box axis. Point/spot VPLs: position splits only, no cone
 /// (`cos_half = −1`). Directional VPLs: built in direction space — the position columns hold
@@ -714,7 +714,7 @@ impl LightTrees {
 // ---------------------------------------------------------------------------------------------
 // Irradiance trees.
 
-/// One irradiance tree per object (DESIGN.md §2.1), in one node table.
+/// One irradiance tree per object (docs/design.md §2.1), in one node table.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct IrradianceTrees {
     /// Sorted position → original irradiance row.
@@ -826,7 +826,7 @@ pub struct ShadingRoot {
     pub node: u32,
 }
 
-/// Shading trees (DESIGN.md §2.1): per pixel, one tree per translucent object it sees and one
+/// Shading trees (docs/design.md §2.1): per pixel, one tree per translucent object it sees and one
 /// over its diffuse points.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ShadingTrees {

@@ -1,4 +1,4 @@
-//! The triplet tables of one tile (DESIGN.md §2.3–2.4): every triplet (light cluster,
+//! The triplet tables of one tile (docs/design.md §2.3–2.4): every triplet (light cluster,
 //! irradiance cluster, shading cluster) or diffuse pair (light cluster, shading cluster) ever
 //! created for the tile's pixels, and each pixel's cut.
 
@@ -268,7 +268,7 @@ impl PixelCut {
     }
 }
 
-/// How the heap stage chooses which cluster of a popped triplet to split (DESIGN.md §2.4).
+/// How the heap stage chooses which cluster of a popped triplet to split (docs/design.md §2.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SplitRule {
     /// The cluster whose box diagonal is largest relative to its distance to the other
@@ -292,7 +292,7 @@ pub enum Pass {
 pub struct TripletSettings {
     /// Samples per triplet, `n_j`.
     pub samples: u32,
-    /// `σ̂_j = max(sample std, sigma_floor · e_j)` (DESIGN.md §2.3, third policy). 0.2, not
+    /// `σ̂_j = max(sample std, sigma_floor · e_j)` (docs/design.md §2.3, third policy). 0.2, not
     /// the prototype's 0.1: measured 2026-12-14 at ε = 0.05 on the slab (16², 2 spp, seeds
     /// 1–10) the fraction of lit pixels within ε is 0.896 / 0.945 / 0.979 for 0.1 / 0.2 / 0.3,
     /// with mean signed error −1.3% / −1.0% / −0.7% (4 samples miss a peaked R_d and stop
@@ -300,7 +300,7 @@ pub struct TripletSettings {
     /// for 0.992 instead of 0.966 within ε, and 0.3 costs 2.3× the time.
     pub sigma_floor: f64,
     pub split: SplitRule,
-    /// Share (L, I) sample streams across pixels (DESIGN.md §2.5); off gives every pixel
+    /// Share (L, I) sample streams across pixels (docs/design.md §2.5); off gives every pixel
     /// its own streams (the same estimator, without the sharing).
     pub share: bool,
     /// Cache capacity in entries.
@@ -312,12 +312,12 @@ pub struct TripletSettings {
     /// Each round pops `max(1, cut size / pop_divisor)` triplets per pixel.
     pub pop_divisor: u32,
     /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale
-    /// (DESIGN.md §2.4 "an absolute floor for dark pixels").
+    /// (docs/design.md §2.4 "an absolute floor for dark pixels").
     pub dark_floor: f64,
     /// Fresh samples per triplet drawn for the final estimate once a pixel's cut is final
     /// (0: keep the refinement's estimates). The refinement stops when its own samples say
     /// the interval is tight, so those samples are biased toward a tight, low estimate
-    /// (optional stopping, DESIGN.md §2.4); samples drawn after the cut is fixed are
+    /// (optional stopping, docs/design.md §2.4); samples drawn after the cut is fixed are
     /// independent of that choice, so the final estimate is unbiased for the cut.
     ///
     /// Off by default: measured 2026-12-14 (2-core Xeon VM, `tests/triplet.rs` sizes; slab
