@@ -38,7 +38,7 @@ fn repository_text_cites_no_outside_document() {
     // Built from pieces so that this file does not match itself.
     let needles: Vec<String> = ["DESIGN", "SCENES", "STYLE"]
         .iter()
-        .map(|n| format!("{n}.md"))
+        .flat_map(|n| [format!("{n}.md"), format!("{n} §")])
         .chain([format!("../{}", "shared"), format!("/work/{}", "shared")])
         .collect();
     let files = text_files();

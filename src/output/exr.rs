@@ -1,4 +1,4 @@
-//! OpenEXR output and input: the f32 RGB beauty with one f32 channel per AOV (DESIGN §5), and a
+//! OpenEXR output and input: the f32 RGB beauty with one f32 channel per AOV (docs/design.md §5), and a
 //! reader for reference images and renders to compare against.
 //!
 //! Files are written with ZIP compression in blocks of 16 scan lines (lossless, so a file read
@@ -42,7 +42,7 @@ pub struct ExrImage {
 /// # Errors
 /// Without writing anything: an empty image, a buffer whose length is not `width * height`, an
 /// AOV name that is empty, repeated or one of `R`, `G`, `B`, or a non-finite value (the film
-/// never holds one, DESIGN §7, and [`read_exr`] would reject the file). An I/O error naming
+/// never holds one, docs/design.md §7, and [`read_exr`] would reject the file). An I/O error naming
 /// `path` if the file cannot be written.
 pub fn write_exr(path: &Path, width: usize, height: usize, rgb: &[[f32; 3]], aovs: &[Aov]) -> Result<()> {
     let n = pixel_count(path, width, height)?;

@@ -1,4 +1,4 @@
-//! Image files the film stage writes (DESIGN §5): the EXR beauty with its AOV layers, the PNG
+//! Image files the film stage writes (docs/design.md §5): the EXR beauty with its AOV layers, the PNG
 //! preview and false-colour heat maps, and the EXR reader the comparison against a reference uses.
 //!
 //! Every file is written atomically ([`write_atomic`]): a render that fails or is interrupted

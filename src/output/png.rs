@@ -1,4 +1,4 @@
-//! 8-bit sRGB PNG output: the tone-mapped preview of the beauty (DESIGN §5) and raw RGB heat maps
+//! 8-bit sRGB PNG output: the tone-mapped preview of the beauty (docs/design.md §5) and raw RGB heat maps
 //! (the false-colour relative-error image).
 //!
 //! Tone mapping is deliberately plain: scale by the exposure, clamp to [0, 1], apply the sRGB
