@@ -9,7 +9,7 @@
 //!
 //! No stage calls another; this file is the only place that knows their order.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use crate::progress::Progress;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -105,16 +105,10 @@ pub struct Frame {
     pub profiler: Profiler,
 }
 
-fn progress_bar(enabled: bool, len: u64, what: &str) -> ProgressBar {
-    if !enabled {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
-    if let Ok(style) = ProgressStyle::with_template("{msg:>10} [{bar:40}] {percent:>3}% {elapsed}<{eta}") {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar.set_message(what.to_string());
-    bar
+/// Pixels for the triplet method (its tiles report the pixels they finish), points for the
+/// exact methods (their stages report irradiance and shading points).
+fn progress_bar(enabled: bool, len: u64, what: &str) -> Progress {
+    Progress::new(enabled, len, what, if what == "triplet" { "px" } else { "points" })
 }
 
 fn check(validate: bool, what: &str, r: std::result::Result<(), String>) -> Result<()> {
@@ -633,171 +627,4 @@ impl Round<'_> {
 /// The stats as pretty-printed JSON.
 pub fn stats_json(stats: &FrameStats) -> std::result::Result<String, serde_json::Error> {
     serde_json::to_string_pretty(stats)
-}
-
-/// The text of `tricut info`: what the scene holds, and what a render will cost, estimated
-/// from a probe of at most 64×64 camera rays (1 per pixel of a scaled-down image).
-#[must_use]
-pub fn describe(world: &World) -> String {
-    use std::fmt::Write;
-    let mut s = String::new();
-    let r = &world.render;
-    let _ = writeln!(s, "scene        {}", world.source.display());
-    let _ = writeln!(
-        s,
-        "image        {}x{}, {} spp, seed {}",
-        r.width, r.height, r.spp, r.seed
-    );
-    let _ = writeln!(
-        s,
-        "method       {} (epsilon {}, alpha {}, max_error {}, max_cut {})",
-        world.method.method.name(),
-        world.method.epsilon,
-        world.method.alpha,
-        world.method.max_error,
-        world.method.max_cut
-    );
-    let _ = writeln!(s, "triangles    {} in {} shapes", world.tris.len(), world.objects.len());
-    let _ = writeln!(
-        s,
-        "bounds       [{:.4}, {:.4}, {:.4}] .. [{:.4}, {:.4}, {:.4}] (re-centred; origin was [{}, {}, {}])",
-        world.bounds_min.x,
-        world.bounds_min.y,
-        world.bounds_min.z,
-        world.bounds_max.x,
-        world.bounds_max.y,
-        world.bounds_max.z,
-        world.origin.x,
-        world.origin.y,
-        world.origin.z
-    );
-    for m in &world.materials {
-        let d = match &m.kind {
-            crate::scene::MaterialKind::Translucent {
-                sigma_s_prime_mm,
-                sigma_a_mm,
-                eta,
-                mm_per_unit,
-                dipole,
-            } => format!(
-                "translucent sigma_s'={sigma_s_prime_mm:?}/mm sigma_a={sigma_a_mm:?}/mm eta={eta} mm_per_unit={mm_per_unit}; Rd_total={:.4?}, tail radius {:.4} units",
-                dipole.total_reflectance(),
-                dipole.tail_radius(stages::irradiance::TAIL_FRACTION)
-            ),
-            crate::scene::MaterialKind::Diffuse { albedo } => format!("diffuse albedo={albedo:?}"),
-            crate::scene::MaterialKind::Emitter { radiance } => format!("emitter radiance={radiance:?}"),
-        };
-        let _ = writeln!(s, "material     {}: {d}", m.name);
-    }
-    for l in &world.lights {
-        let d = match l {
-            crate::scene::Light::Point { intensity, .. } => format!("point intensity={intensity:?}"),
-            crate::scene::Light::Spot {
-                intensity, cos_angle, ..
-            } => format!(
-                "spot intensity={intensity:?} half-angle={:.2} deg",
-                cos_angle.acos().to_degrees()
-            ),
-            crate::scene::Light::Directional { irradiance, direction } => {
-                format!("directional irradiance={irradiance:?} direction={direction:?}")
-            }
-            crate::scene::Light::Environment { map } => format!("environment {}x{}", map.width, map.height),
-        };
-        let _ = writeln!(s, "light        {d}");
-    }
-    let emitters = world
-        .objects
-        .iter()
-        .filter(|o| {
-            matches!(
-                world.materials[o.material as usize].kind,
-                crate::scene::MaterialKind::Emitter { .. }
-            )
-        })
-        .count();
-    let _ = writeln!(s, "area lights  {emitters} emitter shapes");
-    let _ = writeln!(
-        s,
-        "vpls         {} requested, {} bounces, clamp {:.5}",
-        world.vpls.count, world.vpls.bounces, world.vpls.clamp
-    );
-    let _ = writeln!(
-        s,
-        "irradiance   {} points before culling{}",
-        world.irradiance_count,
-        if world.has_translucent() {
-            ""
-        } else {
-            " (no translucent material: none are made)"
-        }
-    );
-
-    // Probe: classify a scaled-down image to estimate the point counts.
-    let scale = (64.0 / r.width.max(r.height) as f64).min(1.0);
-    let mut probe = world.clone();
-    probe.render.width = ((r.width as f64 * scale).round() as u32).max(1);
-    probe.render.height = ((r.height as f64 * scale).round() as u32).max(1);
-    probe.render.spp = 1;
-    let bvh = Bvh::build(&world.tris, world.diagonal());
-    let t = stages::shading::run(&probe, &bvh, 0, probe.render.width * probe.render.height);
-    let frac = |k: ShadingKind| t.kind.iter().filter(|s| **s == k).count() as f64 / t.len().max(1) as f64;
-    let total = f64::from(r.width) * f64::from(r.height) * f64::from(r.spp);
-    let (nt, nd) = (
-        frac(ShadingKind::Translucent) * total,
-        frac(ShadingKind::Diffuse) * total,
-    );
-    let _ = writeln!(
-        s,
-        "shading      {total:.0} points: ~{:.0}% translucent, ~{:.0}% diffuse, ~{:.0}% emitter, ~{:.0}% background",
-        100.0 * frac(ShadingKind::Translucent),
-        100.0 * frac(ShadingKind::Diffuse),
-        100.0 * frac(ShadingKind::Emitter),
-        100.0 * frac(ShadingKind::Background)
-    );
-    let nv = f64::from(world.vpls.count);
-    let ni = if world.has_translucent() && nt > 0.0 {
-        f64::from(world.irradiance_count)
-    } else {
-        0.0
-    };
-    let _ = writeln!(
-        s,
-        "reference    <= {:.3e} shadow rays ({:.3e} for irradiance, {:.3e} for diffuse points), <= {:.3e} R_d evaluations",
-        ni * nv + nd * nv,
-        ni * nv,
-        nd * nv,
-        nt * ni
-    );
-    // Triplet work: render a scaled-down probe (at most 24×24 pixels, the same spp, ε, VPL
-    // and irradiance counts) with the triplet method and scale its per-pixel figures by the
-    // pixel count. Cut sizes depend mostly on ε and the scene, little on resolution.
-    let pscale = (24.0 / f64::from(r.width.max(r.height))).min(1.0);
-    let mut tp = world.clone();
-    tp.render.width = ((f64::from(r.width) * pscale).round() as u32).max(1);
-    tp.render.height = ((f64::from(r.height) * pscale).round() as u32).max(1);
-    tp.method.method = Method::Triplet;
-    match render(&tp, &FrameOptions::default()) {
-        Ok(f) => {
-            if let Some(t) = &f.stats.triplet {
-                let k = f64::from(r.width) * f64::from(r.height)
-                    / (f64::from(tp.render.width) * f64::from(tp.render.height));
-                let _ = writeln!(
-                    s,
-                    "triplet      ~{:.3e} triplets, ~{:.3e} samples, ~{:.3e} shadow rays, mean cut {:.0} (probe {}x{}: {:.2} s, x{:.0} pixels)",
-                    t.triplets_created as f64 * k,
-                    t.samples as f64 * k,
-                    t.shadow_rays as f64 * k,
-                    t.mean_cut,
-                    tp.render.width,
-                    tp.render.height,
-                    f.stats.seconds,
-                    k
-                );
-            }
-        }
-        Err(e) => {
-            let _ = writeln!(s, "triplet      no estimate: the probe render failed: {e}");
-        }
-    }
-    s
 }

@@ -13,6 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod budget;
+pub mod build_info;
 pub mod error;
 pub mod eval;
 pub mod frame;
@@ -21,6 +22,7 @@ pub mod kernels;
 pub mod output;
 pub mod physics;
 pub mod profile;
+pub mod progress;
 pub mod rng;
 pub mod scene;
 pub mod stages;

@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand};
 use tricut::error::{Error, Result};
 use tricut::frame::{self, FrameOptions};
 use tricut::scene::{self, Overrides};
+use tricut::output::exr::HeaderValue;
 use tricut::stages::film::FilmOutputs;
 use tricut::tables::triplet::{SplitRule, TripletSettings};
 
@@ -31,6 +32,8 @@ enum Command {
     Info(InfoArgs),
     /// Compare an image against a reference (docs/design.md §6): relMSE, RMSE, fraction of lit
     /// pixels within ε, largest relative error, bias; optionally a false-colour heat map.
+    ///
+    /// The definitions (relMSE's δ, lit pixels, within ε) are in docs/design.md §6.
     Compare(CompareArgs),
     /// Run time against error for every method against a cached exact reference, the
     /// calibration of the triplet method, and a report.
@@ -60,77 +63,99 @@ struct BenchArgs {
     /// Scene files (TOML).
     #[arg(required = true)]
     scenes: Vec<PathBuf>,
-    /// Output directory (results, plots, the reference cache in OUT/cache).
-    #[arg(long, default_value = "bench-results")]
+    /// Output directory: each run writes OUT/runs/RUN-ID/ (results, plots) and appends to
+    /// OUT/results.csv; the reference cache is OUT/cache.
+    #[arg(long, default_value = "bench-results", help_heading = "Output")]
     out: PathBuf,
+    /// The Markdown report [default: OUT/BENCHMARKS.md].
+    #[arg(long, help_heading = "Output")]
+    report: Option<PathBuf>,
     /// Runs per setting (the median time is reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, help_heading = "Method")]
     reps: u32,
     /// Seconds: a setting whose runs add up to this gets no further repetition (at least
     /// one run; the row says how many it got).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, help_heading = "Method")]
     rep_budget: f64,
-    /// Triplet ε sweep, comma-separated [default: 0.01,0.02,0.05,0.1].
-    #[arg(long, value_delimiter = ',')]
+    /// Triplet ε sweep, comma-separated [default: 0.01,0.02,0.05,0.1]; the calibration table
+    /// reads these ε.
+    #[arg(long, value_delimiter = ',', help_heading = "Method")]
     epsilons: Vec<f64>,
     /// Jensen–Buhler max_error sweep, comma-separated [default: 0.01,0.05,0.2,0.5,1,2].
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', help_heading = "Method")]
     max_errors: Vec<f64>,
-    /// Worker threads (default: every core).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// The Markdown report [default: OUT/BENCHMARKS.md].
-    #[arg(long)]
-    report: Option<PathBuf>,
     #[command(flatten)]
-    overrides: OverrideArgs,
+    image: ImageArgs,
+    /// Confidence level α (triplet).
+    #[arg(long, help_heading = "Method")]
+    alpha: Option<f64>,
+    /// VPLs in total.
+    #[arg(long, help_heading = "Method")]
+    vpls: Option<u32>,
+    /// Irradiance points before culling.
+    #[arg(long, help_heading = "Method")]
+    irradiance_points: Option<u32>,
+    /// Maximum cut size per pixel (triplet).
+    #[arg(long, help_heading = "Limits")]
+    max_cut: Option<u32>,
+    /// Worker threads (default: every core).
+    #[arg(long, help_heading = "Limits")]
+    threads: Option<usize>,
+}
+
+/// The image a render makes.
+#[derive(Args, Clone, Default)]
+struct ImageArgs {
+    /// Image width in pixels.
+    #[arg(long, help_heading = "Image")]
+    width: Option<u32>,
+    /// Image height in pixels.
+    #[arg(long, help_heading = "Image")]
+    height: Option<u32>,
+    /// Shading points per pixel.
+    #[arg(long, help_heading = "Image")]
+    spp: Option<u32>,
+    /// Seed of every random choice.
+    #[arg(long, help_heading = "Image")]
+    seed: Option<u64>,
 }
 
 /// Values that override the scene file.
 #[derive(Args, Clone, Default)]
 struct OverrideArgs {
-    /// Image width in pixels.
-    #[arg(long)]
-    width: Option<u32>,
-    /// Image height in pixels.
-    #[arg(long)]
-    height: Option<u32>,
-    /// Shading points per pixel.
-    #[arg(long)]
-    spp: Option<u32>,
-    /// Seed of every random choice.
-    #[arg(long)]
-    seed: Option<u64>,
+    #[command(flatten)]
+    image: ImageArgs,
     /// triplet | reference | jensen-buhler.
-    #[arg(long)]
+    #[arg(long, help_heading = "Method")]
     method: Option<String>,
     /// Relative error bound ε (triplet).
-    #[arg(long)]
+    #[arg(long, help_heading = "Method")]
     epsilon: Option<f64>,
     /// Confidence level α (triplet).
-    #[arg(long)]
+    #[arg(long, help_heading = "Method")]
     alpha: Option<f64>,
     /// Solid-angle criterion A/d² of the irradiance hierarchy (jensen-buhler).
-    #[arg(long)]
+    #[arg(long, help_heading = "Method")]
     max_error: Option<f64>,
-    /// Maximum cut size per pixel (triplet).
-    #[arg(long)]
-    max_cut: Option<u32>,
     /// VPLs in total.
-    #[arg(long)]
+    #[arg(long, help_heading = "Method")]
     vpls: Option<u32>,
     /// Irradiance points before culling.
-    #[arg(long)]
+    #[arg(long, help_heading = "Method")]
     irradiance_points: Option<u32>,
+    /// Maximum cut size per pixel (triplet).
+    #[arg(long, help_heading = "Limits")]
+    max_cut: Option<u32>,
 }
 
 impl OverrideArgs {
     fn overrides(&self) -> Overrides {
+        let i = &self.image;
         Overrides {
-            width: self.width,
-            height: self.height,
-            spp: self.spp,
-            seed: self.seed,
+            width: i.width,
+            height: i.height,
+            spp: i.spp,
+            seed: i.seed,
             method: self.method.clone(),
             epsilon: self.epsilon,
             alpha: self.alpha,
@@ -142,73 +167,106 @@ impl OverrideArgs {
     }
 }
 
+impl BenchArgs {
+    fn overrides(&self) -> Overrides {
+        let i = &self.image;
+        Overrides {
+            width: i.width,
+            height: i.height,
+            spp: i.spp,
+            seed: i.seed,
+            method: None,
+            epsilon: None,
+            alpha: self.alpha,
+            max_error: None,
+            vpls: self.vpls,
+            irradiance_points: self.irradiance_points,
+            max_cut: self.max_cut,
+        }
+    }
+}
+
+/// Resource limits of `render` and `info`.
+#[derive(Args, Clone, Default)]
+struct LimitArgs {
+    /// Refuse a render whose tables are estimated to need more memory than this (e.g. 8GiB,
+    /// 512MiB, 2GB; default: TRICUT_MEMORY_LIMIT, else 75% of physical memory).
+    #[arg(long, help_heading = "Limits")]
+    memory_limit: Option<String>,
+    /// Worker threads [default: RAYON_NUM_THREADS, else every core]. Images do not depend on
+    /// it (docs/design.md §7).
+    #[arg(long, help_heading = "Limits")]
+    threads: Option<usize>,
+}
+
 #[derive(Args)]
 struct RenderArgs {
     /// The scene file (TOML).
     scene: PathBuf,
-    /// Output EXR (default: the scene's name with .exr, in the current directory).
-    #[arg(short, long)]
+    /// Output image: .exr (beauty and the relerr, cut and converged layers, with the settings
+    /// in the header) or .png (the tone-mapped preview only) [default: the scene's name with
+    /// .exr, in the current directory].
+    #[arg(short, long, help_heading = "Output")]
     output: Option<PathBuf>,
     /// Also write a tone-mapped sRGB PNG preview here.
-    #[arg(long)]
+    #[arg(long, help_heading = "Output")]
     png: Option<PathBuf>,
     /// PNG exposure multiplier (default: chosen from the image).
-    #[arg(long)]
+    #[arg(long, help_heading = "Output")]
     exposure: Option<f32>,
     /// Write counts, culling figures and per-stage times as JSON here.
-    #[arg(long)]
+    #[arg(long, help_heading = "Output")]
     stats: Option<PathBuf>,
-    /// Write one span per stage call in the Chrome trace-event format here (open it in
-    /// Perfetto or chrome://tracing).
-    #[arg(long)]
+    /// Write the stage spans in the Chrome trace-event format here, one track per worker
+    /// thread (open it in Perfetto or chrome://tracing).
+    #[arg(long, help_heading = "Output")]
     trace: Option<PathBuf>,
-    /// Render only the window X0,Y0,X1,Y1 (pixels, half-open); the rest of the image stays 0.
-    #[arg(long, value_parser = parse_crop)]
-    crop: Option<tricut::tables::film::Window>,
-    /// No progress bar and no stage table.
-    #[arg(short, long)]
+    /// No progress report, stage table or summary.
+    #[arg(short, long, help_heading = "Output")]
     quiet: bool,
-    /// Refuse a render whose tables are estimated to need more memory than this (e.g. 8GiB,
-    /// 512MiB, 2GB; default: TRICUT_MEMORY_LIMIT, else 75% of physical memory).
-    #[arg(long)]
-    memory_limit: Option<String>,
+    /// Render only the window X0,Y0,X1,Y1 (pixels, half-open); the rest of the image stays 0.
+    #[arg(long, value_parser = parse_crop, help_heading = "Image")]
+    crop: Option<tricut::tables::film::Window>,
     #[command(flatten)]
     overrides: OverrideArgs,
     #[command(flatten)]
     triplet: TripletArgs,
+    #[command(flatten)]
+    limits: LimitArgs,
 }
 
 /// Settings of the triplet method that are not scene keys.
 #[derive(Args, Clone)]
 struct TripletArgs {
     /// Samples per triplet n_j.
-    #[arg(long, default_value_t = TripletSettings::default().samples)]
+    #[arg(long, default_value_t = TripletSettings::default().samples, help_heading = "Triplet tuning")]
     samples: u32,
     /// sigma_j = max(sample std, SIGMA_FLOOR * e_j).
-    #[arg(long, default_value_t = TripletSettings::default().sigma_floor)]
+    #[arg(long, default_value_t = TripletSettings::default().sigma_floor, help_heading = "Triplet tuning")]
     sigma_floor: f64,
     /// Split rule: diagonal (Multidimensional Lightcuts) or child-bound (smallest sum of the
     /// children's squared bounds).
-    #[arg(long, default_value = "diagonal")]
+    #[arg(long, default_value = "diagonal", help_heading = "Triplet tuning")]
     split: String,
     /// Give every pixel its own (L, I) sample streams instead of sharing them.
-    #[arg(long)]
+    #[arg(long, help_heading = "Triplet tuning")]
     no_share: bool,
-    /// (L, I) sample cache capacity, entries.
-    #[arg(long, default_value_t = TripletSettings::default().cache_capacity)]
+    /// (L, I) sample cache capacity, entries (internal: images do not depend on it).
+    #[arg(long, default_value_t = TripletSettings::default().cache_capacity, help_heading = "Triplet tuning", hide_short_help = true)]
     cache_capacity: usize,
-    /// Pixels per tile (bands of whole rows).
-    #[arg(long, default_value_t = TripletSettings::default().tile_pixels)]
+    /// Pixels per tile (bands of whole rows; internal: bounds memory).
+    #[arg(long, default_value_t = TripletSettings::default().tile_pixels, help_heading = "Triplet tuning", hide_short_help = true)]
     tile_pixels: u32,
-    /// Each round pops max(1, cut size / POP_DIVISOR) triplets per pixel.
-    #[arg(long, default_value_t = TripletSettings::default().pop_divisor)]
+    /// Each round pops max(1, cut size / POP_DIVISOR) triplets per pixel (internal).
+    #[arg(long, default_value_t = TripletSettings::default().pop_divisor, help_heading = "Triplet tuning", hide_short_help = true)]
     pop_divisor: u32,
-    /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale.
-    #[arg(long, default_value_t = TripletSettings::default().dark_floor)]
+    /// Absolute floor of the stopping test, as a fraction of the scene's radiance scale
+    /// (internal).
+    #[arg(long, default_value_t = TripletSettings::default().dark_floor, help_heading = "Triplet tuning", hide_short_help = true)]
     dark_floor: f64,
     /// Fresh samples per triplet for the final estimate of each pixel's fixed cut (0: keep
     /// the refinement's estimates, which optional stopping biases low).
-    #[arg(long, default_value_t = TripletSettings::default().final_samples)]
+    #[arg(long, default_value_t = TripletSettings::default().final_samples, help_heading = "Triplet tuning")]
     final_samples: u32,
 }
 
@@ -268,13 +326,14 @@ impl TripletArgs {
 struct InfoArgs {
     /// The scene file (TOML).
     scene: PathBuf,
-    /// As for `render`: the limit the memory estimate is compared with.
-    #[arg(long)]
-    memory_limit: Option<String>,
     #[command(flatten)]
     overrides: OverrideArgs,
     #[command(flatten)]
     triplet: TripletArgs,
+    /// As for `render`: the limit the memory estimate is compared with, and the threads of
+    /// the probe render.
+    #[command(flatten)]
+    limits: LimitArgs,
 }
 
 fn parse_crop(s: &str) -> std::result::Result<tricut::tables::film::Window, String> {
@@ -315,6 +374,72 @@ fn check_output_path(p: &Path, what: &str) -> Result<()> {
     Ok(())
 }
 
+/// The image format `-o` asks for, by its extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ImageFormat {
+    Exr,
+    Png,
+}
+
+fn output_format(p: &Path) -> Result<ImageFormat> {
+    let ext = p.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("exr") => Ok(ImageFormat::Exr),
+        Some("png") => Ok(ImageFormat::Png),
+        other => Err(Error::io(
+            p,
+            format!(
+                "--output: {} is not an image format tricut writes; name the file .exr (beauty and layers) or .png (preview)",
+                other.map_or_else(|| "a name without extension".to_string(), |e| format!("extension .{e}"))
+            ),
+        )),
+    }
+}
+
+/// Runs `f` on a pool of `threads` workers, or on rayon's global pool (RAYON_NUM_THREADS, else
+/// every core) when `None`.
+fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
+    match threads {
+        None => f(),
+        Some(0) => Err(Error::usage("--threads 0: must be at least 1")),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("tricut-worker-{i}"))
+            .build()
+            .map_err(|e| Error::usage(format!("--threads {n}: {e}")))?
+            .install(f),
+    }
+}
+
+/// The EXR header attributes of a render: what made it, so the file says how to reproduce it.
+fn exr_header(world: &scene::World, stats: &frame::FrameStats) -> Vec<(String, HeaderValue)> {
+    let int = |v: u64| HeaderValue::I32(i32::try_from(v).unwrap_or(i32::MAX));
+    let text = |s: String| HeaderValue::Text(s);
+    vec![
+        ("tricut.version".into(), text(tricut::build_info::VERSION.into())),
+        ("tricut.commit".into(), text(tricut::build_info::commit())),
+        ("tricut.scene".into(), text(stats.scene.clone())),
+        ("tricut.method".into(), text(stats.method.into())),
+        ("tricut.epsilon".into(), HeaderValue::F64(stats.epsilon)),
+        ("tricut.alpha".into(), HeaderValue::F64(stats.alpha)),
+        ("tricut.maxError".into(), HeaderValue::F64(world.method.max_error)),
+        ("tricut.seed".into(), text(stats.seed.to_string())),
+        ("tricut.width".into(), int(u64::from(stats.width))),
+        ("tricut.height".into(), int(u64::from(stats.height))),
+        ("tricut.spp".into(), int(u64::from(stats.spp))),
+        ("tricut.vpls".into(), int(stats.counts.vpls as u64)),
+        ("tricut.irradiancePoints".into(), int(stats.counts.irradiance_points as u64)),
+        (
+            "tricut.irradiancePointsGenerated".into(),
+            int(stats.counts.irradiance_points_generated as u64),
+        ),
+        ("tricut.shadowRays".into(), HeaderValue::F64(stats.counts.shadow_rays as f64)),
+        ("tricut.threads".into(), int(stats.threads as u64)),
+        // pbrt-v4's name for the same figure.
+        ("renderTimeSeconds".into(), HeaderValue::F64(stats.seconds)),
+    ]
+}
+
 fn render(args: &RenderArgs) -> Result<()> {
     // Only `render` catches Ctrl-C (it has outputs to protect); `info` writes nothing and
     // keeps the default action, so Ctrl-C ends it at once.
@@ -322,21 +447,29 @@ fn render(args: &RenderArgs) -> Result<()> {
     let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
     let output = args.output.clone().unwrap_or_else(|| default_output(&args.scene));
     check_output_path(&output, "--output")?;
-    if let Some(p) = &args.png {
-        check_output_path(p, "--png")?;
+    let format = output_format(&output)?;
+    let mut outputs: Vec<(&str, &Path)> = vec![("--output", &output)];
+    for (flag, p) in [("--png", &args.png), ("--stats", &args.stats), ("--trace", &args.trace)] {
+        if let Some(p) = p {
+            check_output_path(p, flag)?;
+            outputs.push((flag, p));
+        }
     }
-    if let Some(p) = &args.stats {
-        check_output_path(p, "--stats")?;
-    }
-    if let Some(p) = &args.trace {
-        check_output_path(p, "--trace")?;
-    }
+    let inputs: Vec<(&str, &Path)> = world
+        .inputs
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (if k == 0 { "scene" } else { "input" }, p.as_path()))
+        .chain(std::iter::once(("scene", args.scene.as_path())))
+        .collect();
+    tricut::output::check_distinct(&outputs, &inputs)?;
     if let Some(e) = args.exposure
         && !(e.is_finite() && e > 0.0)
     {
         return Err(Error::usage(format!("--exposure {e}: must be a positive number")));
     }
-    let memory_limit = tricut::budget::memory_limit(args.memory_limit.as_deref())?;
+    let memory_limit = tricut::budget::memory_limit(args.limits.memory_limit.as_deref())?;
+    let triplet = args.triplet.settings()?;
     for w in &world.warnings {
         eprintln!("warning: {w}");
     }
@@ -346,21 +479,26 @@ fn render(args: &RenderArgs) -> Result<()> {
             progress: !args.quiet,
             validate: cfg!(debug_assertions),
             crop: args.crop,
-            triplet: args.triplet.settings()?,
+            triplet,
             memory_limit: Some(memory_limit),
         },
     )?;
     // A Ctrl-C at the very end of the render: nothing is staged yet.
     tricut::interrupt::check()?;
-    let outputs = FilmOutputs {
-        exr: Some(output.clone()),
-        png: args.png.clone(),
+    let mut png: Vec<PathBuf> = args.png.iter().cloned().collect();
+    if format == ImageFormat::Png {
+        png.insert(0, output.clone());
+    }
+    let film_outputs = FilmOutputs {
+        exr: (format == ImageFormat::Exr).then(|| output.clone()),
+        png,
+        header: exr_header(&world, &frame.stats),
         exposure: args.exposure,
     };
     // Every output is staged first and all are renamed together: a failure on any of them
     // leaves none behind and every earlier file untouched.
     let mut staged = tricut::output::Staged::new();
-    tricut::stages::film::run(&frame.film, &outputs, &mut staged)?;
+    tricut::stages::film::run(&frame.film, &film_outputs, &mut staged)?;
     if let Some(p) = &args.stats {
         let text = frame::stats_json(&frame.stats).map_err(|e| Error::io(p, e))?;
         staged.stage(p, |tmp| {
@@ -380,6 +518,13 @@ fn render(args: &RenderArgs) -> Result<()> {
     staged.commit()?;
     if !args.quiet {
         eprint!("{}", frame.profiler.table(frame.stats.seconds));
+        let inside: Option<Vec<bool>> = args.crop.map(|w| {
+            (0..frame.film.width * frame.film.height)
+                .map(|p| w.contains(p as u32, frame.film.width as u32))
+                .collect()
+        });
+        let achieved = tricut::progress::achieved(&frame.film, inside.as_deref());
+        eprintln!("{}", tricut::progress::summary(frame.stats.method, &achieved));
         eprintln!(
             "{}: {}x{} {} spp, {} in {:.2} s, {} shadow rays -> {}",
             args.scene.display(),
@@ -397,10 +542,10 @@ fn render(args: &RenderArgs) -> Result<()> {
 
 fn info(args: &InfoArgs) -> Result<()> {
     let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
-    print!("{}", tricut::frame::describe(&world));
     let settings = args.triplet.settings()?;
+    let limit = tricut::budget::memory_limit(args.limits.memory_limit.as_deref())?;
+    print!("{}", tricut::eval::info::describe(&world));
     let estimate = tricut::budget::estimate(&world, &settings);
-    let limit = tricut::budget::memory_limit(args.memory_limit.as_deref())?;
     println!(
         "memory       ~{} estimated (largest: {}), limit {} ({})",
         tricut::budget::format_bytes(estimate.total()),
@@ -426,6 +571,10 @@ fn compare(args: &CompareArgs) -> Result<()> {
     }
     if let Some(p) = &args.heatmap {
         check_output_path(p, "--heatmap")?;
+        tricut::output::check_distinct(
+            &[("--heatmap", p)],
+            &[("image", &args.image), ("reference", &args.reference)],
+        )?;
     }
     let image = tricut::output::exr::read_exr(&args.image)?;
     let reference = tricut::output::exr::read_exr(&args.reference)?;
@@ -472,7 +621,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
     let epsilons = list(&args.epsilons, &bench::DEFAULT_EPSILONS);
     let max_errors = list(&args.max_errors, &bench::DEFAULT_MAX_ERRORS);
     let report = args.report.clone().unwrap_or_else(|| args.out.join("BENCHMARKS.md"));
-    let overrides = args.overrides.overrides();
+    let overrides = args.overrides();
     // The one command that reproduces the run: every setting spelled out, defaults included.
     let join = |v: &[f64]| v.iter().map(f64::to_string).collect::<Vec<_>>().join(",");
     let mut words: Vec<String> = vec!["tricut".into(), "bench".into()];
@@ -493,19 +642,16 @@ fn bench(args: &BenchArgs) -> Result<()> {
         words.extend(["--threads".into(), t.to_string()]);
     }
     words.extend(["--report".into(), report.display().to_string()]);
-    let o = &args.overrides;
+    let i = &args.image;
     for (flag, v) in [
-        ("--width", o.width.map(|v| v.to_string())),
-        ("--height", o.height.map(|v| v.to_string())),
-        ("--spp", o.spp.map(|v| v.to_string())),
-        ("--seed", o.seed.map(|v| v.to_string())),
-        ("--method", o.method.clone()),
-        ("--epsilon", o.epsilon.map(|v| v.to_string())),
-        ("--max-error", o.max_error.map(|v| v.to_string())),
-        ("--alpha", o.alpha.map(|v| v.to_string())),
-        ("--max-cut", o.max_cut.map(|v| v.to_string())),
-        ("--vpls", o.vpls.map(|v| v.to_string())),
-        ("--irradiance-points", o.irradiance_points.map(|v| v.to_string())),
+        ("--width", i.width.map(|v| v.to_string())),
+        ("--height", i.height.map(|v| v.to_string())),
+        ("--spp", i.spp.map(|v| v.to_string())),
+        ("--seed", i.seed.map(|v| v.to_string())),
+        ("--alpha", args.alpha.map(|v| v.to_string())),
+        ("--max-cut", args.max_cut.map(|v| v.to_string())),
+        ("--vpls", args.vpls.map(|v| v.to_string())),
+        ("--irradiance-points", args.irradiance_points.map(|v| v.to_string())),
     ] {
         if let Some(v) = v {
             words.extend([flag.to_string(), v]);
@@ -522,24 +668,14 @@ fn bench(args: &BenchArgs) -> Result<()> {
         progress: true,
         rep_budget: args.rep_budget,
     };
-    match args.threads {
-        Some(0) => Err(Error::usage("--threads 0: must be at least 1")),
-        Some(n) => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| Error::usage(format!("--threads {n}: {e}")))?;
-            pool.install(|| bench::run(&args.scenes, &opts)).map(|_| ())
-        }
-        None => bench::run(&args.scenes, &opts).map(|_| ()),
-    }
+    with_threads(args.threads, || bench::run(&args.scenes, &opts)).map(|_| ())
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Render(a) => render(a),
-        Command::Info(a) => info(a),
+        Command::Render(a) => with_threads(a.limits.threads, || render(a)),
+        Command::Info(a) => with_threads(a.limits.threads, || info(a)),
         Command::Compare(a) => compare(a),
         Command::Bench(a) => bench(a),
     };

@@ -132,31 +132,11 @@ pub fn machine() -> Machine {
     Machine { cpu, cores }
 }
 
-/// `git rev-parse --short HEAD` of the source tree tricut was built from (else of the current
-/// directory), with `-dirty` when tracked files differ from it; "unknown" without git.
+/// The commit tricut was built from ([`crate::build_info::commit`]: recorded at build time,
+/// `-dirty` when tracked files differed, "unknown" without git).
 #[must_use]
 pub fn commit() -> String {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = if src.is_dir() { src } else { Path::new(".") };
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .stdin(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "--short", "HEAD"]) {
-        Some(hash) if !hash.is_empty() => {
-            let dirty = git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
-            if dirty { format!("{hash}-dirty") } else { hash }
-        }
-        _ => "unknown".to_string(),
-    }
+    crate::build_info::commit()
 }
 
 /// ISO 8601 UTC of a Unix time in seconds, e.g. `2026-12-14T05:53:50Z`.

@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod heatmap;
+pub mod info;
 pub mod metrics;
 pub mod plot;
 pub mod report;

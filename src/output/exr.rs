@@ -12,6 +12,8 @@ use exr::prelude::{
     WritableImage,
 };
 
+use exr::meta::attribute::{AttributeValue, Text};
+
 use super::{pixel_count, write_atomic};
 use crate::error::{Error, Result};
 
@@ -45,6 +47,31 @@ pub struct ExrImage {
 /// never holds one, docs/design.md §7, and [`read_exr`] would reject the file). An I/O error naming
 /// `path` if the file cannot be written.
 pub fn write_exr(path: &Path, width: usize, height: usize, rgb: &[[f32; 3]], aovs: &[Aov]) -> Result<()> {
+    write_exr_with_header(path, width, height, rgb, aovs, &[])
+}
+
+/// A header attribute's value ([`write_exr_with_header`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum HeaderValue {
+    Text(String),
+    F64(f64),
+    I32(i32),
+}
+
+/// As [`write_exr`], with extra header attributes (name, value), as renderers record their
+/// settings (pbrt-v4 writes e.g. `renderTimeSeconds`). Text is stored as ASCII: other
+/// characters become `?`, because the EXR text type is not UTF-8.
+///
+/// # Errors
+/// As [`write_exr`]; also an empty or repeated attribute name.
+pub fn write_exr_with_header(
+    path: &Path,
+    width: usize,
+    height: usize,
+    rgb: &[[f32; 3]],
+    aovs: &[Aov],
+    header: &[(String, HeaderValue)],
+) -> Result<()> {
     let n = pixel_count(path, width, height)?;
     if rgb.len() != n {
         return Err(Error::input(
@@ -92,9 +119,28 @@ pub fn write_exr(path: &Path, width: usize, height: usize, rgb: &[[f32; 3]], aov
     for aov in aovs {
         list.push(AnyChannel::new(aov.name, FlatSamples::F32(aov.values.to_vec())));
     }
+    let mut attributes = LayerAttributes::default();
+    for (k, (name, value)) in header.iter().enumerate() {
+        if name.is_empty() || header[..k].iter().any(|(other, _)| other == name) {
+            return Err(Error::input(path, format!("header attribute {name:?}"), "empty or given twice"));
+        }
+        let text = |t: &str| {
+            let ascii: String = t.chars().map(|c| if c.is_ascii() { c } else { '?' }).collect();
+            Text::new_or_none(ascii)
+        };
+        let value = match value {
+            HeaderValue::Text(t) => AttributeValue::Text(
+                text(t).ok_or_else(|| Error::input(path, format!("header attribute {name:?}"), "text too long"))?,
+            ),
+            HeaderValue::F64(v) => AttributeValue::F64(*v),
+            HeaderValue::I32(v) => AttributeValue::I32(*v),
+        };
+        let key = text(name).ok_or_else(|| Error::input(path, format!("header attribute {name:?}"), "name too long"))?;
+        attributes.other.insert(key, value);
+    }
     let layer = Layer::new(
         (width, height),
-        LayerAttributes::default(),
+        attributes,
         Encoding::SMALL_LOSSLESS,
         AnyChannels::sort(list),
     );

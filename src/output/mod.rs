@@ -119,6 +119,60 @@ impl Staged {
     }
 }
 
+/// `path` with symbolic links and `..` resolved, for comparing files: the canonical path if it
+/// exists, else the canonical parent directory joined with the file name (an output that does
+/// not exist yet), else `path` made absolute.
+#[must_use]
+pub fn resolved(path: &Path) -> PathBuf {
+    if let Ok(p) = fs::canonicalize(path) {
+        return p;
+    }
+    let parent = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match (fs::canonicalize(parent), path.file_name()) {
+        (Ok(dir), Some(name)) => dir.join(name),
+        _ => std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()),
+    }
+}
+
+/// Refuses a command whose outputs would overwrite one of its inputs or each other.
+///
+/// Reads: `outputs` and `inputs` as (what the user called it, e.g. `--png`, path) pairs.
+/// Writes: nothing; nothing is created or changed on any path.
+///
+/// # Errors
+/// An I/O error (exit 1) naming the output, the flag and the input or other output it resolves
+/// to, compared after resolving symbolic links ([`resolved`]).
+pub fn check_distinct(outputs: &[(&str, &Path)], inputs: &[(&str, &Path)]) -> Result<()> {
+    let ins: Vec<PathBuf> = inputs.iter().map(|(_, p)| resolved(p)).collect();
+    let outs: Vec<PathBuf> = outputs.iter().map(|(_, p)| resolved(p)).collect();
+    for (k, (flag, path)) in outputs.iter().enumerate() {
+        if let Some(j) = ins.iter().position(|i| *i == outs[k]) {
+            let (what, input) = inputs[j];
+            return Err(Error::io(
+                path,
+                format!(
+                    "{flag} is the same file as the {what} {}; refusing to overwrite an input",
+                    input.display()
+                ),
+            ));
+        }
+        if let Some(j) = outs[..k].iter().position(|o| *o == outs[k]) {
+            let (other, other_path) = outputs[j];
+            return Err(Error::io(
+                path,
+                format!(
+                    "{flag} is the same file as {other} {}; every output needs its own path",
+                    other_path.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Writes `bytes` to the file `path` atomically (see [`write_atomic`]).
 ///
 /// Reads: `bytes`. Writes: the file `path`, replacing any previous file only on success.

@@ -1,6 +1,6 @@
 //! Stage `film`: writes the frame's outputs — an EXR with the beauty and the AOV layers
 //! `relerr`, `cut` and `converged`, and on request a tone-mapped sRGB PNG preview
-//! (docs/design.md §5). Every file is written to a temporary name and renamed, all together.
+//! (docs/design.md §5), the EXR with the render's settings as header attributes. Every file is written to a temporary name and renamed, all together.
 //!
 //! Reads: the film. Writes: files.
 
@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use crate::error::Result;
 use crate::output::Staged;
-use crate::output::exr::{Aov, write_exr};
+use crate::output::exr::{Aov, HeaderValue, write_exr_with_header};
 use crate::output::png::{auto_exposure, write_png_preview};
 use crate::tables::film::Film;
 
@@ -16,7 +16,10 @@ use crate::tables::film::Film;
 #[derive(Debug, Clone, Default)]
 pub struct FilmOutputs {
     pub exr: Option<PathBuf>,
-    pub png: Option<PathBuf>,
+    /// PNG previews (`-o x.png` and `--png` may both ask for one).
+    pub png: Vec<PathBuf>,
+    /// Header attributes of the EXR (the settings, counts, version and commit of the render).
+    pub header: Vec<(String, HeaderValue)>,
     /// PNG exposure; `None` picks one from the image.
     pub exposure: Option<f32>,
 }
@@ -41,10 +44,12 @@ pub fn run(film: &Film, out: &FilmOutputs, staged: &mut Staged) -> Result<usize>
                 values: &film.converged,
             },
         ];
-        staged.stage(path, |tmp| write_exr(tmp, film.width, film.height, &rgb, &aovs))?;
+        staged.stage(path, |tmp| {
+            write_exr_with_header(tmp, film.width, film.height, &rgb, &aovs, &out.header)
+        })?;
         written += 1;
     }
-    if let Some(path) = &out.png {
+    for path in &out.png {
         let exposure = out.exposure.unwrap_or_else(|| auto_exposure(&rgb));
         staged.stage(path, |tmp| {
             write_png_preview(tmp, film.width, film.height, &rgb, exposure)

@@ -1,0 +1,240 @@
+//! `tricut info`: what a scene holds and what rendering it will cost, as text.
+//!
+//! Numbers print in plain decimal (at most six decimals, trailing zeros dropped), vectors as
+//! `[x, y, z]`, and positions in the scene file's coordinates (the loader re-centres the
+//! scene, docs/design.md §7; `info` adds the origin back).
+
+use std::fmt::Write;
+
+use glam::{DVec3, Vec3};
+
+use crate::frame::{FrameOptions, render};
+use crate::scene::{Method, World};
+use crate::stages;
+use crate::tables::bvh::Bvh;
+use crate::tables::shading::ShadingKind;
+
+/// `x` in plain decimal with at most six decimals and no trailing zeros: `0.717137`, `1000000`,
+/// `-2.5`. Values too small or too large for that read in scientific notation (`1.5e-9`).
+#[must_use]
+pub fn num(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    if !x.is_finite() || x.abs() < 1e-4 || x.abs() >= 1e12 {
+        return format!("{x:.4e}");
+    }
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
+
+/// `[x, y, z]` with [`num`] entries.
+#[must_use]
+pub fn vec3(v: DVec3) -> String {
+    format!("[{}, {}, {}]", num(v.x), num(v.y), num(v.z))
+}
+
+/// An RGB triple as `[r, g, b]`.
+#[must_use]
+pub fn rgb(c: [f32; 3]) -> String {
+    format!("[{}, {}, {}]", num(f64::from(c[0])), num(f64::from(c[1])), num(f64::from(c[2])))
+}
+
+fn rgb64(c: [f64; 3]) -> String {
+    format!("[{}, {}, {}]", num(c[0]), num(c[1]), num(c[2]))
+}
+
+/// A re-centred position in the scene file's coordinates.
+fn scene_point(world: &World, p: Vec3) -> String {
+    vec3(p.as_dvec3() + world.origin)
+}
+
+/// The text of `tricut info`: what the scene holds, and what a render will cost, estimated
+/// from a probe of at most 64×64 camera rays (1 per pixel of a scaled-down image).
+#[must_use]
+pub fn describe(world: &World) -> String {
+    let mut s = String::new();
+    let r = &world.render;
+    let _ = writeln!(s, "scene        {}", world.source.display());
+    let _ = writeln!(
+        s,
+        "image        {}x{}, {} spp, seed {}",
+        r.width, r.height, r.spp, r.seed
+    );
+    let _ = writeln!(
+        s,
+        "method       {} (epsilon {}, alpha {}, max_error {}, max_cut {})",
+        world.method.method.name(),
+        world.method.epsilon,
+        world.method.alpha,
+        world.method.max_error,
+        world.method.max_cut
+    );
+    let _ = writeln!(s, "triangles    {} in {} shapes", world.tris.len(), world.objects.len());
+    let _ = writeln!(
+        s,
+        "bounds       {} .. {} (re-centred: add {} for the scene file's coordinates)",
+        vec3(world.bounds_min.as_dvec3()),
+        vec3(world.bounds_max.as_dvec3()),
+        vec3(world.origin)
+    );
+    for m in &world.materials {
+        let d = match &m.kind {
+            crate::scene::MaterialKind::Translucent {
+                sigma_s_prime_mm,
+                sigma_a_mm,
+                eta,
+                mm_per_unit,
+                dipole,
+            } => format!(
+                "translucent sigma_s'={}/mm sigma_a={}/mm eta={} mm_per_unit={}; Rd_total={}, tail radius {} units",
+                rgb64(*sigma_s_prime_mm),
+                rgb64(*sigma_a_mm),
+                num(f64::from(*eta)),
+                num(f64::from(*mm_per_unit)),
+                rgb64(dipole.total_reflectance()),
+                num(dipole.tail_radius(stages::irradiance::TAIL_FRACTION))
+            ),
+            crate::scene::MaterialKind::Diffuse { albedo } => format!("diffuse albedo={}", rgb(*albedo)),
+            crate::scene::MaterialKind::Emitter { radiance } => format!("emitter radiance={}", rgb(*radiance)),
+        };
+        let _ = writeln!(s, "material     {}: {d}", m.name);
+    }
+    for l in &world.lights {
+        let d = match l {
+            crate::scene::Light::Point { position, intensity } => format!(
+                "point at {} intensity={}",
+                scene_point(world, *position),
+                rgb(*intensity)
+            ),
+            crate::scene::Light::Spot {
+                position,
+                direction,
+                intensity,
+                cos_angle,
+            } => format!(
+                "spot at {} toward {} intensity={} half-angle={:.2} deg",
+                scene_point(world, *position),
+                vec3(direction.as_dvec3()),
+                rgb(*intensity),
+                cos_angle.acos().to_degrees()
+            ),
+            crate::scene::Light::Directional { irradiance, direction } => {
+                format!("directional irradiance={} direction={}", rgb(*irradiance), vec3(direction.as_dvec3()))
+            }
+            crate::scene::Light::Environment { map } => format!("environment {}x{}", map.width, map.height),
+        };
+        let _ = writeln!(s, "light        {d}");
+    }
+    let emitters = world
+        .objects
+        .iter()
+        .filter(|o| {
+            matches!(
+                world.materials[o.material as usize].kind,
+                crate::scene::MaterialKind::Emitter { .. }
+            )
+        })
+        .count();
+    let _ = writeln!(s, "area lights  {emitters} emitter shapes");
+    let _ = writeln!(
+        s,
+        "vpls         {} requested, {} bounces, clamp {:.5}",
+        world.vpls.count, world.vpls.bounces, world.vpls.clamp
+    );
+    let _ = writeln!(
+        s,
+        "irradiance   {} points before culling{}",
+        world.irradiance_count,
+        if world.has_translucent() {
+            ""
+        } else {
+            " (no translucent material: none are made)"
+        }
+    );
+
+    // Probe: classify a scaled-down image to estimate the point counts.
+    let scale = (64.0 / r.width.max(r.height) as f64).min(1.0);
+    let mut probe = world.clone();
+    probe.render.width = ((r.width as f64 * scale).round() as u32).max(1);
+    probe.render.height = ((r.height as f64 * scale).round() as u32).max(1);
+    probe.render.spp = 1;
+    let bvh = Bvh::build(&world.tris, world.diagonal());
+    let t = stages::shading::run(&probe, &bvh, 0, probe.render.width * probe.render.height);
+    let frac = |k: ShadingKind| t.kind.iter().filter(|s| **s == k).count() as f64 / t.len().max(1) as f64;
+    let total = f64::from(r.width) * f64::from(r.height) * f64::from(r.spp);
+    let (nt, nd) = (
+        frac(ShadingKind::Translucent) * total,
+        frac(ShadingKind::Diffuse) * total,
+    );
+    let _ = writeln!(
+        s,
+        "shading      {total:.0} points: ~{:.0}% translucent, ~{:.0}% diffuse, ~{:.0}% emitter, ~{:.0}% background",
+        100.0 * frac(ShadingKind::Translucent),
+        100.0 * frac(ShadingKind::Diffuse),
+        100.0 * frac(ShadingKind::Emitter),
+        100.0 * frac(ShadingKind::Background)
+    );
+    let nv = f64::from(world.vpls.count);
+    let ni = if world.has_translucent() && nt > 0.0 {
+        f64::from(world.irradiance_count)
+    } else {
+        0.0
+    };
+    let _ = writeln!(
+        s,
+        "reference    <= {:.3e} shadow rays ({:.3e} for irradiance, {:.3e} for diffuse points), <= {:.3e} R_d evaluations",
+        ni * nv + nd * nv,
+        ni * nv,
+        nd * nv,
+        nt * ni
+    );
+    // Triplet work: render a scaled-down probe (at most 24×24 pixels, the same spp, ε, VPL
+    // and irradiance counts) with the triplet method and scale its per-pixel figures by the
+    // pixel count. Cut sizes depend mostly on ε and the scene, little on resolution.
+    let pscale = (24.0 / f64::from(r.width.max(r.height))).min(1.0);
+    let mut tp = world.clone();
+    tp.render.width = ((f64::from(r.width) * pscale).round() as u32).max(1);
+    tp.render.height = ((f64::from(r.height) * pscale).round() as u32).max(1);
+    tp.method.method = Method::Triplet;
+    match render(&tp, &FrameOptions::default()) {
+        Ok(f) => {
+            if let Some(t) = &f.stats.triplet {
+                let k = f64::from(r.width) * f64::from(r.height)
+                    / (f64::from(tp.render.width) * f64::from(tp.render.height));
+                let _ = writeln!(
+                    s,
+                    "triplet      ~{:.3e} triplets, ~{:.3e} samples, ~{:.3e} shadow rays, mean cut {:.0} (probe {}x{}: {:.2} s, x{:.0} pixels)",
+                    t.triplets_created as f64 * k,
+                    t.samples as f64 * k,
+                    t.shadow_rays as f64 * k,
+                    t.mean_cut,
+                    tp.render.width,
+                    tp.render.height,
+                    f.stats.seconds,
+                    k
+                );
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(s, "triplet      no estimate: the probe render failed: {e}");
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn num_prints_plain_decimals_without_trailing_zeros() {
+        assert_eq!(num(0.717_137_16), "0.717137");
+        assert_eq!(num(1_000_000.0), "1000000");
+        assert_eq!(num(-2.5), "-2.5");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(1.5e-9), "1.5000e-9");
+        assert_eq!(vec3(DVec3::new(1.0, 0.25, -3.0)), "[1, 0.25, -3]");
+    }
+}
