@@ -1,8 +1,15 @@
 //! Stage profiling (docs/design.md §9 item 5): every stage runs through [`Profiler::stage`], which
 //! records calls, wall time and rows in/out under the stage's name.
+//!
+//! For the trace, a stage that runs its items on rayon workers asks for [`workers`] on the
+//! calling thread and runs each item through [`Workers::run`]; every worker that took part
+//! then gets one span per stage call on its own track (from its first item's start to its last
+//! item's end), so a trace shows which workers were busy and which sat idle.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
+use std::thread::ThreadId;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -26,6 +33,120 @@ pub struct Span {
     pub rows_out: u64,
     /// The calling thread, numbered from 0 in the order threads first recorded a span.
     pub thread: u32,
+    /// A worker's share of a stage call ([`Workers`]) rather than the call itself.
+    pub worker: bool,
+}
+
+/// Where spans go; shared with the [`Workers`] of the stages in flight.
+#[derive(Debug)]
+struct Sink {
+    start: Instant,
+    spans: Mutex<Vec<Span>>,
+    threads: Mutex<Vec<(ThreadId, String)>>,
+}
+
+impl Sink {
+    /// The track number of thread `id` (named `name` when first seen).
+    fn track(&self, id: ThreadId, name: impl FnOnce() -> String) -> u32 {
+        let mut threads = self.threads.lock().unwrap_or_else(|e| e.into_inner());
+        match threads.iter().position(|t| t.0 == id) {
+            Some(k) => k as u32,
+            None => {
+                threads.push((id, name()));
+                threads.len() as u32 - 1
+            }
+        }
+    }
+
+    fn push(&self, span: Span) {
+        self.spans.lock().unwrap_or_else(|e| e.into_inner()).push(span);
+    }
+}
+
+/// The name of the current thread's track: rayon's worker index when it is one.
+fn thread_label() -> String {
+    match rayon::current_thread_index() {
+        Some(i) => format!("worker {i}"),
+        None => std::thread::current().name().unwrap_or("thread").to_string(),
+    }
+}
+
+thread_local! {
+    /// The sink and stage name of the stage running on this thread, if any.
+    static CURRENT: RefCell<Option<(Arc<Sink>, &'static str)>> = const { RefCell::new(None) };
+}
+
+/// One worker's busy interval within a stage call.
+type Slot = Mutex<Option<(ThreadId, String, Instant, Instant)>>;
+
+#[derive(Debug)]
+struct WorkersInner {
+    sink: Arc<Sink>,
+    name: &'static str,
+    /// One slot per rayon worker of the current pool, and a last one for other threads.
+    slots: Vec<Slot>,
+}
+
+impl Drop for WorkersInner {
+    fn drop(&mut self) {
+        for slot in &self.slots {
+            let taken = slot.lock().unwrap_or_else(|e| e.into_inner()).take();
+            if let Some((id, label, t0, t1)) = taken {
+                let thread = self.sink.track(id, || label);
+                self.sink.push(Span {
+                    name: self.name,
+                    start_us: (t0 - self.sink.start).as_secs_f64() * 1e6,
+                    duration_us: (t1 - t0).as_secs_f64() * 1e6,
+                    rows_in: 0,
+                    rows_out: 0,
+                    thread,
+                    worker: true,
+                });
+            }
+        }
+    }
+}
+
+/// Records which worker threads run a stage's items, for the trace ([`workers`]). Cheap to
+/// share by reference across rayon closures; does nothing outside a profiled stage.
+#[derive(Debug, Clone)]
+pub struct Workers(Option<Arc<WorkersInner>>);
+
+/// The recorder of the stage running on this thread (call it before the parallel loop, on the
+/// thread that called the stage); a no-op recorder outside [`Profiler::stage`].
+#[must_use]
+pub fn workers() -> Workers {
+    CURRENT.with(|c| {
+        Workers(c.borrow().as_ref().map(|(sink, name)| {
+            Arc::new(WorkersInner {
+                sink: Arc::clone(sink),
+                name,
+                slots: (0..=rayon::current_num_threads()).map(|_| Mutex::new(None)).collect(),
+            })
+        }))
+    })
+}
+
+impl Workers {
+    /// Runs one item `f` of the stage on the current thread, extending this thread's span.
+    #[inline]
+    pub fn run<T>(&self, f: impl FnOnce() -> T) -> T {
+        let Some(inner) = &self.0 else { return f() };
+        let t0 = Instant::now();
+        let out = f();
+        let t1 = Instant::now();
+        let k = rayon::current_thread_index().map_or(inner.slots.len() - 1, |i| i.min(inner.slots.len() - 1));
+        let mut slot = inner.slots[k].lock().unwrap_or_else(|e| e.into_inner());
+        match slot.as_mut() {
+            Some(s) if s.0 == std::thread::current().id() => {
+                s.2 = s.2.min(t0);
+                s.3 = s.3.max(t1);
+            }
+            Some(_) => {}
+            None => *slot = Some((std::thread::current().id(), thread_label(), t0, t1)),
+        }
+        out
+    }
 }
 
 /// Collects stage timings of one frame. Shared by reference; a mutex guards the totals
@@ -36,8 +157,7 @@ pub struct Profiler {
     stages: Mutex<BTreeMap<&'static str, StageStats>>,
     /// Order in which stage names were first seen, for the printed table.
     order: Mutex<Vec<&'static str>>,
-    spans: Mutex<Vec<Span>>,
-    threads: Mutex<Vec<std::thread::ThreadId>>,
+    sink: Arc<Sink>,
 }
 
 impl Default for Profiler {
@@ -49,21 +169,27 @@ impl Default for Profiler {
 impl Profiler {
     #[must_use]
     pub fn new() -> Self {
+        let start = Instant::now();
         Self {
-            start: Instant::now(),
+            start,
             stages: Mutex::new(BTreeMap::new()),
             order: Mutex::new(Vec::new()),
-            spans: Mutex::new(Vec::new()),
-            threads: Mutex::new(Vec::new()),
+            sink: Arc::new(Sink {
+                start,
+                spans: Mutex::new(Vec::new()),
+                threads: Mutex::new(Vec::new()),
+            }),
         }
     }
 
     /// Runs `f` as stage `name` with `rows_in` input rows; `f` returns its output and the
     /// number of output rows.
     pub fn stage<T>(&self, name: &'static str, rows_in: usize, f: impl FnOnce() -> (T, usize)) -> T {
+        let previous = CURRENT.with(|c| c.replace(Some((Arc::clone(&self.sink), name))));
         let t0 = Instant::now();
         let (out, rows_out) = f();
         let dt = t0.elapsed();
+        CURRENT.with(|c| *c.borrow_mut() = previous);
         self.record(name, t0, dt, rows_in, rows_out);
         out
     }
@@ -80,24 +206,15 @@ impl Profiler {
             s.rows_in += rows_in as u64;
             s.rows_out += rows_out as u64;
         }
-        let thread = {
-            let id = std::thread::current().id();
-            let mut threads = self.threads.lock().unwrap_or_else(|e| e.into_inner());
-            match threads.iter().position(|t| *t == id) {
-                Some(k) => k as u32,
-                None => {
-                    threads.push(id);
-                    threads.len() as u32 - 1
-                }
-            }
-        };
-        self.spans.lock().unwrap_or_else(|e| e.into_inner()).push(Span {
+        let thread = self.sink.track(std::thread::current().id(), thread_label);
+        self.sink.push(Span {
             name,
             start_us: (t0 - self.start).as_secs_f64() * 1e6,
             duration_us: dt.as_secs_f64() * 1e6,
             rows_in: rows_in as u64,
             rows_out: rows_out as u64,
             thread,
+            worker: false,
         });
     }
 
@@ -118,22 +235,38 @@ impl Profiler {
     /// Every recorded span.
     #[must_use]
     pub fn spans(&self) -> Vec<Span> {
-        self.spans.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        self.sink.spans.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
     /// The spans in the Chrome trace-event format (JSON object form, complete events `"X"`,
-    /// times in µs), which Perfetto and chrome://tracing open: one event per stage call,
-    /// with its rows in and out as arguments.
+    /// times in µs), which Perfetto and chrome://tracing open: one event per stage call on the
+    /// calling thread's track, with its rows in and out as arguments, and one per worker and
+    /// stage call on that worker's track (category `work`). Tracks are named after threads.
     #[must_use]
     pub fn trace_json(&self, process_name: &str) -> String {
         let mut events = vec![serde_json::json!({
             "name": "process_name", "ph": "M", "pid": 1, "tid": 0,
             "args": { "name": process_name },
         })];
-        for s in self.spans() {
+        let mut spans = self.spans();
+        // Viewers nest spans of one track by time; a parent must come before its children.
+        spans.sort_by(|a, b| {
+            (a.thread, a.start_us)
+                .partial_cmp(&(b.thread, b.start_us))
+                .unwrap_or(std::cmp::Ordering::Equal)
+                .then(b.duration_us.total_cmp(&a.duration_us))
+        });
+        let threads = self.sink.threads.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        for (k, (_, label)) in threads.iter().enumerate() {
+            events.push(serde_json::json!({
+                "name": "thread_name", "ph": "M", "pid": 1, "tid": k,
+                "args": { "name": label },
+            }));
+        }
+        for s in spans {
             events.push(serde_json::json!({
                 "name": s.name,
-                "cat": "stage",
+                "cat": if s.worker { "work" } else { "stage" },
                 "ph": "X",
                 "ts": s.start_us,
                 "dur": s.duration_us,

@@ -155,11 +155,15 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
         "](time_vs_relmse.svg)",
         "](calibration.svg)",
         "## Calibration",
-        "| slab | 0.01 | 0.95 | - | not run",
+        "| slab | 0.02 | 0.95 |",
+        "| slab | 0.05 | 0.95 |",
         "## Speed ratios",
+        "both measured in this run",
     ] {
         assert!(report.contains(part), "missing {part:?} in:\n{report}");
     }
+    // The calibration table reads the run's --epsilons, not a fixed set.
+    assert!(!report.contains("| slab | 0.01 |"), "{report}");
     let key = json["scenes"][0]["key"].as_str().unwrap();
     let cached = out.join("cache").join(format!("{key}.exr"));
     let mtime = std::fs::metadata(&cached).unwrap().modified().unwrap();
@@ -173,23 +177,24 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
         "{err}"
     );
     assert_eq!(std::fs::metadata(&cached).unwrap().modified().unwrap(), mtime);
+    // The first run's rows are kept, byte for byte, and the second run's appended under the
+    // same header with another run id.
     let csv2 = std::fs::read_to_string(out.join("results.csv")).unwrap();
-    let cached_col = csv2
-        .lines()
-        .nth(1)
-        .unwrap()
-        .split(',')
-        .nth(col("reference_cached"))
-        .unwrap();
-    assert_eq!(cached_col, "true");
+    assert!(csv2.starts_with(&csv), "first run's rows lost:\n{csv2}");
+    let lines2: Vec<&str> = csv2.lines().collect();
+    assert_eq!(lines2.len(), 11, "{csv2}");
+    let cell = |l: &str, name: &str| l.split(',').nth(col(name)).unwrap().to_string();
+    assert_ne!(cell(lines2[1], "run_id"), cell(lines2[6], "run_id"));
+    assert_eq!(cell(lines2[1], "reference_cached"), "false");
+    assert_eq!(cell(lines2[6], "reference_cached"), "true");
     // Same reference, same deterministic renders: the same errors.
-    let relmse = |csv: &str| -> Vec<String> {
-        csv.lines()
-            .skip(1)
-            .map(|l| l.split(',').nth(col("relmse")).unwrap().to_string())
-            .collect()
-    };
-    assert_eq!(relmse(&csv), relmse(&csv2));
+    let relmse = |ls: &[&str]| -> Vec<String> { ls.iter().map(|l| cell(l, "relmse")).collect() };
+    assert_eq!(relmse(&lines2[1..6]), relmse(&lines2[6..]));
+    let runs: Vec<_> = std::fs::read_dir(out.join("runs")).unwrap().collect();
+    assert_eq!(runs.len(), 2, "one JSON per run");
+    // A reference time from the cache is not from this run: its ratio says so.
+    let report2 = std::fs::read_to_string(out.join("BENCHMARKS.md")).unwrap();
+    assert!(report2.contains("not from one run"), "{report2}");
 }
 
 #[test]

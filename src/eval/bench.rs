@@ -11,17 +11,15 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
 
 use super::metrics::{self, ImageView, Metrics};
+pub use super::results::{BenchResults, Machine, ReferenceInfo, Row, SceneResult};
 use crate::error::{Error, Result};
 use crate::frame::{self, FrameOptions};
 use crate::output::{self, Staged};
 use crate::scene::{self, Method, Overrides, World};
 
-/// The ε at which the report's calibration table is read (docs/design.md §6's headline table).
-pub const CALIBRATION_EPSILONS: [f64; 3] = [0.01, 0.02, 0.05];
-/// Default sweep of the triplet's ε: the calibration's three and one coarser (0.005 cost
+/// Default sweep of the triplet's ε, which the calibration table reads (0.005 cost
 /// ~2.5× the time of 0.01 on the bench scenes, 2026-12-14, and is left to `--epsilons`).
 pub const DEFAULT_EPSILONS: [f64; 4] = [0.01, 0.02, 0.05, 0.1];
 /// Default sweep of Jensen–Buhler's `max_error` (the solid-angle criterion `A/d²`). Its
@@ -105,15 +103,6 @@ pub fn reference_key(world: &World, overrides: &Overrides) -> Result<u64> {
     Ok(h.finish())
 }
 
-/// The machine a run is on.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct Machine {
-    /// `model name` from /proc/cpuinfo, or "unknown".
-    pub cpu: String,
-    /// Logical cores (processor entries of /proc/cpuinfo, else what the OS reports).
-    pub cores: usize,
-}
-
 /// Reads the CPU model and logical core count.
 #[must_use]
 pub fn machine() -> Machine {
@@ -194,90 +183,6 @@ pub struct BenchOptions {
     pub rep_budget: f64,
 }
 
-/// The reference of one scene, as stored beside its EXR in the cache.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ReferenceInfo {
-    pub seconds: f64,
-    pub date: String,
-    pub machine: Machine,
-    pub threads: usize,
-    pub commit: String,
-    pub version: String,
-    pub shadow_rays: u64,
-    /// Whether this run reused it from the cache (not stored).
-    #[serde(skip_deserializing)]
-    pub cached: bool,
-    /// The EXR in the cache.
-    #[serde(skip_deserializing)]
-    pub exr: PathBuf,
-}
-
-/// One setting of one method, measured `reps` times.
-#[derive(Debug, Clone, Serialize)]
-pub struct Row {
-    pub date: String,
-    pub scene: String,
-    /// `reference`, `triplet` or `jensen-buhler`.
-    pub method: &'static str,
-    /// `epsilon`, `max_error`, or empty for the reference.
-    pub knob_name: &'static str,
-    pub knob: Option<f64>,
-    pub reps: u32,
-    pub time_median: f64,
-    pub time_min: f64,
-    pub time_max: f64,
-    pub relmse: f64,
-    pub rmse: f64,
-    /// Fraction of lit pixels within the row's own ε (triplet only).
-    pub within_own: Option<f64>,
-    /// Fractions within [`CALIBRATION_EPSILONS`].
-    pub within_fixed: [f64; 3],
-    pub max_rel_error: f64,
-    pub bias_rel: f64,
-    pub bias_abs: f64,
-    pub lit: usize,
-    pub shadow_rays: u64,
-    /// Triplet figures.
-    pub samples: Option<u64>,
-    pub triplets: Option<u64>,
-    pub mean_cut: Option<f64>,
-    /// Every rep gave the same image, bit for bit.
-    pub deterministic: bool,
-    /// The stage profile of the first rep (calls, seconds, rows in/out per stage); empty for
-    /// the reference row. In `results.json` only.
-    pub stages: Vec<frame::StageRow>,
-}
-
-/// Everything measured on one scene.
-#[derive(Debug, Clone, Serialize)]
-pub struct SceneResult {
-    pub scene: String,
-    /// Short name (file stem) for plots and tables.
-    pub name: String,
-    pub key: String,
-    pub width: u32,
-    pub height: u32,
-    pub spp: u32,
-    pub seed: u64,
-    pub vpls: u32,
-    pub irradiance_points: u32,
-    pub alpha: f64,
-    pub reference: ReferenceInfo,
-    pub rows: Vec<Row>,
-}
-
-/// A whole run.
-#[derive(Debug, Clone, Serialize)]
-pub struct BenchResults {
-    pub date: String,
-    pub machine: Machine,
-    pub commit: String,
-    pub threads: usize,
-    pub version: &'static str,
-    pub command: String,
-    pub reps: u32,
-    pub scenes: Vec<SceneResult>,
-}
 
 fn check_options(opts: &BenchOptions) -> Result<()> {
     if opts.reps == 0 {
@@ -339,10 +244,10 @@ fn median_min_max(times: &[f64]) -> (f64, f64, f64) {
     (med, t[0], t[n - 1])
 }
 
-/// The ε values a row's comparison reports: its own (if any), then the calibration ones.
-fn epsilons_for(own: Option<f64>) -> Vec<f64> {
+/// The ε values a row's comparison reports: its own (if any), then the run's.
+fn epsilons_for(own: Option<f64>, calibration: &[f64]) -> Vec<f64> {
     let mut v: Vec<f64> = own.into_iter().collect();
-    for e in CALIBRATION_EPSILONS {
+    for &e in calibration {
         if !v.contains(&e) {
             v.push(e);
         }
@@ -487,7 +392,7 @@ fn measure(
     }
     let (rgb, stats) = first.expect("reps >= 1");
     let own = (world.method.method == Method::Triplet).then_some(knob.1);
-    let eps = epsilons_for(own);
+    let eps = epsilons_for(own, &opts.epsilons);
     let img = ImageView {
         name: label,
         width: reference.width,
@@ -500,6 +405,7 @@ fn measure(
     let mut out = row(
         world,
         &m,
+        &opts.epsilons,
         (world.method.method.name(), knob.0, Some(knob.1)),
         times.len() as u32,
         (time_median, time_min, time_max),
@@ -519,6 +425,7 @@ fn measure(
 fn row(
     world: &World,
     m: &Metrics,
+    calibration: &[f64],
     (method, knob_name, knob): (&'static str, &'static str, Option<f64>),
     reps: u32,
     (time_median, time_min, time_max): (f64, f64, f64),
@@ -540,7 +447,10 @@ fn row(
         relmse: m.relmse,
         rmse: m.rmse,
         within_own: own.and_then(|e| m.within_fraction(e)),
-        within_fixed: CALIBRATION_EPSILONS.map(|e| m.within_fraction(e).unwrap_or(f64::NAN)),
+        within: calibration
+            .iter()
+            .map(|e| m.within_fraction(*e).unwrap_or(f64::NAN))
+            .collect(),
         max_rel_error: m.max_rel_error,
         bias_rel: m.bias_rel,
         bias_abs: m.bias_abs,
@@ -556,8 +466,9 @@ fn row(
 
 /// Runs the benchmark over `scenes` and writes every output (see the module doc).
 ///
-/// Reads: the scene files and what they name; `OUT/cache`. Writes: `OUT/cache/<key>.exr` and
-/// `.json` for each reference rendered; `OUT/results.csv`, `OUT/results.json`,
+/// Reads: the scene files and what they name; `OUT/cache`; `OUT/results.csv`. Writes:
+/// `OUT/cache/<key>.exr` and `.json` for each reference rendered; `OUT/results.csv` (this
+/// run's rows appended, with its run id), `OUT/results.json` and `OUT/runs/RUN_ID.json`,
 /// `OUT/time_vs_relmse.svg`, `OUT/calibration.svg` and the report, all renamed into place
 /// together once every scene is done.
 ///
@@ -577,14 +488,27 @@ pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
         }
         worlds.push(w);
     }
+    // Outputs that are inputs or each other, and a results.csv this run cannot append to,
+    // are refused before minutes of rendering.
+    let outs = output_paths(opts, "RUN");
+    let outs: Vec<(&str, &Path)> = outs.iter().map(|(w, p)| (*w, p.as_path())).collect();
+    let ins: Vec<(&str, &Path)> = worlds
+        .iter()
+        .flat_map(|w| w.inputs.iter().map(|p| ("input", p.as_path())))
+        .collect();
+    output::check_distinct(&outs, &ins)?;
+    earlier_csv(opts)?;
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     if let Some(parent) = opts.report.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
     }
     let machine_info = machine();
     let commit_id = commit();
+    let date = now_utc();
     let mut results = BenchResults {
-        date: now_utc(),
+        run_id: run_id(&date),
+        epsilons: opts.epsilons.clone(),
+        date,
         machine: machine_info.clone(),
         commit: commit_id.clone(),
         threads: rayon::current_num_threads(),
@@ -604,10 +528,11 @@ pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
             height: world.render.height as usize,
             rgb: &ref_rgb,
         };
-        let m = metrics::compare(&reference, &reference, &epsilons_for(None))?;
+        let m = metrics::compare(&reference, &reference, &epsilons_for(None, &opts.epsilons))?;
         let mut rows = vec![row(
             world,
             &m,
+            &opts.epsilons,
             ("reference", "", None),
             1,
             (ref_info.seconds, ref_info.seconds, ref_info.seconds),
@@ -649,21 +574,73 @@ pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
     Ok(results)
 }
 
-/// Writes the CSV, JSON, plots and report together.
+/// The run id: the UTC start time without separators and the process id, e.g.
+/// `20261216T155300Z-4242` (two runs in one second on one machine differ by process).
+fn run_id(date: &str) -> String {
+    let compact: String = date.chars().filter(|c| !matches!(c, '-' | ':')).collect();
+    format!("{compact}-{}", std::process::id())
+}
+
+/// The files a run writes: (what, path).
+fn output_paths(opts: &BenchOptions, run_id: &str) -> Vec<(&'static str, PathBuf)> {
+    vec![
+        ("results.csv", opts.out.join("results.csv")),
+        ("results.json", opts.out.join("results.json")),
+        ("the run's JSON", opts.out.join("runs").join(format!("{run_id}.json"))),
+        ("time_vs_relmse.svg", opts.out.join("time_vs_relmse.svg")),
+        ("calibration.svg", opts.out.join("calibration.svg")),
+        ("--report", opts.report.clone()),
+    ]
+}
+
+/// The rows already in `OUT/results.csv` (without the header), to keep; an error if the file
+/// has another header (an older layout), before any work is done.
+fn earlier_csv(opts: &BenchOptions) -> Result<String> {
+    let path = opts.out.join("results.csv");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(String::new());
+    };
+    match text.split_once('\n') {
+        None if text.is_empty() => Ok(String::new()),
+        Some((header, rest)) if header.trim_end() == super::report::CSV_HEADER => Ok(rest.to_string()),
+        _ => Err(Error::input(
+            &path,
+            "header",
+            "not the column layout this tricut appends to (an older results file?); move it away to keep it",
+        )),
+    }
+}
+
+/// Writes the CSV (earlier runs' rows kept, this run's appended), the JSON (latest, and
+/// `runs/RUN_ID.json`), the plots and the report together.
 fn write_outputs(results: &BenchResults, opts: &BenchOptions) -> Result<()> {
-    let csv_path = opts.out.join("results.csv");
-    let json_path = opts.out.join("results.json");
-    let time_svg = opts.out.join("time_vs_relmse.svg");
-    let cal_svg = opts.out.join("calibration.svg");
+    let paths = output_paths(opts, &results.run_id);
+    let path = |what: &str| paths.iter().find(|p| p.0 == what).map(|p| p.1.clone()).unwrap_or_default();
+    let (csv_path, json_path, run_json, time_svg, cal_svg) = (
+        path("results.csv"),
+        path("results.json"),
+        path("the run's JSON"),
+        path("time_vs_relmse.svg"),
+        path("calibration.svg"),
+    );
+    let earlier = earlier_csv(opts)?;
     let csv = super::report::csv(results);
+    let csv = match csv.split_once('\n') {
+        Some((header, rows)) => format!("{header}\n{earlier}{rows}"),
+        None => csv,
+    };
     let json = serde_json::to_string_pretty(results).map_err(|e| Error::io(&json_path, e))?;
     let plot_time = super::plot::time_vs_relmse(results).map_err(|e| Error::io(&time_svg, e))?;
     let plot_cal = super::plot::calibration(results).map_err(|e| Error::io(&cal_svg, e))?;
     let md = super::report::markdown(results, &opts.report, &time_svg, &cal_svg);
+    if let Some(d) = run_json.parent() {
+        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
     let mut staged = Staged::new();
     for (path, text) in [
         (&csv_path, &csv),
         (&json_path, &json),
+        (&run_json, &json),
         (&time_svg, &plot_time),
         (&cal_svg, &plot_cal),
         (&opts.report, &md),
@@ -676,9 +653,11 @@ fn write_outputs(results: &BenchResults, opts: &BenchOptions) -> Result<()> {
     progress(
         opts,
         format_args!(
-            "wrote {}, {}, {}, {}, {}",
+            "run {}: appended to {}; wrote {}, {}, {}, {}, {}",
+            results.run_id,
             csv_path.display(),
             json_path.display(),
+            run_json.display(),
             time_svg.display(),
             cal_svg.display(),
             opts.report.display()

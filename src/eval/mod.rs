@@ -8,3 +8,4 @@ pub mod info;
 pub mod metrics;
 pub mod plot;
 pub mod report;
+pub mod results;

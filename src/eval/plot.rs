@@ -2,18 +2,20 @@
 //! estimate lays out labels, the viewer draws them with its own font).
 //!
 //! - `time_vs_relmse.svg`: log-log, median time against relMSE, one curve per method per
-//!   scene (one colour per scene: the triplet thick with dots, Jensen–Buhler thin with
-//!   triangles), and each scene's reference time as a dashed horizontal line.
+//!   scene. Each method has its own hue (triplet blue, Jensen–Buhler orange, the reference's
+//!   dashed time line grey), scenes differ by marker and shade, and every point is labelled
+//!   with its ε or max_error. relMSE is clipped at [`RELMSE_FLOOR`] (hollow markers).
 //! - `calibration.svg`: the triplet's ε (log) against the measured fraction of lit pixels
-//!   within ε, one curve per scene, with a dashed line at each scene's α.
+//!   within ε on [`CALIBRATION_FLOOR`, 1], one curve per scene, with a dashed line at each
+//!   scene's α; a fraction below the floor sits on the bottom edge, hollow.
 //!
-//! Points that a log axis cannot show (relMSE or time ≤ 0: the reference itself, or a method
-//! that reproduced it exactly) are left out; the caption says how many.
+//! Points with a time ≤ 0 (which a log axis cannot show) are left out; the caption says how
+//! many.
 
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use super::bench::{BenchResults, Row};
+use super::results::{BenchResults, CALIBRATION_FLOOR, RELMSE_FLOOR, Row};
 
 const SIZE: (u32, u32) = (900, 600);
 /// The run-time plot is wider: its legend (three entries a scene) stands right of the chart,
@@ -36,6 +38,47 @@ const COLOURS: [RGBColor; 8] = [
 
 fn colour(k: usize) -> RGBColor {
     COLOURS[k % COLOURS.len()]
+}
+
+/// The hue of a method in the run-time plot.
+fn method_hue(method: &str) -> RGBColor {
+    match method {
+        "triplet" => RGBColor(31, 100, 200),
+        "jensen-buhler" => RGBColor(230, 110, 0),
+        _ => RGBColor(100, 100, 100),
+    }
+}
+
+/// Scene `k`'s shade of `hue`: the first scene full strength, later ones darker or lighter in
+/// turn, so scenes stay apart within one method's hue.
+fn shade(hue: RGBColor, k: usize) -> RGBColor {
+    const MIX: [f64; 5] = [0.0, -0.35, 0.35, -0.6, 0.55];
+    let m = MIX[k % MIX.len()];
+    let ch = |c: u8| {
+        let c = f64::from(c);
+        (if m < 0.0 { c * (1.0 + m) } else { c + (255.0 - c) * m }).round() as u8
+    };
+    RGBColor(ch(hue.0), ch(hue.1), ch(hue.2))
+}
+
+/// A scene's marker at `p`: circle, triangle, cross in turn; hollow when `hollow`.
+fn marker<DB: DrawingBackend>(p: (f64, f64), k: usize, c: RGBColor, hollow: bool) -> DynElement<'static, DB, (f64, f64)> {
+    let style = if hollow { c.stroke_width(2) } else { c.filled() };
+    match k % 3 {
+        0 => Circle::new(p, 5, style).into_dyn(),
+        1 => TriangleMarker::new(p, 6, style).into_dyn(),
+        // A cross has no inside: a clipped one is drawn thin.
+        _ => Cross::new(p, 5, c.stroke_width(if hollow { 1 } else { 2 })).into_dyn(),
+    }
+}
+
+/// A knob value as a point label: `ε 0.02`, `0.5`.
+fn knob_label(row: &Row) -> String {
+    match (row.method, row.knob) {
+        ("triplet", Some(e)) => format!("ε {e}"),
+        (_, Some(v)) => format!("{v}"),
+        _ => String::new(),
+    }
 }
 
 /// A log axis range around positive `values`, widened to whole decades so that every axis has
@@ -74,9 +117,10 @@ fn err(e: impl std::fmt::Debug) -> String {
 /// # Errors
 /// A message if plotters fails to lay the chart out.
 pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
-    let plotted = |row: &&Row| row.method != "reference" && row.relmse > 0.0 && row.time_median > 0.0;
+    let plotted = |row: &&Row| row.method != "reference" && row.time_median > 0.0 && !row.relmse.is_nan();
     let points = r.scenes.iter().flat_map(|s| s.rows.iter().filter(plotted));
-    let (x0, x1) = log_range(points.clone().map(|row| row.relmse));
+    let (x0, x1) = log_range(points.clone().map(|row| row.relmse.max(RELMSE_FLOOR)));
+    let x0 = x0.max(RELMSE_FLOOR / 1.25);
     let times = points
         .clone()
         .map(|row| row.time_median)
@@ -95,9 +139,9 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
         whole.fill(&WHITE).map_err(err)?;
         let (root, legend_area) = whole.split_horizontally(WIDE.0 - LEGEND_WIDTH);
         let caption = if left_out > 0 {
-            format!("Run time against relMSE ({left_out} settings with relMSE 0 not shown)")
+            format!("Run time against relMSE ({left_out} settings with time 0 not shown)")
         } else {
-            "Run time against relMSE".to_string()
+            format!("Run time against relMSE (clipped at {RELMSE_FLOOR:e}: hollow markers)")
         };
         let mut chart = ChartBuilder::on(&root)
             .caption(caption, ("sans-serif", 20))
@@ -116,19 +160,25 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
             .y_label_formatter(&|v| tick_label(*v))
             .draw()
             .map_err(err)?;
-        // One colour per scene; the triplet is a thick line with dots, Jensen–Buhler a thin line
-        // with triangles, the reference a dashed line. Legend rows: (label, colour, line width,
-        // dashed).
+        // One hue per method, one shade and marker per scene; the reference a dashed line in
+        // the scene's shade of grey. Legend rows: (label, colour, line width, dashed).
         let mut legend: Vec<(String, RGBColor, u32, bool)> = Vec::new();
         for (k, s) in r.scenes.iter().enumerate() {
-            let c = colour(k);
             for method in ["triplet", "jensen-buhler"] {
-                let mut pts: Vec<(f64, f64)> = s
+                let c = shade(method_hue(method), k);
+                let mut pts: Vec<(f64, f64, bool, String)> = s
                     .rows
                     .iter()
                     .filter(|row| row.method == method)
                     .filter(plotted)
-                    .map(|row| (row.relmse, row.time_median))
+                    .map(|row| {
+                        (
+                            row.relmse.max(RELMSE_FLOOR),
+                            row.time_median,
+                            row.relmse < RELMSE_FLOOR,
+                            knob_label(row),
+                        )
+                    })
                     .collect();
                 if pts.is_empty() {
                     continue;
@@ -136,25 +186,26 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let width = if method == "triplet" { 2 } else { 1 };
                 chart
-                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(width)))
+                    .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(width)))
                     .map_err(err)?;
                 legend.push((format!("{}: {method}", s.name), c, width, false));
-                if method == "triplet" {
-                    chart
-                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
-                        .map_err(err)?;
-                } else {
-                    chart
-                        .draw_series(pts.iter().map(|&p| TriangleMarker::new(p, 5, c.filled())))
-                        .map_err(err)?;
-                }
+                chart
+                    .draw_series(pts.iter().map(|p| marker((p.0, p.1), k, c, p.2)))
+                    .map_err(err)?;
+                chart
+                    .draw_series(pts.iter().map(|p| {
+                        EmptyElement::at((p.0, p.1)) + Text::new(p.3.clone(), (7, -14), ("sans-serif", 10).into_font().color(&c))
+                    }))
+                    .map_err(err)?;
             }
             let t = s.reference.seconds;
             if t > 0.0 {
+                let c = shade(method_hue("reference"), k);
                 chart
                     .draw_series(DashedLineSeries::new(vec![(x0, t), (x1, t)], 8, 5, c.stroke_width(2)))
                     .map_err(err)?;
-                legend.push((format!("{}: reference {t:.3} s", s.name), c, 2, true));
+                let cached = if s.reference.cached { ", cached: not this run" } else { "" };
+                legend.push((format!("{}: reference {t:.3} s{cached}", s.name), c, 2, true));
             }
         }
         for (row, (label, c, width, dashed)) in legend.iter().enumerate() {
@@ -201,7 +252,7 @@ pub fn calibration(r: &BenchResults) -> Result<String, String> {
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), 0.0..1.02)
+            .build_cartesian_2d((x0..x1).log_scale(), CALIBRATION_FLOOR..1.005)
             .map_err(err)?;
         chart
             .configure_mesh()
@@ -218,7 +269,14 @@ pub fn calibration(r: &BenchResults) -> Result<String, String> {
                 .rows
                 .iter()
                 .filter(|row| row.method == "triplet")
-                .filter_map(|row| Some((row.knob?, row.within_own?)))
+                .filter_map(|row| Some((row.knob?, row.within_own?.max(CALIBRATION_FLOOR))))
+                .collect();
+            let below: Vec<bool> = s
+                .rows
+                .iter()
+                .filter(|row| row.method == "triplet")
+                .filter_map(|row| Some((row.knob?, row.within_own? < CALIBRATION_FLOOR)))
+                .map(|(_, b)| b)
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             if !alphas.contains(&s.alpha) {
@@ -232,8 +290,10 @@ pub fn calibration(r: &BenchResults) -> Result<String, String> {
                 .map_err(err)?
                 .label(format!("{} (α = {})", s.name, s.alpha))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            let mut hollow: Vec<((f64, f64), bool)> = pts.iter().copied().zip(below).collect();
+            hollow.sort_by(|a, b| a.0.0.total_cmp(&b.0.0));
             chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                .draw_series(hollow.iter().map(|&(p, h)| marker(p, k, c, h)))
                 .map_err(err)?;
         }
         for a in alphas {

@@ -4,7 +4,7 @@
 use std::fmt::Write;
 use std::path::{Component, Path, PathBuf};
 
-use super::bench::{BenchResults, CALIBRATION_EPSILONS, Row, SceneResult};
+use super::results::{BenchResults, CALIBRATION_FLOOR, RELMSE_FLOOR, Row, SceneResult};
 
 /// One CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180).
 fn field(s: &str) -> String {
@@ -20,13 +20,23 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
 }
 
 /// The CSV header.
-pub const CSV_HEADER: &str = "date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,method,\
-knob_name,knob,reps,time_median_s,time_min_s,time_max_s,relmse,rmse,within_own_epsilon,within_0.01,within_0.02,\
-within_0.05,max_rel_error,bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,\
-reference_cached";
+pub const CSV_HEADER: &str = "run_id,date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,\
+method,knob_name,knob,reps,time_median_s,time_min_s,time_max_s,relmse,rmse,within_own_epsilon,within,max_rel_error,\
+bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,reference_cached";
+
+/// The `within` cell: `EPS=FRACTION` for each ε of the run, `;`-separated, so that runs with
+/// different `--epsilons` append to one file with one header.
+fn within_cell(epsilons: &[f64], within: &[f64]) -> String {
+    epsilons
+        .iter()
+        .zip(within)
+        .map(|(e, w)| format!("{e}={w}"))
+        .collect::<Vec<_>>()
+        .join(";")
+}
 
 /// `results.csv`: one line per method setting per scene (the reference included), every line
-/// carrying the date, machine, commit, thread count and version.
+/// carrying the run id, date, machine, commit, thread count and version.
 #[must_use]
 pub fn csv(r: &BenchResults) -> String {
     let mut s = String::new();
@@ -35,6 +45,7 @@ pub fn csv(r: &BenchResults) -> String {
     for sc in &r.scenes {
         for row in &sc.rows {
             let cells = [
+                r.run_id.clone(),
                 row.date.clone(),
                 r.machine.cpu.clone(),
                 r.machine.cores.to_string(),
@@ -57,9 +68,7 @@ pub fn csv(r: &BenchResults) -> String {
                 row.relmse.to_string(),
                 row.rmse.to_string(),
                 opt(row.within_own),
-                row.within_fixed[0].to_string(),
-                row.within_fixed[1].to_string(),
-                row.within_fixed[2].to_string(),
+                within_cell(&r.epsilons, &row.within),
                 row.max_rel_error.to_string(),
                 row.bias_rel.to_string(),
                 row.bias_abs.to_string(),
@@ -204,6 +213,7 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     );
     let _ = writeln!(s, "## How to reproduce\n\n```sh\n{}\n```\n", r.command);
     let _ = writeln!(s, "| | |\n| --- | --- |");
+    let _ = writeln!(s, "| run | {} |", r.run_id);
     let _ = writeln!(s, "| date (UTC) | {} |", r.date);
     let _ = writeln!(s, "| machine | {}, {} logical cores |", r.machine.cpu, r.machine.cores);
     let _ = writeln!(s, "| commit | {} |", r.commit);
@@ -221,7 +231,18 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
          compare methods by the ratios of one run, not by absolute seconds.\n"
     );
     let _ = writeln!(s, "![run time against relMSE]({})\n", relative_link(dir, time_svg));
+    let _ = writeln!(
+        s,
+        "Each point is labelled with its ε (triplet) or max_error (Jensen–Buhler). relMSE below \
+         {RELMSE_FLOOR:e} is drawn at {RELMSE_FLOOR:e} (hollow markers): the axis stops there so that \
+         near-exact settings do not squeeze the other curves.\n"
+    );
     let _ = writeln!(s, "![calibration]({})\n", relative_link(dir, cal_svg));
+    let _ = writeln!(
+        s,
+        "The calibration axis spans [{CALIBRATION_FLOOR}, 1]; a fraction below {CALIBRATION_FLOOR} is \
+         drawn on the bottom edge (hollow) and its value is in the table below.\n"
+    );
 
     for sc in &r.scenes {
         let _ = writeln!(s, "## {}\n", sc.name);
@@ -232,35 +253,31 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
         );
         let ri = &sc.reference;
         if ri.cached {
-            let mut note = String::new();
-            if ri.machine != r.machine || ri.threads != r.threads {
-                note = format!(
-                    " **Measured on another machine or thread count ({}, {} threads): its ratios below do not \
-                     come from one run.**",
-                    ri.machine.cpu, ri.threads
-                );
-            }
+            let other = if ri.machine != r.machine || ri.threads != r.threads {
+                format!(" on another machine or thread count ({}, {} threads)", ri.machine.cpu, ri.threads)
+            } else {
+                String::new()
+            };
             let _ = writeln!(
                 s,
-                "Reference: {:.3} s, reused from the cache (measured {} at commit {}, {} threads).{note}\n",
+                "Reference: {:.3} s, reused from the cache (measured {} at commit {}, {} threads{other}): \
+                 **ratios against it are not from one run.**\n",
                 ri.seconds, ri.date, ri.commit, ri.threads
             );
         } else {
             let _ = writeln!(s, "Reference: {:.3} s, measured in this run.\n", ri.seconds);
         }
+        let within_heads: String = r.epsilons.iter().map(|e| format!(" within {e} |")).collect();
         let _ = writeln!(
             s,
-            "| method | knob | median time (s) | min–max (s) | relMSE | within own ε | within 0.01 | within 0.02 | \
-             within 0.05 | max rel. err | rel. bias | shadow rays |"
+            "| method | knob | median time (s) | min–max (s) | relMSE | within own ε |{within_heads} max rel. err | \
+             rel. bias | shadow rays |"
         );
-        let _ = writeln!(
-            s,
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-        );
+        let _ = writeln!(s, "|{}", " --- |".repeat(9 + r.epsilons.len()));
         for row in sc.rows.iter().filter(|r| r.method != "reference") {
             let _ = writeln!(
                 s,
-                "| {} | {} = {} | {:.3} | {:.3}–{:.3} | {:.3e} | {} | {} | {} | {} | {:.3e} | {:+.2e} | {} |{}",
+                "| {} | {} = {} | {:.3} | {:.3}–{:.3} | {:.3e} | {} |{} {:.3e} | {:+.2e} | {} |{}",
                 row.method,
                 row.knob_name,
                 opt(row.knob),
@@ -269,9 +286,7 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
                 row.time_max,
                 row.relmse,
                 row.within_own.map_or_else(|| "-".to_string(), pct),
-                pct(row.within_fixed[0]),
-                pct(row.within_fixed[1]),
-                pct(row.within_fixed[2]),
+                row.within.iter().map(|w| format!(" {} |", pct(*w))).collect::<String>(),
                 row.max_rel_error,
                 row.bias_rel,
                 row.shadow_rays,
@@ -290,12 +305,12 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     let _ = writeln!(s, "| scene | ε | α | within ε | |");
     let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
     for sc in &r.scenes {
-        for eps in CALIBRATION_EPSILONS {
+        for &eps in &r.epsilons {
             let row = rows(sc, "triplet").find(|r| r.knob == Some(eps));
             let (w, flag) = match row.and_then(|r| r.within_own) {
                 Some(w) if w >= sc.alpha => (pct(w), "holds".to_string()),
                 Some(w) => (pct(w), "**below α**".to_string()),
-                None => ("-".to_string(), "not run (ε not in --epsilons)".to_string()),
+                None => ("-".to_string(), "no lit pixel".to_string()),
             };
             let _ = writeln!(s, "| {} | {eps} | {} | {w} | {flag} |", sc.name, sc.alpha);
         }
@@ -306,11 +321,25 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     for sc in &r.scenes {
         let _ = writeln!(s, "### {}\n", sc.name);
         match largest_calibrated(sc) {
+            Some(row) if sc.reference.cached => {
+                let _ = writeln!(
+                    s,
+                    "Triplet at ε = {} (the largest ε whose calibration holds): {:.3} s against the cached \
+                     reference's {:.3} s, measured {} by another run: reference / triplet = {:.2}×, \
+                     **not from one run** (delete the cache entry `{}` to measure both in one run).\n",
+                    opt(row.knob),
+                    row.time_median,
+                    sc.reference.seconds,
+                    sc.reference.date,
+                    sc.reference.seconds / row.time_median,
+                    sc.reference.exr.display()
+                );
+            }
             Some(row) => {
                 let _ = writeln!(
                     s,
                     "Triplet at ε = {} (the largest ε whose calibration holds: {} ≥ α = {}): {:.3} s against the \
-                     reference's {:.3} s: reference / triplet = **{:.2}×**{}.\n",
+                     reference's {:.3} s, both measured in this run: reference / triplet = **{:.2}×**{}.\n",
                     opt(row.knob),
                     row.within_own.map_or_else(|| "-".to_string(), pct),
                     sc.alpha,

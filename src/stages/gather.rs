@@ -23,10 +23,11 @@ pub fn run(
 ) -> (Vec<[f64; 3]>, u64) {
     let c2 = world.vpls.clamp * world.vpls.clamp;
     // Chunks of 64 points: enough per task for rayon, fine enough for the progress bar.
+    let work = crate::profile::workers();
     let out: Vec<([f64; 3], u64)> = (0..irr.len())
         .into_par_iter()
         .with_min_len(64)
-        .map(|i| {
+        .map(|i| work.run(|| {
             // Ctrl-C: skip the remaining points; the frame discards the result.
             if crate::interrupt::requested() {
                 return ([0.0; 3], 0);
@@ -39,7 +40,7 @@ pub fn run(
             let r = gather_at(vpls, bvh, irr.position(i), irr.normal(i), Some(eta), c2);
             tick(1);
             r
-        })
+        }))
         .collect();
     let rays = out.iter().map(|r| r.1).sum();
     (out.into_iter().map(|r| r.0).collect(), rays)

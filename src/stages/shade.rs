@@ -60,9 +60,10 @@ where
     let width = world.render.width;
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let first = shading.first_pixel as usize;
+    let busy = crate::profile::workers();
     let pixels: Vec<([f64; 3], u64, Work)> = (0..shading.pixels())
         .into_par_iter()
-        .map(|p| {
+        .map(|p| busy.run(|| {
             let mut sum = [0.0f64; 3];
             let mut rays = 0;
             let mut work = Work::default();
@@ -104,7 +105,7 @@ where
             }
             tick(shading.pixel_rows(p).len() as u64);
             (sum, rays, work)
-        })
+        }))
         .collect();
     let mut rays = 0;
     let mut work = Work::default();

@@ -148,9 +148,10 @@ fn pixel_points(world: &World, bvh: &Bvh, cam: &CameraFrame, pixel: u32, out: &m
 pub fn run(world: &World, bvh: &Bvh, first: u32, count: u32) -> ShadingTable {
     let cam = CameraFrame::new(world);
     const CHUNK: u32 = 256;
+    let work = crate::profile::workers();
     let chunks: Vec<ShadingTable> = (0..count.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|c| {
+        .map(|c| work.run(|| {
             let mut t = ShadingTable::default();
             let lo = first + c * CHUNK;
             let hi = (lo + CHUNK).min(first + count);
@@ -160,7 +161,7 @@ pub fn run(world: &World, bvh: &Bvh, first: u32, count: u32) -> ShadingTable {
                 t.pixel_start.push(t.len() as u32);
             }
             t
-        })
+        }))
         .collect();
     let mut out = ShadingTable {
         first_pixel: first,
