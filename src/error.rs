@@ -80,3 +80,66 @@ impl fmt::Display for Error {
 impl std::error::Error for Error {}
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// Levenshtein distance between `a` and `b` (insertions, deletions and substitutions of
+/// characters, each costing 1).
+#[must_use]
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = (diag + usize::from(ca != *cb)).min(row[j] + 1).min(up + 1);
+            diag = up;
+        }
+    }
+    row[b.len()]
+}
+
+/// The candidate closest to `word` by [`edit_distance`], if it is close enough to be a typo:
+/// at most a third of the longer word's length (at least 2, so a swapped pair counts), or `word` is a prefix of it or it
+/// of `word` (`sigma_a` for `sigma_a_mm`). Ties go to the earlier candidate.
+#[must_use]
+pub fn closest<'a>(word: &str, candidates: &[&'a str]) -> Option<&'a str> {
+    candidates
+        .iter()
+        .map(|c| (edit_distance(word, c), *c))
+        .filter(|(d, c)| {
+            let longer = word.chars().count().max(c.chars().count());
+            *d <= (longer / 3).max(2) || (!c.is_empty() && (word.starts_with(c) || c.starts_with(word)))
+        })
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+/// `"; did you mean `x`?"` for the [`closest`] candidate, or an empty string.
+#[must_use]
+pub fn did_you_mean(word: &str, candidates: &[&str]) -> String {
+    closest(word, candidates).map_or_else(String::new, |c| format!("; did you mean `{c}`?"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edit_distance_of_known_pairs() {
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("widht", "width"), 2);
+        assert_eq!(edit_distance("same", "same"), 0);
+    }
+
+    #[test]
+    fn closest_suggests_typos_and_nothing_for_unrelated_words() {
+        let keys = ["width", "height", "spp", "seed"];
+        assert_eq!(closest("widht", &keys), Some("width"));
+        assert_eq!(closest("sed", &keys), Some("seed"));
+        assert_eq!(closest("camera", &keys), None);
+        assert_eq!(closest("sigma_a_mm", &["preset", "sigma_s_prime", "sigma_a"]), Some("sigma_a"));
+        assert_eq!(did_you_mean("xyz", &keys), "");
+    }
+}

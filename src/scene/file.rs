@@ -300,8 +300,61 @@ pub fn parse_scene_file(text: &str) -> std::result::Result<SceneFile, ParseError
                 .filter(|&&b| b == b'\n')
                 .count()
         }),
-        message: e.message().trim().to_string(),
+        message: suggest_key(text, e.message().trim()),
     })
+}
+
+/// The keys of each material type, `name` and `type` included.
+pub const MATERIAL_TYPE_KEYS: &[(&str, &[&str])] = &[
+    ("translucent", &["name", "type", "preset", "sigma_s_prime", "sigma_a", "eta", "mm_per_unit"]),
+    ("diffuse", &["name", "type", "albedo"]),
+    ("emitter", &["name", "type", "radiance"]),
+];
+
+/// The keys of each light type, `type` included.
+pub const LIGHT_TYPE_KEYS: &[(&str, &[&str])] = &[
+    ("point", &["type", "position", "intensity"]),
+    ("spot", &["type", "position", "direction", "angle", "intensity"]),
+    ("directional", &["type", "direction", "irradiance"]),
+    ("environment", &["type", "radiance", "map"]),
+];
+
+/// toml's "unknown field `k`, expected one of ..." with the closest valid key of that table
+/// suggested. In a material or light entry whose `type` is known, the valid keys are that
+/// type's (toml lists the keys of every type), and the message lists those instead.
+fn suggest_key(text: &str, message: &str) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message.to_string();
+    };
+    let Some((key, expected)) = rest.split_once('`') else {
+        return message.to_string();
+    };
+    let listed: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    // Which typed entry holds the key: the text parses as TOML (only a field is unknown).
+    let typed = text.parse::<toml::Table>().ok().and_then(|doc| {
+        for (array, kinds, what) in [
+            ("materials", MATERIAL_TYPE_KEYS, "material"),
+            ("lights", LIGHT_TYPE_KEYS, "light"),
+        ] {
+            let entries = doc.get(array).and_then(|v| v.as_array()).map_or(&[][..], |a| a.as_slice());
+            for entry in entries.iter().filter_map(|v| v.as_table()) {
+                let kind = entry.get("type").and_then(|t| t.as_str());
+                let keys = kinds.iter().find(|(k, _)| Some(*k) == kind);
+                if let (true, Some(kind), Some((_, keys))) = (entry.contains_key(key), kind, keys) {
+                    return Some((format!("{kind} {what}"), *keys));
+                }
+            }
+        }
+        None
+    });
+    match typed {
+        Some((what, keys)) => format!(
+            "unknown field `{key}` of a {what}, expected one of {}{}",
+            keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "),
+            crate::error::did_you_mean(key, keys)
+        ),
+        None => format!("{message}{}", crate::error::did_you_mean(key, &listed)),
+    }
 }
 
 /// A TOML error, located.

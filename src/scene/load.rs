@@ -562,7 +562,11 @@ impl Loader<'_> {
             if let Some(key) = m.present_keys().into_iter().find(|k| !allowed.contains(k)) {
                 return Err(self.err(
                     At::Key(&format!("{label}: {key}")),
-                    format!("not a key of a {kind} material (its keys: {})", allowed.join(", ")),
+                    format!(
+                        "not a key of a {kind} material (its keys: {}){}",
+                        allowed.join(", "),
+                        crate::error::did_you_mean(key, allowed)
+                    ),
                 ));
             }
             let item = |key: &str| format!("{label}: {key}");
@@ -847,7 +851,11 @@ impl Loader<'_> {
             if let Some(key) = l.present_keys().into_iter().find(|k| !allowed.contains(k)) {
                 return Err(self.err(
                     At::Key(&format!("{label}: {key}")),
-                    format!("not a key of a {kind} light (its keys: {})", allowed.join(", ")),
+                    format!(
+                        "not a key of a {kind} light (its keys: {}){}",
+                        allowed.join(", "),
+                        crate::error::did_you_mean(key, allowed)
+                    ),
                 ));
             }
             let item = |key: &str| format!("{label}: {key}");
