@@ -41,7 +41,13 @@ fn main() {
                 }
             }
             let dirty = match git(&dir, &["status", "--porcelain", "--untracked-files=no"]) {
-                Some(s) => if s.is_empty() { "false" } else { "true" },
+                Some(s) => {
+                    if s.is_empty() {
+                        "false"
+                    } else {
+                        "true"
+                    }
+                }
                 None => "unknown",
             };
             (hash, dirty)

@@ -139,7 +139,10 @@ mod tests {
         assert_eq!(closest("widht", &keys), Some("width"));
         assert_eq!(closest("sed", &keys), Some("seed"));
         assert_eq!(closest("camera", &keys), None);
-        assert_eq!(closest("sigma_a_mm", &["preset", "sigma_s_prime", "sigma_a"]), Some("sigma_a"));
+        assert_eq!(
+            closest("sigma_a_mm", &["preset", "sigma_s_prime", "sigma_a"]),
+            Some("sigma_a")
+        );
         assert_eq!(did_you_mean("xyz", &keys), "");
     }
 }

@@ -8,8 +8,8 @@ use clap::{Args, Parser, Subcommand};
 
 use tricut::error::{Error, Result};
 use tricut::frame::{self, FrameOptions};
-use tricut::scene::{self, Overrides};
 use tricut::output::exr::HeaderValue;
+use tricut::scene::{self, Overrides};
 use tricut::stages::film::FilmOutputs;
 use tricut::tables::triplet::{SplitRule, TripletSettings};
 
@@ -428,12 +428,18 @@ fn exr_header(world: &scene::World, stats: &frame::FrameStats) -> Vec<(String, H
         ("tricut.height".into(), int(u64::from(stats.height))),
         ("tricut.spp".into(), int(u64::from(stats.spp))),
         ("tricut.vpls".into(), int(stats.counts.vpls as u64)),
-        ("tricut.irradiancePoints".into(), int(stats.counts.irradiance_points as u64)),
+        (
+            "tricut.irradiancePoints".into(),
+            int(stats.counts.irradiance_points as u64),
+        ),
         (
             "tricut.irradiancePointsGenerated".into(),
             int(stats.counts.irradiance_points_generated as u64),
         ),
-        ("tricut.shadowRays".into(), HeaderValue::F64(stats.counts.shadow_rays as f64)),
+        (
+            "tricut.shadowRays".into(),
+            HeaderValue::F64(stats.counts.shadow_rays as f64),
+        ),
         ("tricut.threads".into(), int(stats.threads as u64)),
         // pbrt-v4's name for the same figure.
         ("renderTimeSeconds".into(), HeaderValue::F64(stats.seconds)),
@@ -500,7 +506,12 @@ fn render(args: &RenderArgs) -> Result<()> {
     let mut staged = tricut::output::Staged::new();
     tricut::stages::film::run(&frame.film, &film_outputs, &mut staged)?;
     if let Some(p) = &args.stats {
-        let text = frame::stats_json(&frame.stats).map_err(|e| Error::io(p, e))?;
+        // The stats name the commit the binary was built from, beside its version.
+        let mut v = serde_json::to_value(&frame.stats).map_err(|e| Error::io(p, e))?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("tricut_commit".into(), tricut::build_info::commit().into());
+        }
+        let text = serde_json::to_string_pretty(&v).map_err(|e| Error::io(p, e))?;
         staged.stage(p, |tmp| {
             std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e))
         })?;

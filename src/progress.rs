@@ -78,7 +78,8 @@ impl Progress {
         if std::io::stderr().is_terminal() {
             return Self::with_draw(total, what, unit, |_| {
                 let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-                let template = format!("{{msg:>10}} [{{bar:40}}] {{percent:>3}}% {{pos}}/{{len}} {unit} {{elapsed}}<{{eta}}");
+                let template =
+                    format!("{{msg:>10}} [{{bar:40}}] {{percent:>3}}% {{pos}}/{{len}} {unit} {{elapsed}}<{{eta}}");
                 if let Ok(style) = ProgressStyle::with_template(&template) {
                     bar.set_style(style.progress_chars("=> "));
                 }
@@ -111,13 +112,7 @@ impl Progress {
     }
 
     /// A report that writes [`Counter::line`] to `sink` every `interval` until finished.
-    fn logging(
-        total: u64,
-        what: &str,
-        unit: &'static str,
-        interval: Duration,
-        sink: Box<dyn Write + Send>,
-    ) -> Self {
+    fn logging(total: u64, what: &str, unit: &'static str, interval: Duration, sink: Box<dyn Write + Send>) -> Self {
         Self::with_draw(total, what, unit, |counter| {
             let (stop, rx) = mpsc::channel::<()>();
             let counter = Arc::clone(counter);

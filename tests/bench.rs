@@ -213,6 +213,20 @@ fn bench_report_elsewhere_links_the_plots_relative_to_itself() {
 }
 
 #[test]
+fn bench_refuses_results_csv_of_another_layout_before_rendering() {
+    let dir = TempDir::new("bench-layout");
+    let scene = dir.write("slab.toml", &scene_text("slab"));
+    let out = dir.join("out");
+    let old = "date,machine,scene\n2026-01-01T00:00:00Z,x,slab.toml\n";
+    dir.write("out/results.csv", old);
+    let run = run_tricut(bench_args(&scene, &out, &[]));
+    assert_eq!(run.status.code(), Some(1), "{}", stderr_of(&run));
+    assert!(stderr_of(&run).contains("results.csv: header"), "{}", stderr_of(&run));
+    assert_eq!(std::fs::read_to_string(out.join("results.csv")).unwrap(), old);
+    assert!(!out.join("cache").exists(), "rendered before refusing");
+}
+
+#[test]
 fn bench_bad_options_fail_before_any_output() {
     let dir = TempDir::new("bench-bad");
     let scene = dir.write("slab.toml", &scene_text("slab"));

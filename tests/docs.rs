@@ -25,7 +25,12 @@ fn text_files() -> Vec<PathBuf> {
         }
     }
     let r = root();
-    let mut out = vec![r.join("README.md"), r.join("BENCHMARKS.md"), r.join("Cargo.toml"), r.join("build.rs")];
+    let mut out = vec![
+        r.join("README.md"),
+        r.join("BENCHMARKS.md"),
+        r.join("Cargo.toml"),
+        r.join("build.rs"),
+    ];
     out.retain(|p| p.exists());
     for d in ["docs", "src", "benches", "tests"] {
         walk(&r.join(d), &mut out);
@@ -54,7 +59,11 @@ fn repository_text_cites_no_outside_document() {
             }
         }
     }
-    assert!(hits.is_empty(), "citations of documents outside the repository:\n{}", hits.join("\n"));
+    assert!(
+        hits.is_empty(),
+        "citations of documents outside the repository:\n{}",
+        hits.join("\n")
+    );
 }
 
 #[test]
@@ -79,5 +88,9 @@ fn design_citations_name_existing_sections() {
             }
         }
     }
-    assert!(missing.is_empty(), "citations of sections docs/design.md lacks:\n{}", missing.join("\n"));
+    assert!(
+        missing.is_empty(),
+        "citations of sections docs/design.md lacks:\n{}",
+        missing.join("\n")
+    );
 }

@@ -117,8 +117,11 @@ fn render_threads_one_and_two_give_bit_identical_images() {
 fn render_exr_header_records_settings_counts_and_commit() {
     let dir = TempDir::new("header");
     let out = dir.join("r.exr");
+    let stats = dir.join("s.json");
     let mut args = render_args(&scene_path("slab"), &["--seed", "7", "-o"]);
     args.push(out.display().to_string());
+    args.push("--stats".into());
+    args.push(stats.display().to_string());
     let run = run_tricut(&args);
     assert!(run.status.success(), "{}", stderr_of(&run));
     let (channels, attrs) = read_exr_full(&out);
@@ -142,6 +145,9 @@ fn render_exr_header_records_settings_counts_and_commit() {
     assert_eq!(text("tricut.version"), env!("CARGO_PKG_VERSION"));
     let commit = text("tricut.commit");
     assert!(!commit.is_empty(), "commit attribute empty");
+    // The stats carry the same build-time commit.
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(json["tricut_commit"].as_str(), Some(commit.as_str()));
     assert_eq!(get("tricut.width"), AttributeValue::I32(24));
     assert_eq!(get("tricut.height"), AttributeValue::I32(24));
     assert_eq!(get("tricut.spp"), AttributeValue::I32(1));
@@ -167,7 +173,11 @@ fn render_png_extension_writes_a_png_and_other_extensions_are_refused() {
         args.push(dir.join(bad).display().to_string());
         let run = run_tricut(&args);
         assert_eq!(run.status.code(), Some(1), "{bad}: {}", stderr_of(&run));
-        assert!(stderr_of(&run).contains(".exr") && stderr_of(&run).contains(".png"), "{}", stderr_of(&run));
+        assert!(
+            stderr_of(&run).contains(".exr") && stderr_of(&run).contains(".png"),
+            "{}",
+            stderr_of(&run)
+        );
         assert!(!dir.join(bad).exists(), "{bad} written");
     }
     // Upper case is the same format.
@@ -207,11 +217,27 @@ fn render_output_that_is_an_input_is_refused_and_the_input_kept() {
 fn render_prints_what_it_achieved() {
     let dir = TempDir::new("summary");
     let out = dir.join("r.exr").display().to_string();
-    let mut args = vec!["render".to_string(), scene_path("slab").display().to_string(), "-o".into(), out];
+    let mut args = vec![
+        "render".to_string(),
+        scene_path("slab").display().to_string(),
+        "-o".into(),
+        out,
+    ];
     args.extend(
-        ["--method", "triplet", "--width", "16", "--height", "16", "--vpls", "64", "--irradiance-points", "2048"]
-            .iter()
-            .map(|s| (*s).to_string()),
+        [
+            "--method",
+            "triplet",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--vpls",
+            "64",
+            "--irradiance-points",
+            "2048",
+        ]
+        .iter()
+        .map(|s| (*s).to_string()),
     );
     let run = run_tricut(&args);
     assert!(run.status.success(), "{}", stderr_of(&run));
@@ -220,7 +246,10 @@ fn render_prints_what_it_achieved() {
         .lines()
         .find(|l| l.contains("pixels converged"))
         .unwrap_or_else(|| panic!("no summary in:\n{err}"));
-    assert!(line.starts_with("triplet: ") && line.contains("/256 pixels converged"), "{line}");
+    assert!(
+        line.starts_with("triplet: ") && line.contains("/256 pixels converged"),
+        "{line}"
+    );
     assert!(line.contains("mean") && line.contains("p95"), "{line}");
 }
 
@@ -267,7 +296,11 @@ fn info_prints_no_debug_format_and_point_light_positions() {
     // No number prints with more than six decimals.
     for word in out.split(|c: char| c.is_whitespace() || "[],=();".contains(c)) {
         if let Some((_, frac)) = word.split_once('.')
-            && word.trim_start_matches('-').chars().next().is_some_and(|c| c.is_ascii_digit())
+            && word
+                .trim_start_matches('-')
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_digit())
             && !word.contains('e')
         {
             let digits = frac.chars().take_while(char::is_ascii_digit).count();
@@ -299,4 +332,16 @@ fn unknown_key_suggests_the_closest_key_of_that_table() {
     let err = stderr_of(&run);
     assert!(err.contains("did you mean `albedo`?"), "{err}");
     assert!(!err.contains("sigma_a"), "lists another type's keys: {err}");
+}
+
+#[test]
+fn threads_zero_is_a_usage_error_before_any_work() {
+    let dir = TempDir::new("threads0");
+    let out = dir.join("r.exr");
+    let mut args = render_args(&scene_path("slab"), &["--threads", "0", "-o"]);
+    args.push(out.display().to_string());
+    let run = run_tricut(&args);
+    assert_eq!(run.status.code(), Some(2), "{}", stderr_of(&run));
+    assert!(stderr_of(&run).contains("--threads 0"), "{}", stderr_of(&run));
+    assert!(!out.exists());
 }

@@ -197,7 +197,11 @@ fn trace_json_has_one_span_per_stage_call() {
     );
     for s in stats["stages"].as_array().unwrap() {
         let name = s["name"].as_str().unwrap();
-        let spans = events.iter().filter(|e| e["ph"] == "X" && e["name"] == name).count();
+        // Stage spans; the workers' shares of a call ("work", on their own tracks) come beside them.
+        let spans = events
+            .iter()
+            .filter(|e| e["ph"] == "X" && e["cat"] == "stage" && e["name"] == name)
+            .count();
         assert_eq!(spans as u64, s["calls"].as_u64().unwrap(), "stage {name}");
     }
     assert!(

@@ -11,7 +11,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-
 use super::metrics::{self, ImageView, Metrics};
 pub use super::results::{BenchResults, Machine, ReferenceInfo, Row, SceneResult};
 use crate::error::{Error, Result};
@@ -182,7 +181,6 @@ pub struct BenchOptions {
     /// `reps` times that for every knob value. Each row records the runs it got.
     pub rep_budget: f64,
 }
-
 
 fn check_options(opts: &BenchOptions) -> Result<()> {
     if opts.reps == 0 {
@@ -615,7 +613,13 @@ fn earlier_csv(opts: &BenchOptions) -> Result<String> {
 /// `runs/RUN_ID.json`), the plots and the report together.
 fn write_outputs(results: &BenchResults, opts: &BenchOptions) -> Result<()> {
     let paths = output_paths(opts, &results.run_id);
-    let path = |what: &str| paths.iter().find(|p| p.0 == what).map(|p| p.1.clone()).unwrap_or_default();
+    let path = |what: &str| {
+        paths
+            .iter()
+            .find(|p| p.0 == what)
+            .map(|p| p.1.clone())
+            .unwrap_or_default()
+    };
     let (csv_path, json_path, run_json, time_svg, cal_svg) = (
         path("results.csv"),
         path("results.json"),

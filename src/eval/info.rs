@@ -38,7 +38,12 @@ pub fn vec3(v: DVec3) -> String {
 /// An RGB triple as `[r, g, b]`.
 #[must_use]
 pub fn rgb(c: [f32; 3]) -> String {
-    format!("[{}, {}, {}]", num(f64::from(c[0])), num(f64::from(c[1])), num(f64::from(c[2])))
+    format!(
+        "[{}, {}, {}]",
+        num(f64::from(c[0])),
+        num(f64::from(c[1])),
+        num(f64::from(c[2]))
+    )
 }
 
 fn rgb64(c: [f64; 3]) -> String {
@@ -121,7 +126,11 @@ pub fn describe(world: &World) -> String {
                 cos_angle.acos().to_degrees()
             ),
             crate::scene::Light::Directional { irradiance, direction } => {
-                format!("directional irradiance={} direction={}", rgb(*irradiance), vec3(direction.as_dvec3()))
+                format!(
+                    "directional irradiance={} direction={}",
+                    rgb(*irradiance),
+                    vec3(direction.as_dvec3())
+                )
             }
             crate::scene::Light::Environment { map } => format!("environment {}x{}", map.width, map.height),
         };

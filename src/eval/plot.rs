@@ -62,7 +62,12 @@ fn shade(hue: RGBColor, k: usize) -> RGBColor {
 }
 
 /// A scene's marker at `p`: circle, triangle, cross in turn; hollow when `hollow`.
-fn marker<DB: DrawingBackend>(p: (f64, f64), k: usize, c: RGBColor, hollow: bool) -> DynElement<'static, DB, (f64, f64)> {
+fn marker<DB: DrawingBackend>(
+    p: (f64, f64),
+    k: usize,
+    c: RGBColor,
+    hollow: bool,
+) -> DynElement<'static, DB, (f64, f64)> {
     let style = if hollow { c.stroke_width(2) } else { c.filled() };
     match k % 3 {
         0 => Circle::new(p, 5, style).into_dyn(),
@@ -194,7 +199,8 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                     .map_err(err)?;
                 chart
                     .draw_series(pts.iter().map(|p| {
-                        EmptyElement::at((p.0, p.1)) + Text::new(p.3.clone(), (7, -14), ("sans-serif", 10).into_font().color(&c))
+                        EmptyElement::at((p.0, p.1))
+                            + Text::new(p.3.clone(), (7, -14), ("sans-serif", 10).into_font().color(&c))
                     }))
                     .map_err(err)?;
             }
@@ -204,7 +210,11 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                 chart
                     .draw_series(DashedLineSeries::new(vec![(x0, t), (x1, t)], 8, 5, c.stroke_width(2)))
                     .map_err(err)?;
-                let cached = if s.reference.cached { ", cached: not this run" } else { "" };
+                let cached = if s.reference.cached {
+                    ", cached: not this run"
+                } else {
+                    ""
+                };
                 legend.push((format!("{}: reference {t:.3} s{cached}", s.name), c, 2, true));
             }
         }

@@ -254,7 +254,10 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
         let ri = &sc.reference;
         if ri.cached {
             let other = if ri.machine != r.machine || ri.threads != r.threads {
-                format!(" on another machine or thread count ({}, {} threads)", ri.machine.cpu, ri.threads)
+                format!(
+                    " on another machine or thread count ({}, {} threads)",
+                    ri.machine.cpu, ri.threads
+                )
             } else {
                 String::new()
             };

@@ -122,7 +122,11 @@ pub fn write_exr_with_header(
     let mut attributes = LayerAttributes::default();
     for (k, (name, value)) in header.iter().enumerate() {
         if name.is_empty() || header[..k].iter().any(|(other, _)| other == name) {
-            return Err(Error::input(path, format!("header attribute {name:?}"), "empty or given twice"));
+            return Err(Error::input(
+                path,
+                format!("header attribute {name:?}"),
+                "empty or given twice",
+            ));
         }
         let text = |t: &str| {
             let ascii: String = t.chars().map(|c| if c.is_ascii() { c } else { '?' }).collect();
@@ -135,7 +139,8 @@ pub fn write_exr_with_header(
             HeaderValue::F64(v) => AttributeValue::F64(*v),
             HeaderValue::I32(v) => AttributeValue::I32(*v),
         };
-        let key = text(name).ok_or_else(|| Error::input(path, format!("header attribute {name:?}"), "name too long"))?;
+        let key =
+            text(name).ok_or_else(|| Error::input(path, format!("header attribute {name:?}"), "name too long"))?;
         attributes.other.insert(key, value);
     }
     let layer = Layer::new(

@@ -306,7 +306,18 @@ pub fn parse_scene_file(text: &str) -> std::result::Result<SceneFile, ParseError
 
 /// The keys of each material type, `name` and `type` included.
 pub const MATERIAL_TYPE_KEYS: &[(&str, &[&str])] = &[
-    ("translucent", &["name", "type", "preset", "sigma_s_prime", "sigma_a", "eta", "mm_per_unit"]),
+    (
+        "translucent",
+        &[
+            "name",
+            "type",
+            "preset",
+            "sigma_s_prime",
+            "sigma_a",
+            "eta",
+            "mm_per_unit",
+        ],
+    ),
     ("diffuse", &["name", "type", "albedo"]),
     ("emitter", &["name", "type", "radiance"]),
 ];
@@ -336,7 +347,10 @@ fn suggest_key(text: &str, message: &str) -> String {
             ("materials", MATERIAL_TYPE_KEYS, "material"),
             ("lights", LIGHT_TYPE_KEYS, "light"),
         ] {
-            let entries = doc.get(array).and_then(|v| v.as_array()).map_or(&[][..], |a| a.as_slice());
+            let entries = doc
+                .get(array)
+                .and_then(|v| v.as_array())
+                .map_or(&[][..], |a| a.as_slice());
             for entry in entries.iter().filter_map(|v| v.as_table()) {
                 let kind = entry.get("type").and_then(|t| t.as_str());
                 let keys = kinds.iter().find(|(k, _)| Some(*k) == kind);

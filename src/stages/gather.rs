@@ -27,20 +27,22 @@ pub fn run(
     let out: Vec<([f64; 3], u64)> = (0..irr.len())
         .into_par_iter()
         .with_min_len(64)
-        .map(|i| work.run(|| {
-            // Ctrl-C: skip the remaining points; the frame discards the result.
-            if crate::interrupt::requested() {
-                return ([0.0; 3], 0);
-            }
-            let o = irr.object[i] as usize;
-            let eta = match &world.materials[world.objects[o].material as usize].kind {
-                MaterialKind::Translucent { dipole, .. } => dipole.eta,
-                _ => 1.0,
-            };
-            let r = gather_at(vpls, bvh, irr.position(i), irr.normal(i), Some(eta), c2);
-            tick(1);
-            r
-        }))
+        .map(|i| {
+            work.run(|| {
+                // Ctrl-C: skip the remaining points; the frame discards the result.
+                if crate::interrupt::requested() {
+                    return ([0.0; 3], 0);
+                }
+                let o = irr.object[i] as usize;
+                let eta = match &world.materials[world.objects[o].material as usize].kind {
+                    MaterialKind::Translucent { dipole, .. } => dipole.eta,
+                    _ => 1.0,
+                };
+                let r = gather_at(vpls, bvh, irr.position(i), irr.normal(i), Some(eta), c2);
+                tick(1);
+                r
+            })
+        })
         .collect();
     let rays = out.iter().map(|r| r.1).sum();
     (out.into_iter().map(|r| r.0).collect(), rays)

@@ -63,49 +63,51 @@ where
     let busy = crate::profile::workers();
     let pixels: Vec<([f64; 3], u64, Work)> = (0..shading.pixels())
         .into_par_iter()
-        .map(|p| busy.run(|| {
-            let mut sum = [0.0f64; 3];
-            let mut rays = 0;
-            let mut work = Work::default();
-            // Ctrl-C: skip the remaining pixels; the frame discards the result.
-            if !window.contains((first + p) as u32, width) || crate::interrupt::requested() {
+        .map(|p| {
+            busy.run(|| {
+                let mut sum = [0.0f64; 3];
+                let mut rays = 0;
+                let mut work = Work::default();
+                // Ctrl-C: skip the remaining pixels; the frame discards the result.
+                if !window.contains((first + p) as u32, width) || crate::interrupt::requested() {
+                    tick(shading.pixel_rows(p).len() as u64);
+                    return (sum, rays, work);
+                }
+                for s in shading.pixel_rows(p) {
+                    let w = f64::from(shading.weight[s]);
+                    let mut l = shading.direct[s].map(f64::from);
+                    // Background rows have no material: look it up only for the two kinds that sum.
+                    let material = || &world.materials[shading.material[s] as usize].kind;
+                    match shading.kind[s] {
+                        ShadingKind::Translucent => {
+                            if let MaterialKind::Translucent { dipole, .. } = material() {
+                                let k = f64::from(shading.ft_out[s]) / std::f64::consts::PI;
+                                let xs = [shading.x[s], shading.y[s], shading.z[s]];
+                                let t = translucent(shading.object[s], xs, dipole, &mut work);
+                                for c in 0..3 {
+                                    l[c] += k * t[c];
+                                }
+                            }
+                        }
+                        ShadingKind::Diffuse => {
+                            if let MaterialKind::Diffuse { albedo } = material() {
+                                let (g, r) = gather_at(vpls, bvh, shading.position(s), shading.normal(s), None, c2);
+                                rays += r;
+                                for c in 0..3 {
+                                    l[c] += f64::from(albedo[c]) / std::f64::consts::PI * g[c];
+                                }
+                            }
+                        }
+                        ShadingKind::Emitter | ShadingKind::Background => {}
+                    }
+                    for c in 0..3 {
+                        sum[c] += w * l[c];
+                    }
+                }
                 tick(shading.pixel_rows(p).len() as u64);
-                return (sum, rays, work);
-            }
-            for s in shading.pixel_rows(p) {
-                let w = f64::from(shading.weight[s]);
-                let mut l = shading.direct[s].map(f64::from);
-                // Background rows have no material: look it up only for the two kinds that sum.
-                let material = || &world.materials[shading.material[s] as usize].kind;
-                match shading.kind[s] {
-                    ShadingKind::Translucent => {
-                        if let MaterialKind::Translucent { dipole, .. } = material() {
-                            let k = f64::from(shading.ft_out[s]) / std::f64::consts::PI;
-                            let xs = [shading.x[s], shading.y[s], shading.z[s]];
-                            let t = translucent(shading.object[s], xs, dipole, &mut work);
-                            for c in 0..3 {
-                                l[c] += k * t[c];
-                            }
-                        }
-                    }
-                    ShadingKind::Diffuse => {
-                        if let MaterialKind::Diffuse { albedo } = material() {
-                            let (g, r) = gather_at(vpls, bvh, shading.position(s), shading.normal(s), None, c2);
-                            rays += r;
-                            for c in 0..3 {
-                                l[c] += f64::from(albedo[c]) / std::f64::consts::PI * g[c];
-                            }
-                        }
-                    }
-                    ShadingKind::Emitter | ShadingKind::Background => {}
-                }
-                for c in 0..3 {
-                    sum[c] += w * l[c];
-                }
-            }
-            tick(shading.pixel_rows(p).len() as u64);
-            (sum, rays, work)
-        }))
+                (sum, rays, work)
+            })
+        })
         .collect();
     let mut rays = 0;
     let mut work = Work::default();

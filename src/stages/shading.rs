@@ -151,17 +151,19 @@ pub fn run(world: &World, bvh: &Bvh, first: u32, count: u32) -> ShadingTable {
     let work = crate::profile::workers();
     let chunks: Vec<ShadingTable> = (0..count.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|c| work.run(|| {
-            let mut t = ShadingTable::default();
-            let lo = first + c * CHUNK;
-            let hi = (lo + CHUNK).min(first + count);
-            t.pixel_start.push(0);
-            for p in lo..hi {
-                pixel_points(world, bvh, &cam, p, &mut t);
-                t.pixel_start.push(t.len() as u32);
-            }
-            t
-        }))
+        .map(|c| {
+            work.run(|| {
+                let mut t = ShadingTable::default();
+                let lo = first + c * CHUNK;
+                let hi = (lo + CHUNK).min(first + count);
+                t.pixel_start.push(0);
+                for p in lo..hi {
+                    pixel_points(world, bvh, &cam, p, &mut t);
+                    t.pixel_start.push(t.len() as u32);
+                }
+                t
+            })
+        })
         .collect();
     let mut out = ShadingTable {
         first_pixel: first,
