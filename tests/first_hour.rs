@@ -16,8 +16,13 @@ fn render_args(scene: &Path, extra: &[&str]) -> Vec<String> {
     v
 }
 
-/// Every channel of an EXR as (name, f32 bits), and its header's custom attributes.
-fn read_exr_full(path: &Path) -> (Vec<(String, Vec<u32>)>, Vec<(String, AttributeValue)>) {
+/// An EXR's channels as (name, f32 bits).
+type Channels = Vec<(String, Vec<u32>)>;
+/// An EXR header's custom attributes, sorted by name.
+type Header = Vec<(String, AttributeValue)>;
+
+/// Every channel of an EXR, and its header's custom attributes.
+fn read_exr_full(path: &Path) -> (Channels, Header) {
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()

@@ -96,8 +96,8 @@ pub fn describe(world: &World) -> String {
                 "translucent sigma_s'={}/mm sigma_a={}/mm eta={} mm_per_unit={}; Rd_total={}, tail radius {} units",
                 rgb64(*sigma_s_prime_mm),
                 rgb64(*sigma_a_mm),
-                num(f64::from(*eta)),
-                num(f64::from(*mm_per_unit)),
+                num(*eta),
+                num(*mm_per_unit),
                 rgb64(dipole.total_reflectance()),
                 num(dipole.tail_radius(stages::irradiance::TAIL_FRACTION))
             ),
