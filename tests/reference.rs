@@ -218,7 +218,8 @@ fn bunny_reference_one_and_two_threads_are_bit_identical() {
 fn bunny_own_method_one_and_two_threads_are_bit_identical() {
     // docs/design.md §4 and §7 hold for every method, not only the reference: the scene's own method
     // (triplet) with the small overrides, through the binary with RAYON_NUM_THREADS, comparing
-    // the EXR bytes (beauty and the relerr / cut / converged layers).
+    // the EXR's pixels bit for bit (beauty and the relerr / cut / converged layers). Not the
+    // file's bytes: its header records the thread count and the render time.
     let dir = TempDir::new("threads-own");
     let exr = |n: &str| {
         let path = dir.join(&format!("t{n}.exr"));
@@ -232,14 +233,19 @@ fn bunny_own_method_one_and_two_threads_are_bit_identical() {
         args.extend(common::SMALL_ARGS[..10].iter().map(Into::into));
         let out = common::run_tricut_env(&args, &[("RAYON_NUM_THREADS", n)]);
         assert!(out.status.success(), "{}", stderr_of(&out));
-        std::fs::read(path).unwrap()
+        let image = tricut::output::exr::read_exr(&path).unwrap();
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+        let mut layers = vec![("rgb".to_string(), bits(image.rgb.as_flattened()))];
+        layers.extend(image.channels.iter().map(|(n, v)| (n.clone(), bits(v))));
+        assert_eq!(layers.len(), 4, "beauty and three layers");
+        layers
     };
     assert!(
         common::SMALL_ARGS[10] == "--method",
         "the slice leaves the scene's method in place"
     );
     let (one, two) = (exr("1"), exr("2"));
-    assert!(one == two, "EXR bytes differ between 1 and 2 threads");
+    assert!(one == two, "EXR pixels differ between 1 and 2 threads");
 }
 
 #[test]
