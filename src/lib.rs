@@ -1,6 +1,6 @@
 //! tricut: many-light rendering of translucent materials with a per-pixel error bound, after
 //! Nabata and Iwasaki, "Adaptive Irradiance Sampling for Many-Light Rendering of Subsurface
-//! Scattering", IEEE TVCG 2022. See DESIGN.md for the physics, the algorithm and the stages.
+//! Scattering", IEEE TVCG 2022. See docs/design.md for the physics, the algorithm and the stages.
 //!
 //! Layers import only downward: `physics`, `rng`, `error` → `tables`, `kernels` → `scene`
 //! → `stages` → `frame` → `eval` → the CLI in `main.rs`.
@@ -13,6 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod budget;
+pub mod build_info;
 pub mod error;
 pub mod eval;
 pub mod frame;
@@ -21,6 +22,7 @@ pub mod kernels;
 pub mod output;
 pub mod physics;
 pub mod profile;
+pub mod progress;
 pub mod rng;
 pub mod scene;
 pub mod stages;

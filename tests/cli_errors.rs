@@ -1,4 +1,4 @@
-//! Bad input through the `tricut` binary (SCENES.md, DESIGN.md §7): every case exits with the
+//! Bad input through the `tricut` binary (docs/scenes.md, docs/design.md §7): every case exits with the
 //! documented code (1 bad input, 2 usage), prints one line `tricut: error: FILE: ITEM: DETAIL`
 //! naming the file and the offending key, material or value, does not panic, and leaves no
 //! output behind — neither the `-o`/`--png`/`--stats` targets nor a temporary file beside them.
@@ -860,7 +860,9 @@ fn docs_errors_names_only_tests_that_exist() {
             continue;
         }
         let file = match module {
-            "cli_errors" | "limits" | "fuzz" | "jensen_buhler" => root.join("tests").join(format!("{module}.rs")),
+            "cli_errors" | "limits" | "fuzz" | "first_hour" | "bench" | "jensen_buhler" => {
+                root.join("tests").join(format!("{module}.rs"))
+            }
             m => {
                 let parts: Vec<&str> = m.trim_end_matches("::tests").split("::").collect();
                 root.join("src").join(format!("{}.rs", parts.join("/")))

@@ -1,4 +1,4 @@
-//! The files `tricut render` writes (DESIGN.md §5) and the `info` and `--help` commands.
+//! The files `tricut render` writes (docs/design.md §5) and the `info` and `--help` commands.
 
 mod common;
 
@@ -197,8 +197,13 @@ fn trace_json_has_one_span_per_stage_call() {
     );
     for s in stats["stages"].as_array().unwrap() {
         let name = s["name"].as_str().unwrap();
-        let spans = events.iter().filter(|e| e["ph"] == "X" && e["name"] == name).count();
-        // Per-pixel stages are merged worker totals with no span per call (`StageStats::spans`).
+        // Stage spans; the workers' shares of a call ("work", on their own tracks) come beside
+        // them. Per-pixel stages are merged worker totals with no span per call
+        // (`StageStats::spans`).
+        let spans = events
+            .iter()
+            .filter(|e| e["ph"] == "X" && e["cat"] == "stage" && e["name"] == name)
+            .count();
         assert_eq!(spans as u64, s["spans"].as_u64().unwrap(), "stage {name}");
         assert!(s["spans"].as_u64() <= s["calls"].as_u64(), "stage {name}");
     }

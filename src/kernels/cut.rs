@@ -1,4 +1,4 @@
-//! The bound of one triplet or pair (DESIGN.md §2.2) from its clusters: `A_j W_j I_j`,
+//! The bound of one triplet or pair (docs/design.md §2.2) from its clusters: `A_j W_j I_j`,
 //! `U_j = R_d^u G^u F_t^u` weighted by colour (or `ρ/π · G^u` for a diffuse pair, see
 //! [`bound_u_rgb`]) and
 //! `e_j = A_j W_j I_j U_j / (2 sqrt(n_j))`. The scalar form, used where a single triplet is
@@ -49,7 +49,7 @@ const LUM: [f64; 3] = [0.2126, 0.7152, 0.0722];
 /// per-channel factor (`R_d` or `ρ/π`) and `x` the grey ones (`G F_t V`), so
 /// `lum f ≤ Σ_c w_c a^u_c χ_c · Π x^u` with `χ_c` the light cluster's largest `Φ_c/lum(Φ)`.
 /// For a white cluster (χ = 1) this is the luminance of `a^u`, never above its largest
-/// channel, which was the bound before (DESIGN.md's `max_c`); multiplied in f64 like
+/// channel, which was the bound before (docs/design.md §2.2's `max_c`); multiplied in f64 like
 /// [`bound_u`].
 #[inline]
 #[must_use]

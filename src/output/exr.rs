@@ -1,4 +1,4 @@
-//! OpenEXR output and input: the f32 RGB beauty with one f32 channel per AOV (DESIGN §5), and a
+//! OpenEXR output and input: the f32 RGB beauty with one f32 channel per AOV (docs/design.md §5), and a
 //! reader for reference images and renders to compare against.
 //!
 //! Files are written with ZIP compression in blocks of 16 scan lines (lossless, so a file read
@@ -11,6 +11,8 @@ use exr::prelude::{
     AnyChannel, AnyChannels, Encoding, FlatSamples, Image, Layer, LayerAttributes, ReadChannels, ReadLayers, SmallVec,
     WritableImage,
 };
+
+use exr::meta::attribute::{AttributeValue, Text};
 
 use super::{pixel_count, write_atomic};
 use crate::error::{Error, Result};
@@ -42,9 +44,34 @@ pub struct ExrImage {
 /// # Errors
 /// Without writing anything: an empty image, a buffer whose length is not `width * height`, an
 /// AOV name that is empty, repeated or one of `R`, `G`, `B`, or a non-finite value (the film
-/// never holds one, DESIGN §7, and [`read_exr`] would reject the file). An I/O error naming
+/// never holds one, docs/design.md §7, and [`read_exr`] would reject the file). An I/O error naming
 /// `path` if the file cannot be written.
 pub fn write_exr(path: &Path, width: usize, height: usize, rgb: &[[f32; 3]], aovs: &[Aov]) -> Result<()> {
+    write_exr_with_header(path, width, height, rgb, aovs, &[])
+}
+
+/// A header attribute's value ([`write_exr_with_header`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum HeaderValue {
+    Text(String),
+    F64(f64),
+    I32(i32),
+}
+
+/// As [`write_exr`], with extra header attributes (name, value), as renderers record their
+/// settings (pbrt-v4 writes e.g. `renderTimeSeconds`). Text is stored as ASCII: other
+/// characters become `?`, because the EXR text type is not UTF-8.
+///
+/// # Errors
+/// As [`write_exr`]; also an empty or repeated attribute name.
+pub fn write_exr_with_header(
+    path: &Path,
+    width: usize,
+    height: usize,
+    rgb: &[[f32; 3]],
+    aovs: &[Aov],
+    header: &[(String, HeaderValue)],
+) -> Result<()> {
     let n = pixel_count(path, width, height)?;
     if rgb.len() != n {
         return Err(Error::input(
@@ -92,9 +119,33 @@ pub fn write_exr(path: &Path, width: usize, height: usize, rgb: &[[f32; 3]], aov
     for aov in aovs {
         list.push(AnyChannel::new(aov.name, FlatSamples::F32(aov.values.to_vec())));
     }
+    let mut attributes = LayerAttributes::default();
+    for (k, (name, value)) in header.iter().enumerate() {
+        if name.is_empty() || header[..k].iter().any(|(other, _)| other == name) {
+            return Err(Error::input(
+                path,
+                format!("header attribute {name:?}"),
+                "empty or given twice",
+            ));
+        }
+        let text = |t: &str| {
+            let ascii: String = t.chars().map(|c| if c.is_ascii() { c } else { '?' }).collect();
+            Text::new_or_none(ascii)
+        };
+        let value = match value {
+            HeaderValue::Text(t) => AttributeValue::Text(
+                text(t).ok_or_else(|| Error::input(path, format!("header attribute {name:?}"), "text too long"))?,
+            ),
+            HeaderValue::F64(v) => AttributeValue::F64(*v),
+            HeaderValue::I32(v) => AttributeValue::I32(*v),
+        };
+        let key =
+            text(name).ok_or_else(|| Error::input(path, format!("header attribute {name:?}"), "name too long"))?;
+        attributes.other.insert(key, value);
+    }
     let layer = Layer::new(
         (width, height),
-        LayerAttributes::default(),
+        attributes,
         Encoding::SMALL_LOSSLESS,
         AnyChannels::sort(list),
     );

@@ -1,11 +1,11 @@
-//! The scene file as written: serde structs that mirror `SCENES.md` key for key.
+//! The scene file as written: serde structs that mirror `docs/scenes.md` key for key.
 //!
 //! Nothing here is validated beyond its TOML type; [`super::load`] checks ranges, resolves
 //! presets and names, and turns these rows into a [`super::World`]. Every struct denies
-//! unknown fields, because SCENES.md promises that a typo is an error naming the key rather
+//! unknown fields, because docs/scenes.md promises that a typo is an error naming the key rather
 //! than a scene that silently renders something else.
 //!
-//! Defaults are the ones SCENES.md lists. Where SCENES.md gives a key no default and does not
+//! Defaults are the ones docs/scenes.md lists. Where docs/scenes.md gives a key no default and does not
 //! mark it required, the example value on that page is used (the camera, the geometry of the
 //! primitive shapes), or a neutral value where the example is a scene choice rather than a
 //! default (light powers 1, albedo 0.8, emitter radiance 1); `super::load` documents each.
@@ -55,7 +55,7 @@ impl Default for RenderFile {
     }
 }
 
-/// `[camera]`. The table is required; its keys default to the SCENES.md example.
+/// `[camera]`. The table is required; its keys default to the docs/scenes.md example.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraFile {
@@ -110,7 +110,7 @@ impl Default for IrradianceFile {
     }
 }
 
-/// `[method]`. `max_cut` is not in SCENES.md yet (it may add keys); it caps the cut size per
+/// `[method]`. `max_cut` is an added key (docs/scenes.md lists it); it caps the cut size per
 /// pixel of the triplet method. `irradiance` and `lightcut_error` are added keys too: where
 /// jensen-buhler's E_i comes from (`"lightcut"`, the default, or `"exact"`) and the relative
 /// error of its per-point light cuts.
@@ -161,7 +161,7 @@ pub struct MaterialFile {
 }
 
 impl MaterialFile {
-    /// The keys present in this entry besides `name` and `type`, in SCENES.md order.
+    /// The keys present in this entry besides `name` and `type`, in docs/scenes.md order.
     #[must_use]
     pub fn present_keys(&self) -> Vec<&'static str> {
         [
@@ -278,7 +278,7 @@ pub struct LightFile {
 }
 
 impl LightFile {
-    /// The keys present in this entry besides `type`, in SCENES.md order.
+    /// The keys present in this entry besides `type`, in docs/scenes.md order.
     #[must_use]
     pub fn present_keys(&self) -> Vec<&'static str> {
         [
@@ -306,8 +306,75 @@ pub fn parse_scene_file(text: &str) -> std::result::Result<SceneFile, ParseError
                 .filter(|&&b| b == b'\n')
                 .count()
         }),
-        message: e.message().trim().to_string(),
+        message: suggest_key(text, e.message().trim()),
     })
+}
+
+/// The keys of each material type, `name` and `type` included.
+pub const MATERIAL_TYPE_KEYS: &[(&str, &[&str])] = &[
+    (
+        "translucent",
+        &[
+            "name",
+            "type",
+            "preset",
+            "sigma_s_prime",
+            "sigma_a",
+            "eta",
+            "mm_per_unit",
+        ],
+    ),
+    ("diffuse", &["name", "type", "albedo"]),
+    ("emitter", &["name", "type", "radiance"]),
+];
+
+/// The keys of each light type, `type` included.
+pub const LIGHT_TYPE_KEYS: &[(&str, &[&str])] = &[
+    ("point", &["type", "position", "intensity"]),
+    ("spot", &["type", "position", "direction", "angle", "intensity"]),
+    ("directional", &["type", "direction", "irradiance"]),
+    ("environment", &["type", "radiance", "map"]),
+];
+
+/// toml's "unknown field `k`, expected one of ..." with the closest valid key of that table
+/// suggested. In a material or light entry whose `type` is known, the valid keys are that
+/// type's (toml lists the keys of every type), and the message lists those instead.
+fn suggest_key(text: &str, message: &str) -> String {
+    let Some(rest) = message.strip_prefix("unknown field `") else {
+        return message.to_string();
+    };
+    let Some((key, expected)) = rest.split_once('`') else {
+        return message.to_string();
+    };
+    let listed: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    // Which typed entry holds the key: the text parses as TOML (only a field is unknown).
+    let typed = text.parse::<toml::Table>().ok().and_then(|doc| {
+        for (array, kinds, what) in [
+            ("materials", MATERIAL_TYPE_KEYS, "material"),
+            ("lights", LIGHT_TYPE_KEYS, "light"),
+        ] {
+            let entries = doc
+                .get(array)
+                .and_then(|v| v.as_array())
+                .map_or(&[][..], |a| a.as_slice());
+            for entry in entries.iter().filter_map(|v| v.as_table()) {
+                let kind = entry.get("type").and_then(|t| t.as_str());
+                let keys = kinds.iter().find(|(k, _)| Some(*k) == kind);
+                if let (true, Some(kind), Some((_, keys))) = (entry.contains_key(key), kind, keys) {
+                    return Some((format!("{kind} {what}"), *keys));
+                }
+            }
+        }
+        None
+    });
+    match typed {
+        Some((what, keys)) => format!(
+            "unknown field `{key}` of a {what}, expected one of {}{}",
+            keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", "),
+            crate::error::did_you_mean(key, keys)
+        ),
+        None => format!("{message}{}", crate::error::did_you_mean(key, &listed)),
+    }
 }
 
 /// A TOML error, located.
@@ -322,7 +389,7 @@ pub struct ParseError {
 pub(crate) mod tests {
     use super::*;
 
-    /// The complete example of SCENES.md, with `map` uncommented in a second environment light.
+    /// The complete example of docs/scenes.md, with `map` uncommented in a second environment light.
     pub(crate) const EXAMPLE: &str = r#"
 [render]
 width = 256

@@ -1,5 +1,4 @@
-//! Stage `bounds`: `U_j` (weighted by colour, `kernels::cut::bound_u_rgb`), `e_j` and `A_j W_j I_j` of a round's new triplets (docs/design.md,
-//! "Bounds"), and whether each is summed exactly (its clusters hold no more point
+//! Stage `bounds`: `U_j` (weighted by colour, `kernels::cut::bound_u_rgb`), `e_j` and `A_j W_j I_j` of a round's new triplets (docs/design.md §2.2), and whether each is summed exactly (its clusters hold no more point
 //! combinations than its sample budget).
 //!
 //! Reads: the round context (light and irradiance trees, dipoles), the tile's shading trees,

@@ -1,5 +1,5 @@
 //! Stage `gather`: the exact incident irradiance `E_i = Σ_k Φ_k F_t(η, cos θ_ik) G V` at every
-//! irradiance point (DESIGN.md §1, §3 "reference").
+//! irradiance point (docs/design.md §1, §3 "reference").
 //!
 //! Reads: VPLs, irradiance points, the BVH, the world (η per object, clamp). Writes: one RGB
 //! column of E_i (f64 sums, stored f64) and the shadow-ray count.
@@ -23,22 +23,25 @@ pub fn run(
 ) -> (Vec<[f64; 3]>, u64) {
     let c2 = world.vpls.clamp * world.vpls.clamp;
     // Chunks of 64 points: enough per task for rayon, fine enough for the progress bar.
+    let work = crate::profile::workers();
     let out: Vec<([f64; 3], u64)> = (0..irr.len())
         .into_par_iter()
         .with_min_len(64)
         .map(|i| {
-            // Ctrl-C: skip the remaining points; the frame discards the result.
-            if crate::interrupt::requested() {
-                return ([0.0; 3], 0);
-            }
-            let o = irr.object[i] as usize;
-            let eta = match &world.materials[world.objects[o].material as usize].kind {
-                MaterialKind::Translucent { dipole, .. } => dipole.eta,
-                _ => 1.0,
-            };
-            let r = gather_at(vpls, bvh, irr.position(i), irr.normal(i), Some(eta), c2);
-            tick(1);
-            r
+            work.run(|| {
+                // Ctrl-C: skip the remaining points; the frame discards the result.
+                if crate::interrupt::requested() {
+                    return ([0.0; 3], 0);
+                }
+                let o = irr.object[i] as usize;
+                let eta = match &world.materials[world.objects[o].material as usize].kind {
+                    MaterialKind::Translucent { dipole, .. } => dipole.eta,
+                    _ => 1.0,
+                };
+                let r = gather_at(vpls, bvh, irr.position(i), irr.normal(i), Some(eta), c2);
+                tick(1);
+                r
+            })
         })
         .collect();
     let rays = out.iter().map(|r| r.1).sum();

@@ -1,6 +1,6 @@
 //! Stage `heap`: seeds a pixel's cut with the root triplets and, in every later round, pops
 //! the triplets with the largest bound `e_j` from it and splits one cluster of each
-//! (docs/design.md, "Refinement and stopping").
+//! (docs/design.md §2.4).
 //!
 //! Reads: the round context (light and irradiance trees, settings), the tile's shading trees,
 //! the pixel's cut. Writes: the pixel's cut (popped parents leave it and its running sums)

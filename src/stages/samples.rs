@@ -1,5 +1,4 @@
-//! Stage `samples`: the sample rows of a round's new triplets (docs/design.md, "Estimate of
-//! one triplet" and "Sharing across pixels").
+//! Stage `samples`: the sample rows of a round's new triplets (docs/design.md §2.3, §2.5).
 //!
 //! A sampled translucent triplet (L, I, S) takes its `n_j` (k, i) samples as one block of the
 //! shared streams of its (L, I) pair: block (L, I, t, m0) — t the position of S in its pixel's

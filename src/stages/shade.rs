@@ -1,4 +1,4 @@
-//! The per-pixel sum of DESIGN.md §1 that the exact-sum stages `reference` and
+//! The per-pixel sum of docs/design.md §1 that the exact-sum stages `reference` and
 //! `jensen_buhler` share: `I_p = Σ_s w_s L_s` with the direct term, the diffuse gather over
 //! every VPL with visibility, and `F_t(η, cos θ_o)/π` times a translucent sum that each stage
 //! computes its own way (all irradiance points, or a hierarchy over them). f64 accumulation
@@ -60,50 +60,53 @@ where
     let width = world.render.width;
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let first = shading.first_pixel as usize;
+    let busy = crate::profile::workers();
     let pixels: Vec<([f64; 3], u64, Work)> = (0..shading.pixels())
         .into_par_iter()
         .map(|p| {
-            let mut sum = [0.0f64; 3];
-            let mut rays = 0;
-            let mut work = Work::default();
-            // Ctrl-C: skip the remaining pixels; the frame discards the result.
-            if !window.contains((first + p) as u32, width) || crate::interrupt::requested() {
+            busy.run(|| {
+                let mut sum = [0.0f64; 3];
+                let mut rays = 0;
+                let mut work = Work::default();
+                // Ctrl-C: skip the remaining pixels; the frame discards the result.
+                if !window.contains((first + p) as u32, width) || crate::interrupt::requested() {
+                    tick(shading.pixel_rows(p).len() as u64);
+                    return (sum, rays, work);
+                }
+                for s in shading.pixel_rows(p) {
+                    let w = f64::from(shading.weight[s]);
+                    let mut l = shading.direct[s].map(f64::from);
+                    // Background rows have no material: look it up only for the two kinds that sum.
+                    let material = || &world.materials[shading.material[s] as usize].kind;
+                    match shading.kind[s] {
+                        ShadingKind::Translucent => {
+                            if let MaterialKind::Translucent { dipole, .. } = material() {
+                                let k = f64::from(shading.ft_out[s]) / std::f64::consts::PI;
+                                let xs = [shading.x[s], shading.y[s], shading.z[s]];
+                                let t = translucent(shading.object[s], xs, dipole, &mut work);
+                                for c in 0..3 {
+                                    l[c] += k * t[c];
+                                }
+                            }
+                        }
+                        ShadingKind::Diffuse => {
+                            if let MaterialKind::Diffuse { albedo } = material() {
+                                let (g, r) = gather_at(vpls, bvh, shading.position(s), shading.normal(s), None, c2);
+                                rays += r;
+                                for c in 0..3 {
+                                    l[c] += f64::from(albedo[c]) / std::f64::consts::PI * g[c];
+                                }
+                            }
+                        }
+                        ShadingKind::Emitter | ShadingKind::Background => {}
+                    }
+                    for c in 0..3 {
+                        sum[c] += w * l[c];
+                    }
+                }
                 tick(shading.pixel_rows(p).len() as u64);
-                return (sum, rays, work);
-            }
-            for s in shading.pixel_rows(p) {
-                let w = f64::from(shading.weight[s]);
-                let mut l = shading.direct[s].map(f64::from);
-                // Background rows have no material: look it up only for the two kinds that sum.
-                let material = || &world.materials[shading.material[s] as usize].kind;
-                match shading.kind[s] {
-                    ShadingKind::Translucent => {
-                        if let MaterialKind::Translucent { dipole, .. } = material() {
-                            let k = f64::from(shading.ft_out[s]) / std::f64::consts::PI;
-                            let xs = [shading.x[s], shading.y[s], shading.z[s]];
-                            let t = translucent(shading.object[s], xs, dipole, &mut work);
-                            for c in 0..3 {
-                                l[c] += k * t[c];
-                            }
-                        }
-                    }
-                    ShadingKind::Diffuse => {
-                        if let MaterialKind::Diffuse { albedo } = material() {
-                            let (g, r) = gather_at(vpls, bvh, shading.position(s), shading.normal(s), None, c2);
-                            rays += r;
-                            for c in 0..3 {
-                                l[c] += f64::from(albedo[c]) / std::f64::consts::PI * g[c];
-                            }
-                        }
-                    }
-                    ShadingKind::Emitter | ShadingKind::Background => {}
-                }
-                for c in 0..3 {
-                    sum[c] += w * l[c];
-                }
-            }
-            tick(shading.pixel_rows(p).len() as u64);
-            (sum, rays, work)
+                (sum, rays, work)
+            })
         })
         .collect();
     let mut rays = 0;

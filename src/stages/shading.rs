@@ -1,5 +1,5 @@
 //! Stage `shading`: traces `spp` stratified jittered camera rays per pixel (box filter,
-//! weight 1/spp each) and classifies what they see (DESIGN.md §1).
+//! weight 1/spp each) and classifies what they see (docs/design.md §1).
 //!
 //! Reads: the world (camera, materials, environment), the BVH. Writes: a shading table for a
 //! range of pixels (a tile, or the whole frame).
@@ -148,18 +148,21 @@ fn pixel_points(world: &World, bvh: &Bvh, cam: &CameraFrame, pixel: u32, out: &m
 pub fn run(world: &World, bvh: &Bvh, first: u32, count: u32) -> ShadingTable {
     let cam = CameraFrame::new(world);
     const CHUNK: u32 = 256;
+    let work = crate::profile::workers();
     let chunks: Vec<ShadingTable> = (0..count.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
-            let mut t = ShadingTable::default();
-            let lo = first + c * CHUNK;
-            let hi = (lo + CHUNK).min(first + count);
-            t.pixel_start.push(0);
-            for p in lo..hi {
-                pixel_points(world, bvh, &cam, p, &mut t);
-                t.pixel_start.push(t.len() as u32);
-            }
-            t
+            work.run(|| {
+                let mut t = ShadingTable::default();
+                let lo = first + c * CHUNK;
+                let hi = (lo + CHUNK).min(first + count);
+                t.pixel_start.push(0);
+                for p in lo..hi {
+                    pixel_points(world, bvh, &cam, p, &mut t);
+                    t.pixel_start.push(t.len() as u32);
+                }
+                t
+            })
         })
         .collect();
     let mut out = ShadingTable {

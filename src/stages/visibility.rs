@@ -1,6 +1,5 @@
 //! Stage `visibility`: computes the blocks a round's samples stage did not find in the cache,
-//! and the visibility of every shadow ray of the round in one batch (docs/design.md,
-//! "Sharing across pixels").
+//! and the visibility of every shadow ray of the round in one batch (docs/design.md §2.5).
 //!
 //! For each missing block it derives every sample's (k, i) — from the block's shared stream,
 //! or as given for an exact combination — evaluates `G` and `F_t(η, cos θ_ik)` and, where

@@ -1,4 +1,4 @@
-//! The (L, I) sample cache of the triplet method (docs/design.md, "Sharing across pixels"):
+//! The (L, I) sample cache of the triplet method (docs/design.md §2.5):
 //! the shading-independent part of a sample — the irradiance point i and
 //! `H = Φ_k/lum(Φ_k) · F_t · G · V` with its shadow ray — keyed by what determines it, never
 //! by the pixel that asked. Entries are *blocks*: the `n` samples a triplet draws from one

@@ -1,4 +1,4 @@
-//! The tables of one refinement round of one pixel (docs/design.md, "Refinement"): what the
+//! The tables of one refinement round of one pixel (docs/design.md §2.4): what the
 //! round's stages read in common ([`RoundContext`]), the pixel's own state ([`PixelState`]),
 //! and the rows the round's stages hand each other ([`RoundTable`]): the heap stage writes
 //! the new triplet ids, the samples stage one row per sample (from the cache where it can)
