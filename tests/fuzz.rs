@@ -39,7 +39,7 @@ use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRu
 use common::{TempDir, scene_path, scene_text};
 use tricut::budget::{self, MemoryLimit};
 use tricut::frame::{FrameOptions, render};
-use tricut::scene::mesh::parse_obj;
+use tricut::scene::mesh::{parse_obj, parse_ply, write_ply_binary_le};
 use tricut::scene::{Overrides, World, load_scene, load_scene_str};
 use tricut::tables::triplet::TripletSettings;
 
@@ -575,8 +575,8 @@ fn fuzz_obj_bytes_never_panic_or_hang() {
         let b = bytes.clone();
         let parsed = bounded("obj parse", move || parse_obj(&b, Path::new("case.obj")))?;
         match &parsed {
-            Ok(tris) => prop_assert!(
-                !tris.is_empty() && tris.iter().flatten().all(|v| v.is_finite()),
+            Ok(m) => prop_assert!(
+                !m.tris.is_empty() && m.tris.iter().flatten().all(|v| v.is_finite()),
                 "parse_obj gave empty or non-finite triangles"
             ),
             Err(e) => prop_assert!(e.message.starts_with("case.obj: "), "{}", e.message),
@@ -595,6 +595,157 @@ fn fuzz_obj_bytes_never_panic_or_hang() {
         Ok(())
     });
     finish_fuzz("obj", result, counts.into_inner());
+}
+
+/// PLY seeds: the cube in ASCII with normals, the same quad-faced cube in binary big-endian
+/// with an extra element, and the shipped bunny (binary little-endian).
+fn ply_seeds() -> Vec<Vec<u8>> {
+    let ascii = "ply\nformat ascii 1.0\ncomment cube\nelement vertex 8\nproperty float x\nproperty float y\n\
+                 property float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 6\n\
+                 property list uchar int vertex_indices\nend_header\n\
+                 0 0 0 -1 -1 -1\n1 0 0 1 -1 -1\n1 1 0 1 1 -1\n0 1 0 -1 1 -1\n0 0 1 -1 -1 1\n1 0 1 1 -1 1\n1 1 1 1 1 1\n0 1 1 -1 1 1\n\
+                 4 0 3 2 1\n4 4 5 6 7\n4 0 1 5 4\n4 3 7 6 2\n4 0 4 7 3\n4 1 2 6 5\n";
+    let mut big = b"ply\nformat binary_big_endian 1.0\nelement vertex 8\nproperty double x\nproperty double y\n\
+                    property double z\nelement face 6\nproperty list uchar uint vertex_indices\n\
+                    element extra 2\nproperty short s\nend_header\n"
+        .to_vec();
+    for i in 0..8u32 {
+        for axis in 0..3 {
+            big.extend_from_slice(&f64::from((i >> axis) & 1).to_be_bytes());
+        }
+    }
+    for f in [[0u32, 2, 6, 4], [1, 5, 7, 3], [0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6]] {
+        big.push(4);
+        for i in f {
+            big.extend_from_slice(&i.to_be_bytes());
+        }
+    }
+    big.extend_from_slice(&[0, 1, 0, 2]);
+    let bunny = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/meshes/bunny.ply")).unwrap();
+    vec![ascii.as_bytes().to_vec(), big, bunny]
+}
+
+const PLY_HEADER_LINES: &[&str] = &[
+    "element vertex 4294967295",
+    "element vertex 99999999999999999999999",
+    "element face 0",
+    "element vertex -1",
+    "property list uchar int vertex_indices",
+    "property list uint uint vertex_indices",
+    "property float x",
+    "property list uchar float x",
+    "property quadruple y",
+    "format binary_little_endian 1.0",
+    "format ascii 2.0",
+    "format unknown 1.0",
+    "end_header",
+    "obj_info x",
+    "comment",
+    "",
+];
+
+/// Applies one mutation to PLY bytes: in the header (by line), or in the payload (by byte).
+fn mutate_ply(bytes: &mut Vec<u8>, (op, at, what): Mutation) {
+    let body = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .map_or(bytes.len(), |p| p + 11);
+    match op % 7 {
+        // A header line replaced or inserted.
+        0 | 1 => {
+            let mut lines: Vec<Vec<u8>> = bytes[..body].split(|&b| b == b'\n').map(<[u8]>::to_vec).collect();
+            let i = at % lines.len().max(1);
+            let line = PLY_HEADER_LINES[what % PLY_HEADER_LINES.len()].as_bytes().to_vec();
+            if op % 7 == 0 && i < lines.len() {
+                lines[i] = line;
+            } else {
+                lines.insert(i.min(lines.len()), line);
+            }
+            let mut head = lines.join(&b'\n');
+            head.extend_from_slice(&bytes[body..]);
+            *bytes = head;
+        }
+        // Payload bytes overwritten: indices out of range, NaN and infinite coordinates.
+        2 | 3 => {
+            if body < bytes.len() {
+                let i = body + at % (bytes.len() - body);
+                let junk: [&[u8]; 5] = [
+                    &[0xff; 4],
+                    &f32::NAN.to_le_bytes(),
+                    &f32::INFINITY.to_be_bytes(),
+                    b" nan ",
+                    &[0x7f, 0xff, 0xff, 0xff],
+                ];
+                let j = junk[what % junk.len()];
+                let end = (i + j.len()).min(bytes.len());
+                bytes.splice(i..end, j.iter().copied());
+            }
+        }
+        // Truncated anywhere.
+        4 => bytes.truncate(at % (bytes.len() + 1)),
+        // Random bytes inserted.
+        5 => {
+            let i = at % (bytes.len() + 1);
+            let junk: Vec<u8> = (0..1 + what % 8).map(|k| (what >> (8 * (k % 8))) as u8).collect();
+            bytes.splice(i..i, junk);
+        }
+        // A byte deleted (shifts every later field).
+        _ => {
+            if !bytes.is_empty() {
+                bytes.remove(at % bytes.len());
+            }
+        }
+    }
+}
+
+#[test]
+fn fuzz_ply_bytes_never_panic_or_hang() {
+    let seeds = ply_seeds();
+    // The writer's output must be a seed the reader takes back.
+    assert!(parse_ply(&seeds[2], Path::new("bunny.ply")).is_ok_and(|m| parse_ply(&write_ply_binary_le(&m), Path::new("w.ply")).is_ok()));
+    let dir = TempDir::new("fuzz-ply");
+    let scene = dir.write(
+        "scene.toml",
+        "[camera]\neye = [0.0, 0.1, 0.4]\ntarget = [0.0, 0.05, 0.0]\n[vpls]\ncount = 8\n[irradiance]\ncount = 64\n\
+         [[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\n\
+         [[materials]]\nname = \"f\"\ntype = \"diffuse\"\n\
+         [[shapes]]\nmesh = \"mesh.ply\"\nmaterial = \"m\"\nscale = 0.05\n\
+         [[shapes]]\nquad = { size = [1.0, 1.0] }\nmaterial = \"f\"\n\
+         [[lights]]\ntype = \"point\"\nposition = [0.0, 1.0, 0.5]\n",
+    );
+    let mesh: PathBuf = dir.join("mesh.ply");
+    let strategy = (0..seeds.len(), vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..4));
+    let counts = std::cell::RefCell::new([0u32; 3]);
+    let result = runner().run(&strategy, |(seed, muts)| {
+        let mut bytes = seeds[seed].clone();
+        for m in &muts {
+            mutate_ply(&mut bytes, *m);
+        }
+        record_case(&bytes);
+        let b = bytes.clone();
+        let parsed = bounded("ply parse", move || parse_ply(&b, Path::new("case.ply")))?;
+        match &parsed {
+            Ok(m) => prop_assert!(
+                !m.tris.is_empty()
+                    && m.tris.iter().flatten().all(|v| v.is_finite())
+                    && m.normals.as_ref().is_none_or(|n| n.len() == m.tris.len() && n.iter().flatten().all(|v| v.is_finite())),
+                "parse_ply gave empty or non-finite triangles"
+            ),
+            Err(e) => prop_assert!(e.message.starts_with("case.ply: "), "{}", e.message),
+        }
+        std::fs::write(&mesh, &bytes).unwrap();
+        let s = scene.clone();
+        let outcome = bounded("ply scene", move || {
+            load_and_render(load_scene(&s, &Overrides::default()), &s)
+        })?
+        .map_err(|e| TestCaseError::fail(format!("{e}\n--- ply (lossy) ---\n{}", String::from_utf8_lossy(&bytes))))?;
+        if parsed.is_err() {
+            prop_assert_eq!(outcome, Outcome::LoadErr);
+        }
+        counts.borrow_mut()[outcome as usize] += 1;
+        Ok(())
+    });
+    finish_fuzz("ply", result, counts.into_inner());
 }
 
 #[test]

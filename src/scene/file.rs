@@ -173,17 +173,24 @@ impl MaterialFile {
     }
 }
 
-/// One `[[shapes]]` entry: exactly one of `obj`, `quad`, `sphere`, `box` (checked by the
-/// loader, so the message can say which ones were given).
+/// One `[[shapes]]` entry: exactly one of `mesh`, `obj`, `quad`, `sphere`, `box`, `disk`
+/// (checked by the loader, so the message can say which ones were given).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShapeFile {
-    /// Path of a Wavefront OBJ, relative to the scene file.
+    /// Path of an OBJ or PLY mesh (by extension), relative to the scene file.
+    pub mesh: Option<String>,
+    /// Path of a Wavefront OBJ, relative to the scene file (the older spelling of `mesh`).
     pub obj: Option<String>,
     pub quad: Option<QuadFile>,
     pub sphere: Option<SphereFile>,
     #[serde(rename = "box")]
     pub cuboid: Option<BoxFile>,
+    pub disk: Option<DiskFile>,
+    /// An affine map applied after scale, rotate_y and translate: three rows `[a, b, c, t]`
+    /// of `p ↦ A p + t`. Not in the scene-format page's example; Mitsuba's `to_world`
+    /// becomes this on import.
+    pub matrix: Option<[[f64; 4]; 3]>,
     /// Required (an `Option` so the loader can name the shape that lacks it).
     pub material: Option<String>,
     #[serde(default = "one")]
@@ -232,6 +239,25 @@ impl Default for SphereFile {
     fn default() -> Self {
         Self {
             center: [0.0; 3],
+            radius: 1.0,
+        }
+    }
+}
+
+/// `disk = { center, normal, radius }`; defaults: the unit disk at the origin facing +y.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiskFile {
+    pub center: [f64; 3],
+    pub normal: [f64; 3],
+    pub radius: f64,
+}
+
+impl Default for DiskFile {
+    fn default() -> Self {
+        Self {
+            center: [0.0; 3],
+            normal: [0.0, 1.0, 0.0],
             radius: 1.0,
         }
     }
@@ -364,7 +390,7 @@ type = "emitter"
 radiance = [20.0, 20.0, 20.0]
 
 [[shapes]]
-obj = "meshes/bunny.obj"
+mesh = "meshes/bunny.ply"
 material = "marble"
 scale = 1.0
 rotate_y = 0.0
@@ -426,7 +452,7 @@ map = "sky.exr"
         assert_eq!(f.materials[1].albedo, Some([0.6; 3]));
         assert_eq!(f.materials[2].radiance, Some([20.0; 3]));
         assert_eq!(f.shapes.len(), 4);
-        assert_eq!(f.shapes[0].obj.as_deref(), Some("meshes/bunny.obj"));
+        assert_eq!(f.shapes[0].mesh.as_deref(), Some("meshes/bunny.ply"));
         assert_eq!(f.shapes[0].material.as_deref(), Some("marble"));
         assert_eq!(
             f.shapes[1].quad,

@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 use glam::{DVec3, Vec3};
 
 use super::file::{LightFile, MaterialFile, SceneFile, ShapeFile, parse_scene_file};
-use super::mesh::{self, Transform, Tri};
+use super::mesh::{self, Mesh, Transform};
 use super::{
     Camera, EnvMap, Light, Material, MaterialKind, Method, MethodSettings, Object, Overrides, RenderSettings,
     VplSettings, World,
@@ -179,7 +179,7 @@ enum PendingLight {
 struct Built {
     name: String,
     material: u32,
-    tris: Vec<Tri>,
+    mesh: Mesh,
 }
 
 struct Loader<'a> {
@@ -295,7 +295,7 @@ impl Loader<'_> {
         // the origin, so f32 spends its precision where the geometry is.
         let f64_bounds = built
             .iter()
-            .filter_map(|b| mesh::bounds(&b.tris))
+            .filter_map(|b| mesh::bounds(&b.mesh.tris))
             .reduce(|(a0, a1), (b0, b1)| (a0.min(b0), a1.max(b1)));
         let origin = match f64_bounds {
             Some((lo, hi)) => 0.5 * (lo + hi),
@@ -310,7 +310,7 @@ impl Loader<'_> {
             let first = tris.len() as u32;
             let mut area = 0.0;
             let mut collapsed = 0usize;
-            for t in &b.tris {
+            for (k, t) in b.mesh.tris.iter().enumerate() {
                 let [v0, v1, v2] = t.map(to_f32);
                 if !(v0.is_finite() && v1.is_finite() && v2.is_finite()) {
                     return Err(self.err(
@@ -331,7 +331,7 @@ impl Loader<'_> {
                     collapsed += 1;
                     continue;
                 }
-                tris.push(v0, v1, v2, object);
+                tris.push_shaded(v0, v1, v2, b.mesh.normals.as_ref().map(|n| n[k]), object);
                 area += mesh::tri_area(t);
             }
             let count = tris.len() as u32 - first;
@@ -661,10 +661,12 @@ impl Loader<'_> {
         let mut out = Vec::with_capacity(list.len());
         for (i, s) in list.iter().enumerate() {
             let given: Vec<&str> = [
+                ("mesh", s.mesh.is_some()),
                 ("obj", s.obj.is_some()),
                 ("quad", s.quad.is_some()),
                 ("sphere", s.sphere.is_some()),
                 ("box", s.cuboid.is_some()),
+                ("disk", s.disk.is_some()),
             ]
             .into_iter()
             .filter_map(|(k, p)| p.then_some(k))
@@ -674,7 +676,7 @@ impl Loader<'_> {
                 return Err(self.err(
                     At::Key(&key),
                     format!(
-                        "give exactly one of obj, quad, sphere, box (found {})",
+                        "give exactly one of mesh, obj, quad, sphere, box, disk (found {})",
                         if given.is_empty() {
                             "none".to_string()
                         } else {
@@ -683,7 +685,7 @@ impl Loader<'_> {
                     ),
                 ));
             }
-            let name = match &s.obj {
+            let name = match s.mesh.as_ref().or(s.obj.as_ref()) {
                 Some(p) => format!("shapes[{i}] ({p})"),
                 None => format!("shapes[{i}] ({})", given[0]),
             };
@@ -718,23 +720,27 @@ impl Loader<'_> {
                 translate: self.finite3(&format!("{key}.translate"), s.translate)?,
             };
 
-            let mut tris = self.geometry(s, &key)?;
-            if total + tris.len() > mesh::MAX_TRIANGLES {
+            let mut shape = self.geometry(s, &key)?;
+            if total + shape.tris.len() > mesh::MAX_TRIANGLES {
                 return Err(self.err(
                     At::Key(&name),
                     format!("the scene has more than {} triangles", mesh::MAX_TRIANGLES),
                 ));
             }
-            mesh::transform_tris(&mut tris, &transform);
-            if let Some(v) = tris.iter().flatten().find(|v| !v.is_finite()) {
+            shape.transform(transform.linear(), transform.translate);
+            if let Some(m) = &s.matrix {
+                let (linear, translate) = self.matrix(&format!("{key}.matrix"), m)?;
+                shape.transform(linear, translate);
+            }
+            if let Some(v) = shape.tris.iter().flatten().find(|v| !v.is_finite()) {
                 return Err(self.err(
                     At::Key(&name),
                     format!("the transform takes a vertex to {}", V(&v.to_array())),
                 ));
             }
-            let before = tris.len();
-            let removed = mesh::remove_degenerate(&mut tris);
-            if tris.is_empty() {
+            let before = shape.tris.len();
+            let removed = shape.remove_degenerate();
+            if shape.tris.is_empty() {
                 return Err(self.err(
                     At::Key(&name),
                     format!("no triangles left: all {before} are degenerate"),
@@ -745,41 +751,77 @@ impl Loader<'_> {
             }
             match materials[material as usize].kind {
                 MaterialKind::Translucent { .. } => {
-                    let flipped = mesh::repair_winding(&mut tris);
+                    let flipped = shape.repair_winding();
                     if flipped > 0 {
                         self.warn(
                             &name,
                             format!(
                                 "winding repaired: flipped {flipped} of {} triangles to make it consistent and outward",
-                                tris.len()
+                                shape.tris.len()
                             ),
                         );
                     }
                 }
                 MaterialKind::Emitter { .. } => {
-                    let area = mesh::total_area(&tris);
+                    let area = mesh::total_area(&shape.tris);
                     if !(area.is_finite() && area > 0.0) {
                         return Err(self.err(At::Key(&name), format!("emitter of area {area}")));
                     }
                 }
                 MaterialKind::Diffuse { .. } => {}
             }
-            total += tris.len();
-            out.push(Built { name, material, tris });
+            total += shape.tris.len();
+            out.push(Built {
+                name,
+                material,
+                mesh: shape,
+            });
         }
         Ok(out)
     }
 
+    /// A `matrix` key: three finite rows `[a, b, c, t]` whose linear part is invertible.
+    fn matrix(&self, item: &str, m: &[[f64; 4]; 3]) -> Result<(glam::DMat3, DVec3)> {
+        for row in m {
+            if !row.iter().all(|c| c.is_finite()) {
+                return Err(self.err(At::Key(item), format!("row {} is not finite", V(row))));
+            }
+        }
+        let linear = glam::DMat3::from_cols(
+            DVec3::new(m[0][0], m[1][0], m[2][0]),
+            DVec3::new(m[0][1], m[1][1], m[2][1]),
+            DVec3::new(m[0][2], m[1][2], m[2][2]),
+        );
+        let det = linear.determinant();
+        // Relative to the size of the entries: a matrix that squashes space to a plane (or
+        // nearly) has no inverse for its normals and would leave only degenerate triangles.
+        let scale = linear.to_cols_array().iter().fold(0.0f64, |a, c| a.max(c.abs()));
+        if !(det.is_finite() && det.abs() > 1e-12 * scale.powi(3)) {
+            return Err(self.err(
+                At::Key(item),
+                format!("its 3×3 part has determinant {det}: it flattens the shape"),
+            ));
+        }
+        Ok((linear, DVec3::new(m[0][3], m[1][3], m[2][3])))
+    }
+
     /// The untransformed triangles of one shape.
-    fn geometry(&self, s: &ShapeFile, key: &str) -> Result<Vec<Tri>> {
-        if let Some(obj) = &s.obj {
-            let item = format!("{key}.obj");
-            if obj.is_empty() {
+    fn geometry(&self, s: &ShapeFile, key: &str) -> Result<Mesh> {
+        for (file, which) in [(&s.mesh, "mesh"), (&s.obj, "obj")] {
+            let Some(file) = file else { continue };
+            let item = format!("{key}.{which}");
+            if file.is_empty() {
                 return Err(self.err(At::Key(&item), "empty path"));
             }
-            let full = self.dir.join(obj);
+            let full = self.dir.join(file);
             self.inputs.borrow_mut().push(full.clone());
-            return mesh::read_obj(&full).map_err(|e| self.err(At::Key(&item), e.message));
+            // `obj =` keeps meaning OBJ whatever the extension; `mesh =` goes by extension.
+            let read = if which == "obj" {
+                mesh::read_obj(&full)
+            } else {
+                mesh::read_mesh(&full)
+            };
+            return read.map_err(|e| self.err(At::Key(&item), e.message));
         }
         if let Some(q) = &s.quad {
             let center = self.finite3(&format!("{key}.quad.center"), q.center)?;
@@ -794,7 +836,7 @@ impl Loader<'_> {
                     format!("{}: both sides must be finite and > 0", V(&size)),
                 ));
             }
-            return Ok(mesh::quad(center, normal.normalize(), size));
+            return Ok(Mesh::flat(mesh::quad(center, normal.normalize(), size)));
         }
         if let Some(sp) = &s.sphere {
             let center = self.finite3(&format!("{key}.sphere.center"), sp.center)?;
@@ -805,7 +847,7 @@ impl Loader<'_> {
                     format!("{radius} must be > 0"),
                 ));
             }
-            return Ok(mesh::sphere(center, radius));
+            return Ok(Mesh::flat(mesh::sphere(center, radius)));
         }
         if let Some(b) = &s.cuboid {
             let min = self.finite3(&format!("{key}.box.min"), b.min)?;
@@ -816,7 +858,19 @@ impl Loader<'_> {
                     format!("min {} must be below max {} on every axis", V(&b.min), V(&b.max)),
                 ));
             }
-            return Ok(mesh::cuboid(min, max));
+            return Ok(Mesh::flat(mesh::cuboid(min, max)));
+        }
+        if let Some(d) = &s.disk {
+            let center = self.finite3(&format!("{key}.disk.center"), d.center)?;
+            let normal = self.finite3(&format!("{key}.disk.normal"), d.normal)?;
+            if normal.length_squared() == 0.0 {
+                return Err(self.err(At::Key(&format!("{key}.disk.normal")), "[0, 0, 0] has no direction"));
+            }
+            let radius = self.finite(&format!("{key}.disk.radius"), d.radius)?;
+            if radius <= 0.0 {
+                return Err(self.err(At::Key(&format!("{key}.disk.radius")), format!("{radius} must be > 0")));
+            }
+            return Ok(Mesh::flat(mesh::disk(center, normal.normalize(), radius)));
         }
         Err(self.err(At::Key(key), "no geometry"))
     }
@@ -988,6 +1042,69 @@ mod tests {
         s
     }
 
+    /// [`cube_obj`] as binary PLY.
+    fn cube_ply(flip_every_other: bool) -> Vec<u8> {
+        let m = mesh::parse_obj(cube_obj(flip_every_other).as_bytes(), Path::new("c.obj")).unwrap();
+        mesh::write_ply_binary_le(&m)
+    }
+
+    #[test]
+    fn shape_mesh_key_reads_obj_and_ply_by_extension_alike() {
+        let dir = temp_dir("meshkey");
+        std::fs::write(dir.join("c.obj"), cube_obj(false)).unwrap();
+        std::fs::write(dir.join("c.PLY"), cube_ply(false)).unwrap();
+        std::fs::write(dir.join("c.stl"), cube_obj(false)).unwrap();
+        let scene = |key: &str, file: &str| {
+            format!(
+                "{CAMERA}[[materials]]\nname = \"m\"\ntype = \"diffuse\"\n[[shapes]]\n{key} = \"{file}\"\nmaterial = \"m\"\n"
+            )
+        };
+        let load = |text: String| {
+            let p = dir.join("s.toml");
+            std::fs::write(&p, text).unwrap();
+            load_scene(&p, &Overrides::default())
+        };
+        let a = load(scene("obj", "c.obj")).unwrap();
+        let b = load(scene("mesh", "c.obj")).unwrap();
+        let c = load(scene("mesh", "c.PLY")).unwrap();
+        assert_eq!(a.tris, b.tris);
+        assert_eq!(a.tris, c.tris);
+        let e = load(scene("mesh", "c.stl")).unwrap_err();
+        assert!(e.message.contains("shapes[0].mesh") && e.message.contains("c.stl"), "{e}");
+        assert!(e.message.contains("\".stl\"") && e.message.contains(".obj or .ply"), "{e}");
+        let e = load(scene("mesh", "")).unwrap_err();
+        assert!(e.message.contains("empty path"), "{e}");
+        let e = load(format!("{}obj = \"c.obj\"\n", scene("mesh", "c.obj"))).unwrap_err();
+        assert!(e.message.contains("found mesh, obj"), "{e}");
+    }
+
+    #[test]
+    fn shape_matrix_maps_the_shape_and_keeps_a_mirrored_one_outward() {
+        let base = format!("{CAMERA}[[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\n");
+        let shape = |m: &str| format!("{base}[[shapes]]\nbox = {{ min = [0, 0, 0], max = [1, 1, 1] }}\nmaterial = \"m\"\nmatrix = {m}\n");
+        // A mirror in x with a stretch in y: volume 2, still outward (no repair warning).
+        let w = load_text(&shape("[[-1, 0, 0, 0], [0, 2, 0, 0], [0, 0, 1, 0]]")).unwrap();
+        let tris: Vec<mesh::Tri> = (0..w.tris.len())
+            .map(|t| [w.tris.v0[t], w.tris.v1[t], w.tris.v2[t]].map(|v| v.as_dvec3()))
+            .collect();
+        assert!((mesh::signed_volume(&tris, DVec3::ZERO) - 2.0).abs() < 1e-5);
+        assert!(w.warnings.iter().all(|m| !m.contains("winding")), "{:?}", w.warnings);
+        let e = load_text(&shape("[[1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 1, 0]]")).unwrap_err();
+        assert!(e.message.contains("shapes[0].matrix") && e.message.contains("determinant"), "{e}");
+        let e = load_text(&shape("[[1, 0, 0, nan], [0, 1, 0, 0], [0, 0, 1, 0]]")).unwrap_err();
+        assert!(e.message.contains("not finite"), "{e}");
+    }
+
+    #[test]
+    fn shape_disk_is_validated_and_faces_its_normal() {
+        let base = format!("{CAMERA}[[materials]]\nname = \"m\"\ntype = \"emitter\"\n");
+        let w = load_text(&format!("{base}[[shapes]]\ndisk = {{ normal = [0, -1, 0], radius = 0.5 }}\nmaterial = \"m\"\n")).unwrap();
+        assert_eq!(w.tris.len(), mesh::primitives::DISK_SEGMENTS as usize);
+        assert!(w.tris.normal.iter().all(|n| n.y < -0.999));
+        let e = load_text(&format!("{base}[[shapes]]\ndisk = {{ radius = -1 }}\nmaterial = \"m\"\n")).unwrap_err();
+        assert!(e.message.contains("disk.radius"), "{e}");
+    }
+
     /// Writes `scene` and the given files into a fresh directory and loads it.
     fn load_with(scene: &str, files: &[(&str, &str)]) -> Result<World> {
         let dir = temp_dir("load");
@@ -1029,7 +1146,7 @@ mod tests {
     fn scene_example_of_scenes_md_loads_with_every_key() {
         let dir = temp_dir("example");
         std::fs::create_dir_all(dir.join("meshes")).unwrap();
-        std::fs::write(dir.join("meshes/bunny.obj"), cube_obj(false)).unwrap();
+        std::fs::write(dir.join("meshes/bunny.ply"), cube_ply(false)).unwrap();
         let sky: Vec<[f32; 3]> = (0..8).map(|i| [i as f32, 1.0, 0.5]).collect();
         crate::output::exr::write_exr(&dir.join("sky.exr"), 4, 2, &sky, &[]).unwrap();
         let path = dir.join("scene.toml");
@@ -1049,7 +1166,7 @@ mod tests {
         assert_eq!(w.method.max_cut, 100_000);
         assert_eq!(w.materials.len(), 3);
         assert_eq!(w.objects.len(), 4);
-        assert_eq!(w.objects[0].name, "shapes[0] (meshes/bunny.obj)");
+        assert_eq!(w.objects[0].name, "shapes[0] (meshes/bunny.ply)");
         assert_eq!(w.objects[1].name, "shapes[1] (quad)");
         assert_eq!(w.objects[0].tri_count, 12);
         assert_eq!(w.objects[1].tri_count, 2);
@@ -1139,7 +1256,7 @@ mod tests {
     fn scene_mutations_of_the_example_never_panic() {
         let dir = temp_dir("mutations");
         std::fs::create_dir_all(dir.join("meshes")).unwrap();
-        std::fs::write(dir.join("meshes/bunny.obj"), cube_obj(true)).unwrap();
+        std::fs::write(dir.join("meshes/bunny.ply"), cube_ply(true)).unwrap();
         let path = dir.join("s.toml");
         let example = EXAMPLE.replace("[[lights]]\ntype = \"environment\"\nmap = \"sky.exr\"\n", "");
         let lines: Vec<&str> = example.lines().collect();

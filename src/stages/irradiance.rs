@@ -82,7 +82,7 @@ fn generate_object(world: &World, o: usize, n: usize, out: &mut Vec<(Vec3, Vec3)
             let s = ((q as f64 + s0) / m as f64).fract();
             let v = (q as f64 * 0.618_033_988_749_894_9 + t0).fract();
             let (bu, bv) = triangle_barycentric(s as f32, v as f32);
-            out.push((world.tris.point(t, bu, bv), world.tris.normal[t]));
+            out.push((world.tris.point(t, bu, bv), world.tris.shading_normal(t, bu, bv)));
         }
     }
     // Rounding of (j + ξ)/n against the last CDF entry (exactly 1) can leave none behind.

@@ -122,16 +122,20 @@ fn pixel_points(world: &World, bvh: &Bvh, cam: &CameraFrame, pixel: u32, out: &m
         let t = hit.tri as usize;
         let x = cam.eye + d * hit.t;
         let n = world.tris.normal[t];
+        // The shading normal (interpolated corner normals; `n` itself on flat triangles) is
+        // the one the physics sees: F_t(η, cos θ_o) and the diffuse cosine. Which side faces
+        // the eye, and an emitter's side, stay with the geometric normal.
+        let ns = world.tris.shading_normal_at(t, x);
         let object = world.tris.object[t];
         let material = world.objects[object as usize].material;
         let cos_o = n.dot(-d);
         match &world.materials[material as usize].kind {
             MaterialKind::Translucent { dipole, .. } => {
-                let ft = fresnel_transmittance(dipole.eta, cos_o.abs());
-                out.push(ShadingKind::Translucent, x, n, weight, ft, object, material, [0.0; 3]);
+                let ft = fresnel_transmittance(dipole.eta, ns.dot(-d).abs());
+                out.push(ShadingKind::Translucent, x, ns, weight, ft, object, material, [0.0; 3]);
             }
             MaterialKind::Diffuse { .. } => {
-                let nf = if cos_o < 0.0 { -n } else { n };
+                let nf = if cos_o < 0.0 { -ns } else { ns };
                 out.push(ShadingKind::Diffuse, x, nf, weight, 1.0, object, material, [0.0; 3]);
             }
             MaterialKind::Emitter { radiance } => {
