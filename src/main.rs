@@ -35,6 +35,18 @@ enum Command {
     /// Run time against error for every method against a cached exact reference, the
     /// calibration of the triplet method, and a report.
     Bench(BenchArgs),
+    /// Write a scene in another renderer's format: `tricut export --mitsuba SCENE.toml -o
+    /// scene.xml` writes Mitsuba 3 XML and, beside it, scene.tricut.toml with tricut's settings.
+    Export {
+        /// Write Mitsuba 3 XML (the only format so far; required).
+        #[arg(long, required = true)]
+        mitsuba: bool,
+        /// The tricut scene (TOML).
+        scene: PathBuf,
+        /// The XML file to write.
+        #[arg(short = 'o', long)]
+        output: PathBuf,
+    },
 }
 
 #[derive(Args)]
@@ -542,6 +554,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info(a),
         Command::Compare(a) => compare(a),
         Command::Bench(a) => bench(a),
+        Command::Export { scene, output, .. } => tricut::scene::mitsuba::export(scene, output),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -614,7 +614,14 @@ fn ply_seeds() -> Vec<Vec<u8>> {
             big.extend_from_slice(&f64::from((i >> axis) & 1).to_be_bytes());
         }
     }
-    for f in [[0u32, 2, 6, 4], [1, 5, 7, 3], [0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6]] {
+    for f in [
+        [0u32, 2, 6, 4],
+        [1, 5, 7, 3],
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+    ] {
         big.push(4);
         for i in f {
             big.extend_from_slice(&i.to_be_bytes());
@@ -702,7 +709,13 @@ fn mutate_ply(bytes: &mut Vec<u8>, (op, at, what): Mutation) {
 fn fuzz_ply_bytes_never_panic_or_hang() {
     let seeds = ply_seeds();
     // The writer's output must be a seed the reader takes back.
-    assert!(parse_ply(&seeds[2], Path::new("bunny.ply")).is_ok_and(|m| parse_ply(&write_ply_binary_le(&m), Path::new("w.ply")).is_ok()));
+    assert!(
+        parse_ply(&seeds[2], Path::new("bunny.ply")).is_ok_and(|m| parse_ply(
+            &write_ply_binary_le(&m),
+            Path::new("w.ply")
+        )
+        .is_ok())
+    );
     let dir = TempDir::new("fuzz-ply");
     let scene = dir.write(
         "scene.toml",
@@ -728,7 +741,9 @@ fn fuzz_ply_bytes_never_panic_or_hang() {
             Ok(m) => prop_assert!(
                 !m.tris.is_empty()
                     && m.tris.iter().flatten().all(|v| v.is_finite())
-                    && m.normals.as_ref().is_none_or(|n| n.len() == m.tris.len() && n.iter().flatten().all(|v| v.is_finite())),
+                    && m.normals
+                        .as_ref()
+                        .is_none_or(|n| n.len() == m.tris.len() && n.iter().flatten().all(|v| v.is_finite())),
                 "parse_ply gave empty or non-finite triangles"
             ),
             Err(e) => prop_assert!(e.message.starts_with("case.ply: "), "{}", e.message),

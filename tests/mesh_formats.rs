@@ -27,7 +27,10 @@ fn shipped_bunny_ply_is_the_obj_converted() {
         std::fs::write(&target, &bytes).unwrap();
     }
     let shipped = std::fs::read(&target).unwrap();
-    assert!(shipped == bytes, "scenes/meshes/bunny.ply is stale: rerun with TRICUT_WRITE_BUNNY_PLY=1");
+    assert!(
+        shipped == bytes,
+        "scenes/meshes/bunny.ply is stale: rerun with TRICUT_WRITE_BUNNY_PLY=1"
+    );
     let back = parse_ply(&shipped, Path::new("bunny.ply")).unwrap();
     // The OBJ is read as f32 by tobj, so f32 coordinates round-trip exactly.
     assert_eq!(back, Mesh { normals: None, ..mesh });

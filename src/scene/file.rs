@@ -295,6 +295,10 @@ pub struct LightFile {
     pub radiance: Option<[f64; 3]>,
     /// Latitude-longitude EXR, relative to the scene file.
     pub map: Option<String>,
+    /// Turns a `map` about +y: the direction at φ = 2π·u reads the file's column at
+    /// `(u + u_offset)·width` (mod the width). 0 by default; 0.25 reads a map in Mitsuba's
+    /// orientation. Not in the scene-format page's example.
+    pub u_offset: Option<f64>,
 }
 
 impl LightFile {
@@ -309,6 +313,7 @@ impl LightFile {
             ("irradiance", self.irradiance.is_some()),
             ("radiance", self.radiance.is_some()),
             ("map", self.map.is_some()),
+            ("u_offset", self.u_offset.is_some()),
         ]
         .into_iter()
         .filter_map(|(k, present)| present.then_some(k))

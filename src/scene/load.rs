@@ -77,6 +77,10 @@ const EMITTER_KEYS: &[&str] = &["radiance"];
 /// # Errors
 /// An I/O error naming `path` if it cannot be read (or is not UTF-8), else as [`load_scene_str`].
 pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<World> {
+    // A Mitsuba scene becomes the same scene-file rows, then the same validation.
+    if super::mitsuba::is_mitsuba(path) {
+        return load_imported(super::mitsuba::import(path)?, path, overrides);
+    }
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, format!("cannot read the scene file: {e}")))?;
     if meta.len() > MAX_SCENE_BYTES {
         return Err(Error::input(
@@ -108,6 +112,26 @@ pub fn load_scene(path: &Path, overrides: &Overrides) -> Result<World> {
         .map_err(|_| Error::io(path, "cannot read the scene file: stream did not contain valid UTF-8"))?;
     let mut world = load_scene_str(&text, path, overrides)?;
     world.inputs.insert(0, path.to_path_buf());
+    Ok(world)
+}
+
+/// Loads a scene imported from another format (Mitsuba XML) as if it were the file `path`:
+/// its rows are validated like a TOML file's, its warnings come first, and its inputs (the XML,
+/// its includes, its side file) precede the meshes and maps.
+///
+/// # Errors
+/// As [`load_scene_str`].
+pub fn load_imported(imported: super::mitsuba::Imported, path: &Path, overrides: &Overrides) -> Result<World> {
+    let mut world = Loader {
+        path,
+        dir: path.parent().unwrap_or(Path::new("")).to_path_buf(),
+        warnings: imported.warnings,
+        inputs: RefCell::new(Vec::new()),
+    }
+    .load(&imported.file, overrides)?;
+    let mut inputs = imported.inputs;
+    inputs.append(&mut world.inputs);
+    world.inputs = inputs;
     Ok(world)
 }
 
@@ -890,7 +914,7 @@ impl Loader<'_> {
                 "point" => &["position", "intensity"],
                 "spot" => &["position", "direction", "angle", "intensity"],
                 "directional" => &["direction", "irradiance"],
-                "environment" => &["radiance", "map"],
+                "environment" => &["radiance", "map", "u_offset"],
                 other => {
                     return Err(self.err(
                         At::Key(&format!("lights[{i}].type")),
@@ -988,11 +1012,27 @@ impl Loader<'_> {
                         ),
                     ));
                 }
+                let mut rgb = img.rgb;
+                if let Some(off) = l.u_offset {
+                    let off = self.finite(&format!("{label}: u_offset"), off)?;
+                    // Whole columns only: a map turned by a fraction of a pixel would have to be
+                    // resampled. The nearest column is at most half a pixel off.
+                    let w = img.width;
+                    let shift = ((off.rem_euclid(1.0) * w as f64).round() as usize) % w;
+                    if shift > 0 {
+                        for row in rgb.chunks_exact_mut(w) {
+                            row.rotate_left(shift);
+                        }
+                    }
+                }
                 Ok(EnvMap {
                     width: img.width,
                     height: img.height,
-                    rgb: img.rgb,
+                    rgb,
                 })
+            }
+            (_, None) if l.u_offset.is_some() => {
+                Err(self.err(At::Key(label), "u_offset turns a map; this light has none"))
             }
             (radiance, None) => Ok(EnvMap {
                 width: 1,
@@ -1070,8 +1110,14 @@ mod tests {
         assert_eq!(a.tris, b.tris);
         assert_eq!(a.tris, c.tris);
         let e = load(scene("mesh", "c.stl")).unwrap_err();
-        assert!(e.message.contains("shapes[0].mesh") && e.message.contains("c.stl"), "{e}");
-        assert!(e.message.contains("\".stl\"") && e.message.contains(".obj or .ply"), "{e}");
+        assert!(
+            e.message.contains("shapes[0].mesh") && e.message.contains("c.stl"),
+            "{e}"
+        );
+        assert!(
+            e.message.contains("\".stl\"") && e.message.contains(".obj or .ply"),
+            "{e}"
+        );
         let e = load(scene("mesh", "")).unwrap_err();
         assert!(e.message.contains("empty path"), "{e}");
         let e = load(format!("{}obj = \"c.obj\"\n", scene("mesh", "c.obj"))).unwrap_err();
@@ -1081,7 +1127,9 @@ mod tests {
     #[test]
     fn shape_matrix_maps_the_shape_and_keeps_a_mirrored_one_outward() {
         let base = format!("{CAMERA}[[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\n");
-        let shape = |m: &str| format!("{base}[[shapes]]\nbox = {{ min = [0, 0, 0], max = [1, 1, 1] }}\nmaterial = \"m\"\nmatrix = {m}\n");
+        let shape = |m: &str| {
+            format!("{base}[[shapes]]\nbox = {{ min = [0, 0, 0], max = [1, 1, 1] }}\nmaterial = \"m\"\nmatrix = {m}\n")
+        };
         // A mirror in x with a stretch in y: volume 2, still outward (no repair warning).
         let w = load_text(&shape("[[-1, 0, 0, 0], [0, 2, 0, 0], [0, 0, 1, 0]]")).unwrap();
         let tris: Vec<mesh::Tri> = (0..w.tris.len())
@@ -1090,7 +1138,10 @@ mod tests {
         assert!((mesh::signed_volume(&tris, DVec3::ZERO) - 2.0).abs() < 1e-5);
         assert!(w.warnings.iter().all(|m| !m.contains("winding")), "{:?}", w.warnings);
         let e = load_text(&shape("[[1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 1, 0]]")).unwrap_err();
-        assert!(e.message.contains("shapes[0].matrix") && e.message.contains("determinant"), "{e}");
+        assert!(
+            e.message.contains("shapes[0].matrix") && e.message.contains("determinant"),
+            "{e}"
+        );
         let e = load_text(&shape("[[1, 0, 0, nan], [0, 1, 0, 0], [0, 0, 1, 0]]")).unwrap_err();
         assert!(e.message.contains("not finite"), "{e}");
     }
@@ -1098,10 +1149,16 @@ mod tests {
     #[test]
     fn shape_disk_is_validated_and_faces_its_normal() {
         let base = format!("{CAMERA}[[materials]]\nname = \"m\"\ntype = \"emitter\"\n");
-        let w = load_text(&format!("{base}[[shapes]]\ndisk = {{ normal = [0, -1, 0], radius = 0.5 }}\nmaterial = \"m\"\n")).unwrap();
+        let w = load_text(&format!(
+            "{base}[[shapes]]\ndisk = {{ normal = [0, -1, 0], radius = 0.5 }}\nmaterial = \"m\"\n"
+        ))
+        .unwrap();
         assert_eq!(w.tris.len(), mesh::primitives::DISK_SEGMENTS as usize);
         assert!(w.tris.normal.iter().all(|n| n.y < -0.999));
-        let e = load_text(&format!("{base}[[shapes]]\ndisk = {{ radius = -1 }}\nmaterial = \"m\"\n")).unwrap_err();
+        let e = load_text(&format!(
+            "{base}[[shapes]]\ndisk = {{ radius = -1 }}\nmaterial = \"m\"\n"
+        ))
+        .unwrap_err();
         assert!(e.message.contains("disk.radius"), "{e}");
     }
 

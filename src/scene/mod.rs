@@ -6,6 +6,7 @@
 pub mod file;
 pub mod load;
 pub mod mesh;
+pub mod mitsuba;
 
 use std::path::PathBuf;
 
@@ -14,7 +15,7 @@ use glam::{DVec3, Vec3};
 use crate::physics::Dipole;
 use crate::tables::triangles::TriangleTable;
 
-pub use load::{load_scene, load_scene_str};
+pub use load::{load_imported, load_scene, load_scene_str};
 
 /// `[render]`.
 #[derive(Debug, Clone, PartialEq)]

@@ -93,7 +93,11 @@ impl TriangleTable {
         }
         let n = (1.0 - u - v) * a + u * b + v * c;
         let l = n.length();
-        if l.is_finite() && l > 1e-6 { n / l } else { self.normal[t] }
+        if l.is_finite() && l > 1e-6 {
+            n / l
+        } else {
+            self.normal[t]
+        }
     }
 
     /// The point at barycentric `(u, v)` of triangle `t`.

@@ -30,7 +30,6 @@ pub fn read_obj(path: &Path) -> Result<Mesh> {
 /// Reads the file `path`, refusing it once it proves longer than `max` bytes (the length in
 /// the metadata may be stale, or absent for a pipe).
 
-
 /// Parses OBJ text already in memory; `path` is only for messages.
 ///
 /// A non-finite vertex is an error naming its line (tobj parses `nan` and `inf` as floats);
@@ -92,7 +91,8 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Mesh> {
         // With `single_index`, tobj lists one normal per position when every corner had one.
         let complete = !m.normals.is_empty() && m.normals.len() == m.positions.len();
         any_normals |= complete;
-        if let Some(k) = (0..m.normals.len() / 3).find(|&k| !m.normals[3 * k..3 * k + 3].iter().all(|c| c.is_finite())) {
+        if let Some(k) = (0..m.normals.len() / 3).find(|&k| !m.normals[3 * k..3 * k + 3].iter().all(|c| c.is_finite()))
+        {
             let n = &m.normals[3 * k..3 * k + 3];
             return Err(Error::input(
                 path,
@@ -246,8 +246,8 @@ fn statement_line(bytes: &[u8], keyword: &str, k: usize) -> Option<usize> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{total_area, tri_cross};
     use super::super::tests::temp_dir;
+    use super::super::{total_area, tri_cross};
     use super::*;
 
     fn normal(t: &Tri) -> DVec3 {
@@ -376,7 +376,11 @@ mod tests {
 
     #[test]
     fn obj_nan_normal_is_rejected_naming_the_line() {
-        let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn nan 0 1\nf 1//1 2//2 3//1\n", Path::new("n.obj")).unwrap_err();
+        let e = parse_obj(
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn nan 0 1\nf 1//1 2//2 3//1\n",
+            Path::new("n.obj"),
+        )
+        .unwrap_err();
         assert!(e.message.starts_with("n.obj: line 5: "), "{e}");
         assert!(e.message.contains("non-finite normal"), "{e}");
     }

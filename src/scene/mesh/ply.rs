@@ -148,7 +148,8 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh> {
         let mut reader = Reader::new(BufReader::new(bytes));
         let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| {
             err(
-                &e.line().map_or_else(|| "header".to_string(), |l| format!("header line {l}")),
+                &e.line()
+                    .map_or_else(|| "header".to_string(), |l| format!("header line {l}")),
                 format!("bad PLY header: {}", one_line(&e.to_string())),
             )
         })?;
@@ -183,9 +184,12 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh> {
                 None => return Err(err("header", format!("the vertex element has no \"{axis}\" property"))),
             }
         }
-        let has_normals = ["nx", "ny", "nz"]
-            .iter()
-            .all(|k| matches!(vertex_def.properties.get(*k).map(|p| &p.data_type), Some(PropertyType::Scalar(_))));
+        let has_normals = ["nx", "ny", "nz"].iter().all(|k| {
+            matches!(
+                vertex_def.properties.get(*k).map(|p| &p.data_type),
+                Some(PropertyType::Scalar(_))
+            )
+        });
         let face_def = header
             .elements
             .get("face")
@@ -199,7 +203,10 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh> {
         if face_def.count > MAX_TRIANGLES {
             return Err(err(
                 "element face",
-                format!("{} faces, more than the limit of {MAX_TRIANGLES} triangles", face_def.count),
+                format!(
+                    "{} faces, more than the limit of {MAX_TRIANGLES} triangles",
+                    face_def.count
+                ),
             ));
         }
 
@@ -231,14 +238,21 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<Mesh> {
             }
         }
 
-        if let Some((k, v)) = vertices.iter().enumerate().find(|(_, v)| !v.p.iter().all(|c| c.is_finite())) {
+        if let Some((k, v)) = vertices
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.p.iter().all(|c| c.is_finite()))
+        {
             return Err(err(
                 &format!("vertex {k}"),
                 format!("non-finite position [{}, {}, {}]", v.p[0], v.p[1], v.p[2]),
             ));
         }
         if has_normals
-            && let Some((k, v)) = vertices.iter().enumerate().find(|(_, v)| !v.n.iter().all(|c| c.is_finite()))
+            && let Some((k, v)) = vertices
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !v.n.iter().all(|c| c.is_finite()))
         {
             return Err(err(
                 &format!("vertex {k}"),
@@ -404,7 +418,11 @@ mod tests {
     #[test]
     fn ply_written_then_read_gives_the_same_f32_triangles() {
         let m = Mesh {
-            tris: vec![[DVec3::new(0.1, 0.2, 0.3), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.25)]],
+            tris: vec![[
+                DVec3::new(0.1, 0.2, 0.3),
+                DVec3::new(1.0, 0.0, 0.0),
+                DVec3::new(0.0, 1.0, 0.25),
+            ]],
             normals: Some(vec![[DVec3::Z, DVec3::Y, DVec3::X]]),
         };
         let back = parse_ply(&write_ply_binary_le(&m), Path::new("w.ply")).unwrap();
@@ -466,7 +484,10 @@ mod tests {
         // Truncated binary: every prefix of a valid file is an error, never a panic.
         let full = quad_binary(false);
         for cut in 0..full.len() {
-            assert!(parse_ply(&full[..cut], Path::new("cut.ply")).is_err(), "prefix of {cut} bytes");
+            assert!(
+                parse_ply(&full[..cut], Path::new("cut.ply")).is_err(),
+                "prefix of {cut} bytes"
+            );
         }
     }
 

@@ -138,7 +138,6 @@ pub fn cuboid(min: DVec3, max: DVec3) -> Vec<Tri> {
         .collect()
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::super::{repair_winding, signed_volume, total_area, tri_cross};
