@@ -65,3 +65,99 @@ fn bunny_from_binary_ply_renders_the_image_of_the_obj() {
     assert!(fa.film.rgb.iter().flatten().any(|c| *c > 0.0), "black image");
     assert_eq!(fa.film.rgb, fb.film.rgb);
 }
+
+/// An icosphere of `levels` subdivisions as OBJ text, with radial `vn` (the analytic sphere's
+/// normals at the vertices) or without.
+fn icosphere_obj(levels: u32, normals: bool) -> String {
+    use std::fmt::Write as _;
+    let tris = tricut::scene::mesh::icosphere(glam::DVec3::ZERO, 1.0, levels);
+    let mut s = String::new();
+    for (k, t) in tris.iter().enumerate() {
+        for v in t {
+            let _ = writeln!(s, "v {} {} {}", v.x, v.y, v.z);
+            if normals {
+                // The icosphere's vertices lie on the unit sphere: the position is the normal.
+                let _ = writeln!(s, "vn {} {} {}", v.x, v.y, v.z);
+            }
+        }
+        let b = 3 * k + 1;
+        if normals {
+            let _ = writeln!(s, "f {b}//{b} {}//{} {}//{}", b + 1, b + 1, b + 2, b + 2);
+        } else {
+            let _ = writeln!(s, "f {b} {} {}", b + 1, b + 2);
+        }
+    }
+    s
+}
+
+/// Renders a diffuse unit sphere (the given OBJ) under a sun, direct light only, exactly
+/// (the reference method), so the only error is the mesh's.
+fn render_sphere(dir: &TempDir, name: &str, obj: &str) -> Vec<[f64; 3]> {
+    dir.write(&format!("{name}.obj"), obj);
+    let scene = format!(
+        "[render]\nwidth = 40\nheight = 40\nspp = 4\n[camera]\neye = [0.0, 0.0, 4.0]\ntarget = [0.0, 0.0, 0.0]\n\
+         fov = 34.0\n[vpls]\ncount = 1\nbounces = 0\n[method]\nname = \"reference\"\n\
+         [[materials]]\nname = \"d\"\ntype = \"diffuse\"\nalbedo = [0.8, 0.8, 0.8]\n\
+         [[shapes]]\nmesh = \"{name}.obj\"\nmaterial = \"d\"\n\
+         [[lights]]\ntype = \"directional\"\ndirection = [-0.5, -0.3, -1.0]\nirradiance = [3.0, 3.0, 3.0]\n"
+    );
+    let w = load_scene(&dir.write(&format!("{name}.toml"), &scene), &Overrides::default()).unwrap();
+    render(&w, &FrameOptions::default()).unwrap().film.rgb
+}
+
+/// RMS difference of luminance over the sphere's interior, relative to the reference's mean
+/// there. The interior is the disc of 0.8 of the sphere's image radius (the sphere of radius 1
+/// seen from 4 with a 34° fov spans asin(1/4) / tan(17°) · 20 = 16.9 pixels): inside it every
+/// mesh covers every pixel, so what differs is the shading normal alone, not the silhouette
+/// that vertex normals cannot change.
+fn rel_rms(a: &[[f64; 3]], reference: &[[f64; 3]]) -> f64 {
+    let radius = 0.8 * (0.25f64.asin().tan() / 17f64.to_radians().tan()) * 20.0;
+    let inside: Vec<usize> = (0..a.len())
+        .filter(|&p| {
+            let (x, y) = ((p % 40) as f64 + 0.5 - 20.0, (p / 40) as f64 + 0.5 - 20.0);
+            x.hypot(y) < radius
+        })
+        .collect();
+    let lum = |p: &[f64; 3]| (p[0] + p[1] + p[2]) / 3.0;
+    let mean = inside.iter().map(|&p| lum(&reference[p])).sum::<f64>() / inside.len() as f64;
+    let mse = inside
+        .iter()
+        .map(|&p| (lum(&a[p]) - lum(&reference[p])).powi(2))
+        .sum::<f64>()
+        / inside.len() as f64;
+    mse.sqrt() / mean
+}
+
+/// Coarse icospheres against a level-6 one with analytic (radial) normals, which stands in for
+/// the analytic sphere (its normals are the sphere's at the vertices, and its facets span
+/// 1/64 of a level-0 edge). At every level the vertex-normal mesh is closer than the faceted
+/// one, and its error falls faster with the level.
+#[test]
+fn icosphere_with_vertex_normals_converges_faster_than_with_face_normals() {
+    let dir = TempDir::new("icosphere");
+    let reference = render_sphere(&dir, "ref", &icosphere_obj(6, true));
+    let mut errs = Vec::new();
+    for level in 1..=3 {
+        let smooth = rel_rms(
+            &render_sphere(&dir, &format!("s{level}"), &icosphere_obj(level, true)),
+            &reference,
+        );
+        let flat = rel_rms(
+            &render_sphere(&dir, &format!("f{level}"), &icosphere_obj(level, false)),
+            &reference,
+        );
+        eprintln!("level {level}: relative RMS error {smooth:.4e} with vertex normals, {flat:.4e} with face normals");
+        assert!(smooth < flat, "level {level}: {smooth} vs {flat}");
+        errs.push((smooth, flat));
+    }
+    // A facet's normal error is its angle, which halves per level: the flat error falls ~2×
+    // per level (measured 2.5×, 1.0e-1 → 1.7e-2 over levels 1 → 3). Interpolated normals err
+    // by the square of it, ~4× per level (measured 4.1×, 3.0e-2 → 1.7e-3). Over two levels
+    // that is 16× against 4×; demanding twice the flat drop leaves room for the noise of 40²
+    // pixels while failing if the normals were not interpolated (then both drop alike).
+    let (s_drop, f_drop) = (errs[0].0 / errs[2].0, errs[0].1 / errs[2].1);
+    assert!(
+        s_drop > 2.0 * f_drop,
+        "smooth falls {s_drop:.2}x, flat {f_drop:.2}x from level 1 to 3"
+    );
+}

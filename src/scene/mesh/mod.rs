@@ -20,7 +20,7 @@ use crate::error::{Error, Result};
 
 pub use obj::{find_bad_line, parse_obj, read_obj};
 pub use ply::{parse_ply, read_ply, write_ply_binary_le};
-pub use primitives::{cuboid, disk, quad, quad_frame, sphere};
+pub use primitives::{cuboid, disk, icosphere, quad, quad_frame, sphere};
 pub use winding::repair_winding;
 
 /// One triangle, counter-clockwise about its geometric normal.

@@ -49,6 +49,12 @@ pub fn disk(center: DVec3, normal: DVec3, radius: f64) -> Vec<Tri> {
 /// midpoints are shared, so the mesh is watertight with bit-identical shared vertices.
 #[must_use]
 pub fn sphere(center: DVec3, radius: f64) -> Vec<Tri> {
+    icosphere(center, radius, SPHERE_SUBDIVISIONS)
+}
+
+/// The icosphere of `levels` subdivisions (20·4^levels triangles) behind [`sphere`].
+#[must_use]
+pub fn icosphere(center: DVec3, radius: f64, levels: u32) -> Vec<Tri> {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut verts: Vec<DVec3> = [
         [-1.0, t, 0.0],
@@ -89,7 +95,7 @@ pub fn sphere(center: DVec3, radius: f64) -> Vec<Tri> {
         [8, 6, 7],
         [9, 8, 1],
     ];
-    for _ in 0..SPHERE_SUBDIVISIONS {
+    for _ in 0..levels {
         let mut midpoints: HashMap<(u32, u32), u32> = HashMap::new();
         let mut mid = |a: u32, b: u32, verts: &mut Vec<DVec3>| -> u32 {
             *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
