@@ -263,3 +263,41 @@ fn mitsuba_export_then_import_renders_the_same_image() {
         assert!(d <= 1e-5, "{}: largest difference {d:e} of the peak", scene.display());
     }
 }
+
+#[test]
+fn mitsuba_side_file_sets_tricut_settings_and_refuses_other_tables() {
+    let dir = TempDir::new("mitsuba-side");
+    let xml = scene_with("<shape type=\"sphere\"/>");
+    let path = dir.write("s.xml", &xml);
+    // Without a side file: Mitsuba's film default and tricut's defaults.
+    let w = load_scene(&path, &Overrides::default()).unwrap();
+    assert_eq!((w.render.width, w.render.height), (768, 576));
+    assert_eq!(w.vpls.count, 16384);
+    dir.write(
+        "s.tricut.toml",
+        "[render]\nwidth = 32\nseed = 9\n[vpls]\ncount = 64\n[method]\nname = \"reference\"\n",
+    );
+    let w = load_scene(&path, &Overrides::default()).unwrap();
+    assert_eq!((w.render.width, w.render.height, w.render.seed), (32, 576, 9));
+    assert_eq!(w.vpls.count, 64);
+    assert_eq!(w.method.method, tricut::scene::Method::Reference);
+    assert!(w.inputs.iter().any(|p| p.ends_with("s.tricut.toml")), "{:?}", w.inputs);
+    // Flags still win over both.
+    let w = load_scene(
+        &path,
+        &Overrides {
+            vpls: Some(8),
+            ..Overrides::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(w.vpls.count, 8);
+    for (text, part) in [
+        ("[camera]\n", "[camera]: not a table of the side file"),
+        ("[vpls]\ncont = 3\n", "[vpls]"),
+    ] {
+        dir.write("s.tricut.toml", text);
+        let e = load_scene(&path, &Overrides::default()).unwrap_err();
+        assert!(e.message.contains("s.tricut.toml") && e.message.contains(part), "{e}");
+    }
+}

@@ -1162,6 +1162,33 @@ mod tests {
         assert!(e.message.contains("disk.radius"), "{e}");
     }
 
+    #[test]
+    fn environment_u_offset_turns_the_map_by_whole_columns() {
+        let dir = temp_dir("uoffset");
+        let sky: Vec<[f32; 3]> = (0..8).map(|i| [i as f32, 0.0, 0.0]).collect();
+        crate::output::exr::write_exr(&dir.join("sky.exr"), 4, 2, &sky, &[]).unwrap();
+        let scene = |extra: &str| format!("{CAMERA}[[lights]]\ntype = \"environment\"\n{extra}\n");
+        let load = |text: String| {
+            let p = dir.join("s.toml");
+            std::fs::write(&p, text).unwrap();
+            load_scene(&p, &Overrides::default())
+        };
+        let w = load(scene("map = \"sky.exr\"\nu_offset = 0.25")).unwrap();
+        let Light::Environment { map } = &w.lights[0] else {
+            panic!()
+        };
+        // Column c reads the file's column c + 1 (a quarter of 4), wrapping, in every row.
+        let red: Vec<f32> = map.rgb.iter().map(|p| p[0]).collect();
+        assert_eq!(red, vec![1.0, 2.0, 3.0, 0.0, 5.0, 6.0, 7.0, 4.0]);
+        let w = load(scene("map = \"sky.exr\"\nu_offset = -0.75")).unwrap();
+        let Light::Environment { map: same } = &w.lights[0] else {
+            panic!()
+        };
+        assert_eq!(same.rgb, map.rgb);
+        let e = load(scene("radiance = [1, 1, 1]\nu_offset = 0.5")).unwrap_err();
+        assert!(e.message.contains("u_offset turns a map"), "{e}");
+    }
+
     /// Writes `scene` and the given files into a fresh directory and loads it.
     fn load_with(scene: &str, files: &[(&str, &str)]) -> Result<World> {
         let dir = temp_dir("load");

@@ -27,9 +27,6 @@ pub fn read_obj(path: &Path) -> Result<Mesh> {
     parse_obj(&bytes, path)
 }
 
-/// Reads the file `path`, refusing it once it proves longer than `max` bytes (the length in
-/// the metadata may be stale, or absent for a pipe).
-
 /// Parses OBJ text already in memory; `path` is only for messages.
 ///
 /// A non-finite vertex is an error naming its line (tobj parses `nan` and `inf` as floats);

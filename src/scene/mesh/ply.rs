@@ -124,8 +124,10 @@ impl PropertyAccess for Skip {
     }
 }
 
-/// The crate's message on one line (it indents details on further lines).
+/// The crate's message on one line (it indents details on further lines), without the
+/// grammar's internal dump that follows "Error: ParseError" in a header message.
 fn one_line(s: &str) -> String {
+    let s = s.split("Error: ParseError").next().unwrap_or(s);
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
