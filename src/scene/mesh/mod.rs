@@ -138,8 +138,10 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 pub const MAX_MESH_BYTES: u64 = 1 << 32;
 
 /// Largest number of triangles in one scene (2²⁵ ≈ 33.5 M). Loading holds each triangle as
-/// 72 bytes of f64 and the table as 56 bytes of f32 columns, ~4.3 GB at the limit, which leaves
-/// the 24 GiB machines room for the BVH and the render.
+/// 72 bytes of f64 (144 with corner normals) and the table as 92 bytes of f32 columns
+/// (positions, normal, three corner normals, area, object), ~4.9 GB at the limit without
+/// normals and ~7.9 GB with them, which leaves the 24 GiB machines room for the BVH and the
+/// render.
 pub const MAX_TRIANGLES: usize = 1 << 25;
 
 /// Icosphere subdivision level of a `sphere` shape: 20·4⁴ = 5120 triangles. The inscribed
