@@ -860,7 +860,7 @@ fn docs_errors_names_only_tests_that_exist() {
             continue;
         }
         let file = match module {
-            "cli_errors" | "limits" | "fuzz" => root.join("tests").join(format!("{module}.rs")),
+            "cli_errors" | "limits" | "fuzz" | "mitsuba" => root.join("tests").join(format!("{module}.rs")),
             m => {
                 let parts: Vec<&str> = m.trim_end_matches("::tests").split("::").collect();
                 root.join("src").join(format!("{}.rs", parts.join("/")))
