@@ -133,13 +133,35 @@ pub fn pair_bound(kind: VplKind, light: &NodeTable, l: u32, recv: &NodeTable, r:
 #[inline]
 #[must_use]
 pub fn rd_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: u32) -> f32 {
-    rd_core(
+    let far = rd_core(
         dipole,
         irr.box_min(i),
         irr.box_max(i),
         shade.box_min(s),
         shade.box_max(s),
-    )
+    );
+    near_field_bound(dipole, irr, i, shade, s).unwrap_or(far)
+}
+
+/// The point area of irradiance node `i`: `A_node / count`. The irradiance stage gives every
+/// point of an object one area (`A_o / N_o`) and a tree never mixes objects, so this is the
+/// area of each of the node's points.
+#[inline]
+fn node_point_area(irr: &NodeTable, i: u32) -> f32 {
+    let i = i as usize;
+    (irr.weight[i] / f64::from((irr.end[i] - irr.begin[i]).max(1))) as f32
+}
+
+/// `R_d^u` when the boxes are closer than the near-field reach of the node's points: the
+/// near-field kernel at the smallest distance (it is non-increasing in distance, and equals
+/// R_d beyond the reach, so it bounds every term `Dipole::rd_point` sums). `None` beyond the
+/// reach, where the kernel is R_d and the far-field bound holds as it is.
+#[inline]
+fn near_field_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: u32) -> Option<f32> {
+    let a = node_point_area(irr, i);
+    let d2 = box_distance2(irr.box_min(i), irr.box_max(i), shade.box_min(s), shade.box_max(s)) * (1.0 - D2_SHRINK);
+    let reach = crate::physics::dipole::NEAR_FIELD_SPACINGS * crate::physics::dipole::NEAR_FIELD_SPACINGS * a;
+    (d2 < reach).then(|| pad(dipole.rd_point_max(d2, a)))
 }
 
 /// [`pair_bound`] over id lists: `g_out[k], cos_out[k]` for the pair `(l_ids[k], r_ids[k])`,
@@ -241,6 +263,13 @@ pub fn rd_bounds_batch(
         for (k, o) in o.iter_mut().enumerate() {
             let (a, b) = (it.lane(k), st.lane(k));
             *o = rd_core(dipole, a.min, a.max, b.min, b.max);
+        }
+        // The few pairs inside a point's near field (a separate pass, so the loop above stays
+        // vectorised).
+        for (k, o) in o.iter_mut().enumerate().take(m) {
+            if let Some(v) = near_field_bound(dipole, irr, i_ids[start + k], shade, s_ids[start + k]) {
+                *o = v;
+            }
         }
         out[start..start + m].copy_from_slice(&o[..m]);
     }
@@ -697,8 +726,10 @@ mod tests {
                     for _ in 0..4 {
                         let (pi, ps) = (pick(&mut r, &a.nodes, i), pick(&mut r, &s.nodes, t));
                         let r2 = (a.points.position(pi) - s.points.position(ps)).length_squared();
-                        for (c, v) in dipole.rd(r2).into_iter().enumerate() {
-                            assert!(v <= bound, "{name}: channel {c} R_d({r2}) = {v} > {bound}");
+                        // What the methods sum: the near-field kernel at the point's area.
+                        let k = dipole.rd_point(r2, a.points.area[pi]);
+                        for (c, v) in k.into_iter().enumerate() {
+                            assert!(v <= bound, "{name}: channel {c} K({r2}) = {v} > {bound}");
                         }
                     }
                 }

@@ -1,42 +1,70 @@
-//! The subsurface sum `Σ_i w_i R_d(|x_i − x_s|)` over a column of points (DESIGN.md §1), in
-//! lanes: squared distances and R_d of a block of 16 points are computed as straight-line
-//! loops over the block, which rustc vectorises (packed `sqrtps`/`divps`/`mulps` in the R_d
-//! kernel), and each block's products are added to f64 accumulators.
+//! The subsurface sum `Σ_i w_i K(|x_i − x_s|², A_i)` over a column of points (DESIGN.md §1),
+//! with K the kernel [`Dipole::rd_point`] (R_d, integrated over a point's own area when the
+//! shading point is within two spacings of it), in lanes: squared distances and R_d of a block
+//! of 16 points are computed as straight-line loops over the block, which rustc vectorises
+//! (packed `sqrtps`/`divps`/`mulps` in the R_d kernel); the few lanes inside a point's near
+//! field are then recomputed with the near-field kernel, and each block's products are added
+//! to f64 accumulators.
 //!
 //! Figure behind the layout (2026-12-14, 2-core x86-64 VM, marble bunny 128² × 4 spp, 16,384
 //! irradiance points): the per-point loop with `Dipole::rd` and f64 products ran the reference's
 //! subsurface sums at 46 M R_d/s; this blocked form is measured in `benches/`.
 
 use crate::physics::Dipole;
+use crate::physics::dipole::NEAR_FIELD_SPACINGS;
 
 /// Lanes per block.
 pub const LANES: usize = 16;
 
-/// `Σ_i w_c[i] R_d,c(|p_i − xs|)` per channel `c`, f64 accumulation block by block in index
-/// order (so the result does not depend on threads).
+/// `Σ_i w_c[i] K_c(|p_i − xs|², area[i])` per channel `c` ([`Dipole::rd_point`]), f64
+/// accumulation block by block in index order (so the result does not depend on threads).
 #[must_use]
-pub fn rd_weighted_sum(dipole: &Dipole, xs: [f32; 3], x: &[f32], y: &[f32], z: &[f32], w: [&[f64]; 3]) -> [f64; 3] {
+pub fn rd_weighted_sum(
+    dipole: &Dipole,
+    xs: [f32; 3],
+    x: &[f32],
+    y: &[f32],
+    z: &[f32],
+    area: &[f32],
+    w: [&[f64]; 3],
+) -> [f64; 3] {
     let n = x.len();
-    debug_assert!(y.len() == n && z.len() == n && w.iter().all(|c| c.len() == n));
+    debug_assert!(y.len() == n && z.len() == n && area.len() == n && w.iter().all(|c| c.len() == n));
     let mut acc = [0.0f64; 3];
     let mut r2 = [0.0f32; LANES];
-    let mut rd = [0.0f32; LANES];
+    let mut rd = [[0.0f32; LANES]; 3];
+    let near = NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS;
     let mut start = 0;
     while start < n {
         let m = LANES.min(n - start);
         let (bx, by, bz) = (&x[start..start + m], &y[start..start + m], &z[start..start + m]);
+        let ba = &area[start..start + m];
+        let mut any_near = false;
         for j in 0..m {
             let (dx, dy, dz) = (bx[j] - xs[0], by[j] - xs[1], bz[j] - xs[2]);
             r2[j] = dx * dx + dy * dy + dz * dz;
+            any_near |= r2[j] < near * ba[j];
         }
-        for c in 0..3 {
+        for (c, rd) in rd.iter_mut().enumerate() {
             for j in 0..m {
                 rd[j] = dipole.rd_channel(c, r2[j]);
             }
+        }
+        if any_near {
+            for j in 0..m {
+                if r2[j] < near * ba[j] {
+                    let k = dipole.rd_point(r2[j], ba[j]);
+                    for c in 0..3 {
+                        rd[c][j] = k[c];
+                    }
+                }
+            }
+        }
+        for c in 0..3 {
             let wc = &w[c][start..start + m];
             let mut s = 0.0f64;
             for j in 0..m {
-                s += f64::from(rd[j]) * wc[j];
+                s += f64::from(rd[c][j]) * wc[j];
             }
             acc[c] += s;
         }
@@ -58,12 +86,14 @@ mod tests {
         let y: Vec<f32> = (0..n).map(|i| (i as f32 * 0.7).sin()).collect();
         let z = vec![0.5f32; n];
         let w: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
-        let got = rd_weighted_sum(&d, [0.2, 0.0, 0.1], &x, &y, &z, [&w, &w, &w]);
+        // Areas such that some points are in their near field and some are not.
+        let a: Vec<f32> = (0..n).map(|i| if i % 3 == 0 { 0.05 } else { 1e-4 }).collect();
+        let got = rd_weighted_sum(&d, [0.2, 0.0, 0.1], &x, &y, &z, &a, [&w, &w, &w]);
         for c in 0..3 {
             let want: f64 = (0..n)
                 .map(|i| {
                     let r2 = (x[i] - 0.2).powi(2) + y[i].powi(2) + (z[i] - 0.1).powi(2);
-                    f64::from(d.rd_channel(c, r2)) * w[i]
+                    f64::from(d.rd_point(r2, a[i])[c]) * w[i]
                 })
                 .sum();
             // Same f32 terms; only the f64 summation order differs (blocks vs one chain).
@@ -74,6 +104,6 @@ mod tests {
     #[test]
     fn rd_weighted_sum_of_nothing_is_zero() {
         let d = Dipole::from_preset(find_preset("marble").unwrap(), 1.0).unwrap();
-        assert_eq!(rd_weighted_sum(&d, [0.0; 3], &[], &[], &[], [&[], &[], &[]]), [0.0; 3]);
+        assert_eq!(rd_weighted_sum(&d, [0.0; 3], &[], &[], &[], &[], [&[], &[], &[]]), [0.0; 3]);
     }
 }

@@ -281,6 +281,94 @@ impl Dipole {
     }
 }
 
+/// Near-field reach of [`Dipole::rd_point`] in units of the point spacing `sqrt(A)`.
+pub const NEAR_FIELD_SPACINGS: f32 = 2.0;
+
+impl Dipole {
+    /// R_d as seen by an irradiance point of area `area` at squared distance `r2` (both in
+    /// scene units): the kernel every method sums, `L_s = F_t/π Σ_i A_i rd_point(r_i², A_i) E_i`.
+    ///
+    /// Beyond `S = (NEAR_FIELD_SPACINGS · sqrt(A))²` (two point spacings) it is exactly
+    /// [`Dipole::rd`]. Inside, where a point-sampled R_d would put the whole peak of width
+    /// ~z_r on whichever point happens to lie nearest, it is the quadratic in s = r²
+    ///
+    /// ```text
+    /// K(s) = R_d(S) + R_d'(S)(s − S) + c (1 − s/S)²,   c = 3 [ M − R_d(S) + R_d'(S) S/2 ],
+    /// M = (R_d,total − tail(sqrt S)) / (π S)   (the mean of R_d over the disc, closed form)
+    /// ```
+    ///
+    /// (R_d' = dR_d/ds). K has R_d's value and slope at S, so it joins the far field C¹, and
+    /// its integral over the disc equals R_d's: the near field spreads each point's share of
+    /// the peak smoothly over the disc instead of sampling it, and the plane integral of the
+    /// kernel stays R_d,total exactly. Each pole of R_d is completely monotone in s (it is
+    /// −2z d/ds of the completely monotone e^{−σ_tr d}/d, d = sqrt(s + z²)), so R_d is convex
+    /// in s and lies above its tangent at S; hence c ≥ 0 and K is non-increasing in r. A bound
+    /// on K over distances ≥ d is therefore K at d ([`Dipole::rd_point_max`]).
+    ///
+    /// The near field is evaluated in f64 (only points within two spacings pay for it);
+    /// `area ≤ 0` or NaN, or a disc far inside the peak (S < 10⁻⁸ z_r², where K and R_d agree
+    /// to ~1e-8), gives plain R_d. Finite and ≥ 0 for every input.
+    #[inline]
+    #[must_use]
+    pub fn rd_point(&self, r2: f32, area: f32) -> [f32; 3] {
+        let s_near = NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS * area;
+        // `!(a >= b)` also routes a NaN r² (counted as 0 by rd) into the near field check.
+        if r2 >= s_near || !(s_near > 0.0) {
+            return self.rd(r2);
+        }
+        self.near_field(f64::from(r2.max(0.0)), f64::from(s_near))
+    }
+
+    /// Largest channel of [`Dipole::rd_point`]: since every channel is non-increasing in r, this
+    /// at the smallest squared distance `d2` bounds the kernel at every distance ≥ sqrt(d2)
+    /// (before f32 padding).
+    #[inline]
+    #[must_use]
+    pub fn rd_point_max(&self, d2: f32, area: f32) -> f32 {
+        let [a, b, c] = self.rd_point(d2, area);
+        a.max(b).max(c)
+    }
+
+    /// The near-field quadratic of [`Dipole::rd_point`] at `s = r2 < big_s`, per channel.
+    fn near_field(&self, s: f64, big_s: f64) -> [f32; 3] {
+        let total = self.total_reflectance();
+        let tail = self.tail(big_s.sqrt());
+        let rd_s = self.rd_f64(big_s);
+        let slope = self.rd_slope_f64(big_s);
+        std::array::from_fn(|c| {
+            let zr = self.z_r_f64[c];
+            if big_s < 1e-8 * zr * zr {
+                return self.rd_channel(c, s as f32);
+            }
+            let mean = ((total[c] - tail[c]) / (PI * big_s)).max(0.0);
+            // Convexity makes the bracket ≥ 0; max only absorbs f64 rounding of a tiny c.
+            let k = (3.0 * (mean - rd_s[c] + 0.5 * slope[c] * big_s)).max(0.0);
+            let u = 1.0 - s / big_s;
+            let v = rd_s[c] - slope[c] * big_s * u + k * u * u;
+            if v.is_finite() { v.max(0.0) as f32 } else { 0.0 }
+        })
+    }
+
+    /// dR_d/ds at `s = r²` per channel, f64: each pole gives `−z e^{−x} (3 + 3x + x²) / (2 d⁵)`,
+    /// `x = σ_tr d`.
+    #[must_use]
+    pub fn rd_slope_f64(&self, r2: f64) -> [f64; 3] {
+        let r2 = r2.max(0.0);
+        std::array::from_fn(|c| {
+            let tr = self.sigma_tr_f64[c];
+            let k = self.alpha_prime_f64[c] / (4.0 * PI);
+            let pole = |z: f64| {
+                let d = (r2 + z * z).sqrt();
+                let inv_d = 1.0 / d;
+                let x = (tr * d).min(X_MAX_F64);
+                let inv_d2 = inv_d * inv_d;
+                -0.5 * (z * inv_d) * inv_d2 * inv_d2 * (3.0 + 3.0 * x + x * x) * (-x).exp()
+            };
+            k * (pole(self.z_r_f64[c]) + pole(self.z_v_f64[c]))
+        })
+    }
+}
+
 /// One pole of R_d without the α'/(4π) prefactor: `z (1 + x) e^{−x} / d³`, `x = σ_tr d`,
 /// multiplied in an order that stays inside f32 range (module docs).
 #[inline(always)]
@@ -604,6 +692,154 @@ mod tests {
             }
             assert_eq!(d.rd_max(r2), v[0].max(v[1]).max(v[2]));
         }
+    }
+
+    /// Areas per material for the near-field tests: discs from far inside the peak
+    /// (spacing z_r/1000) to far outside it (spacing 30 z_r).
+    fn near_areas(d: &Dipole) -> Vec<f32> {
+        let zr = d.z_r.iter().copied().fold(f32::INFINITY, f32::min);
+        [1e-3f32, 0.1, 0.5, 1.0, 2.0, 5.0, 30.0].iter().map(|k| (k * zr) * (k * zr)).collect()
+    }
+
+    #[test]
+    fn rd_point_beyond_two_spacings_is_rd() {
+        for (name, d) in materials() {
+            for a in near_areas(&d) {
+                let s = NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS * a;
+                for r2 in [s, s * 1.0001, 4.0 * s, 1e3 * s, f32::INFINITY] {
+                    assert_eq!(d.rd_point(r2, a), d.rd(r2), "{name} A={a} r2={r2}");
+                }
+            }
+            // No area: the point sample.
+            assert_eq!(d.rd_point(0.0, 0.0), d.rd(0.0), "{name}");
+            assert_eq!(d.rd_point(1.0, f32::NAN), d.rd(1.0), "{name}");
+        }
+    }
+
+    #[test]
+    fn rd_point_disc_integral_equals_rd_disc_integral() {
+        for name in ["skimmilk", "marble", "ketchup", "skin1", "spectralon"] {
+            let d = preset(name, 1.0);
+            let total = d.total_reflectance();
+            for a in near_areas(&d) {
+                let big_s = f64::from(NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS * a);
+                let want = d.tail(0.0);
+                let tail = d.tail(big_s.sqrt());
+                // Simpson in s over [0, S]: dA = π ds, and the kernel is a quadratic in s
+                // there, so Simpson is exact up to the f32 rounding of the values (~1e-7).
+                let n = 64;
+                let h = big_s / n as f64;
+                let mut acc = [0.0f64; 3];
+                for i in 0..=n {
+                    let w = if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 };
+                    let v = d.rd_point((h * i as f64) as f32, a);
+                    for c in 0..3 {
+                        acc[c] += w * f64::from(v[c]);
+                    }
+                }
+                for c in 0..3 {
+                    let got = acc[c] * h / 3.0 * PI;
+                    let exact = want[c] - tail[c];
+                    // f32 values (1e-7) and the f32 rounding of s (1e-7): 1e-5 of the disc's
+                    // energy, or 1e-9 of the total where the disc holds almost nothing.
+                    let tol = 1e-5 * exact + 1e-9 * total[c];
+                    assert!((got - exact).abs() <= tol, "{name} A={a} [{c}]: {got} vs {exact}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rd_point_is_non_increasing_and_continuous() {
+        for (name, d) in materials() {
+            for a in near_areas(&d) {
+                let s_near = NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS * a;
+                let mut prev = d.rd_point(0.0, a);
+                assert!(prev.iter().all(|v| v.is_finite() && *v >= 0.0), "{name} {prev:?}");
+                for i in 1..=400 {
+                    let r2 = s_near * (i as f32 / 200.0);
+                    let cur = d.rd_point(r2, a);
+                    for c in 0..3 {
+                        // Rounding of an f32 quadratic and of f32 R_d beyond S: 1e-5 relative.
+                        assert!(
+                            cur[c] <= prev[c] * (1.0 + 1e-5) + 1e-30,
+                            "{name} A={a} r2={r2} [{c}]: {} > {}",
+                            cur[c],
+                            prev[c]
+                        );
+                    }
+                    prev = cur;
+                }
+                // C¹ at S: one f32 step inside (S − s ≈ 6e-8 S) the quadratic agrees with
+                // R_d up to its curvature term c (1 − s/S)² ≤ 4e-15 c, and c ≤ 3 K(0); so
+                // 1e-6 of R_d for the f32 result plus 1e-13 of K(0) (which matters only deep
+                // in the exponential tail, where R_d(S) is 1e-13 of the disc's mean).
+                let s_in = f32::from_bits(s_near.to_bits() - 1);
+                let (k, f) = (d.rd_point(s_in, a), d.rd_f64(f64::from(s_in)));
+                let k0 = d.rd_point(0.0, a);
+                for c in 0..3 {
+                    let err = (f64::from(k[c]) - f[c]).abs();
+                    let tol = 1e-6 * f[c] + 1e-13 * f64::from(k0[c]) + 1e-37;
+                    assert!(err <= tol, "{name} A={a} [{c}]: {} vs {}", k[c], f[c]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rd_slope_matches_finite_difference() {
+        for name in ["skimmilk", "ketchup"] {
+            let d = preset(name, 1.0);
+            for k in [0.1, 1.0, 3.0, 10.0] {
+                let s = k * d.z_r_f64[0] * d.z_r_f64[0];
+                let e = 1e-5 * s;
+                let (p, m) = (d.rd_f64(s + e), d.rd_f64(s - e));
+                let g = d.rd_slope_f64(s);
+                for c in 0..3 {
+                    let fd = (p[c] - m[c]) / (2.0 * e);
+                    // Central difference: O(e²) truncation and 1e-16/1e-5 rounding: 1e-6.
+                    assert!((fd - g[c]).abs() <= 1e-6 * g[c].abs(), "{name} s={s} [{c}]: {fd} vs {}", g[c]);
+                }
+            }
+        }
+    }
+
+    /// The reason for the near field: on a square lattice of points of spacing h = 2 z_r
+    /// (blue skim milk), `Σ A rd_point` at a random shading point is within 1% of R_d,total,
+    /// where the point samples of R_d are off by up to ~17% (measured with the same sums).
+    #[test]
+    fn rd_point_lattice_sum_at_two_z_r_is_within_one_percent() {
+        let d = preset("skimmilk", 1.0);
+        let c = 2;
+        let h = 2.0 * d.z_r_f64[c];
+        let total = d.total_reflectance()[c];
+        let reach = 30.0 / d.sigma_tr_f64[c];
+        let n = (reach / h) as i64 + 1;
+        let mut rng = crate::rng::Rng::new(7, 0, 0);
+        let (mut worst_point, mut worst_plain) = (0.0f64, 0.0f64);
+        for _ in 0..20 {
+            let (ox, oy) = (rng.next_f64() * h, rng.next_f64() * h);
+            let (mut sum_point, mut sum_plain) = (0.0, 0.0);
+            for i in -n..=n {
+                for j in -n..=n {
+                    let (x, y) = (i as f64 * h - ox, j as f64 * h - oy);
+                    let r2 = x * x + y * y;
+                    if r2 > reach * reach {
+                        continue;
+                    }
+                    let a = (h * h) as f32;
+                    sum_point += h * h * f64::from(d.rd_point(r2 as f32, a)[c]);
+                    sum_plain += h * h * f64::from(d.rd(r2 as f32)[c]);
+                }
+            }
+            let tail = d.tail(reach)[c];
+            worst_point = worst_point.max(((sum_point + tail) / total - 1.0).abs());
+            worst_plain = worst_plain.max(((sum_plain + tail) / total - 1.0).abs());
+        }
+        // 1%: the goal the near field is for; the plain sum must be clearly worse (5%), or
+        // the test would not show anything.
+        assert!(worst_point < 0.01, "near field: {worst_point}");
+        assert!(worst_plain > 0.05, "plain: {worst_plain}");
     }
 
     #[test]

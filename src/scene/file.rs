@@ -98,16 +98,23 @@ impl Default for VplsFile {
 }
 
 /// `[irradiance]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IrradianceFile {
-    pub count: u32,
+    /// With `spacing = "auto"` (or any spacing), a cap on the points generated; none by
+    /// default (beyond `scene::load::MAX_IRRADIANCE_POINTS` and the memory limit).
+    pub count: Option<u32>,
+    /// `"auto"` (the default), a number in scene units, or `"<k> zr"`: k times each
+    /// material's smallest z_r = 1/σ_t'.
+    pub spacing: Option<SpacingFile>,
 }
 
-impl Default for IrradianceFile {
-    fn default() -> Self {
-        Self { count: 65536 }
-    }
+/// `irradiance.spacing` as written: a number, or a string (`"auto"`, `"<k> zr"`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum SpacingFile {
+    Number(f64),
+    Text(String),
 }
 
 /// `[method]`. `max_cut` is not in SCENES.md yet (it may add keys); it caps the cut size per
@@ -414,7 +421,13 @@ map = "sky.exr"
         assert_eq!(f.render, RenderFile::default());
         assert_eq!(f.camera, CameraFile::default());
         assert_eq!(f.vpls, VplsFile::default());
-        assert_eq!(f.irradiance, IrradianceFile::default());
+        assert_eq!(
+            f.irradiance,
+            IrradianceFile {
+                count: Some(65536),
+                spacing: None
+            }
+        );
         assert_eq!(f.method, MethodFile::default());
         assert_eq!(f.materials.len(), 3);
         let m = &f.materials[0];

@@ -31,7 +31,8 @@ use std::path::{Path, PathBuf};
 
 use glam::{DVec3, Vec3};
 
-use super::file::{LightFile, MaterialFile, SceneFile, ShapeFile, parse_scene_file};
+use super::file::{LightFile, MaterialFile, SceneFile, ShapeFile, SpacingFile, parse_scene_file};
+use super::irradiance::{self, SpacingRule};
 use super::mesh::{self, Transform, Tri};
 use super::{
     Camera, EnvMap, Light, Material, MaterialKind, Method, MethodSettings, Object, Overrides, RenderSettings,
@@ -245,6 +246,31 @@ impl Loader<'_> {
         Ok(v)
     }
 
+    /// `irradiance.spacing`: absent or `"auto"`, `"<k> zr"`, or a positive number of scene units.
+    fn spacing(&self, v: Option<&SpacingFile>) -> Result<SpacingRule> {
+        let key = At::Key("irradiance.spacing");
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        match v {
+            None => Ok(SpacingRule::ZrMultiple { factor: irradiance::AUTO_SPACING_ZR, auto: true }),
+            Some(SpacingFile::Number(x)) if positive(*x) => Ok(SpacingRule::Units(*x)),
+            Some(SpacingFile::Number(x)) => Err(self.err(key, format!("{x} must be finite and > 0"))),
+            Some(SpacingFile::Text(t)) => {
+                let t = t.trim();
+                if t == "auto" {
+                    return Ok(SpacingRule::ZrMultiple { factor: irradiance::AUTO_SPACING_ZR, auto: true });
+                }
+                let k = t.strip_suffix("zr").map(str::trim).and_then(|k| k.parse::<f64>().ok());
+                match k {
+                    Some(k) if positive(k) => Ok(SpacingRule::ZrMultiple { factor: k, auto: false }),
+                    _ => Err(self.err(
+                        key,
+                        format!("\"{t}\" must be \"auto\", a positive number of scene units, or \"<k> zr\" with k > 0"),
+                    )),
+                }
+            }
+        }
+    }
+
     /// A real in the open interval `(lo, hi)` (`hi = ∞` for a lower bound only).
     fn open(&self, key: &str, flag: &str, file: f64, over: Option<f64>, lo: f64, hi: f64) -> Result<f64> {
         let (v, at) = match over {
@@ -271,14 +297,15 @@ impl Loader<'_> {
         if clamp < 0.0 {
             return Err(self.err(At::Key("vpls.clamp"), format!("{clamp} must be >= 0")));
         }
-        let irradiance_count = self.count(
-            "irradiance.count",
-            "--irradiance-points",
-            f.irradiance.count,
-            ov.irradiance_points,
-            1,
-            MAX_IRRADIANCE_POINTS,
-        )?;
+        let irradiance_override = match ov.irradiance_points {
+            Some(n) => Some(self.count("", "--irradiance-points", 0, Some(n), 1, MAX_IRRADIANCE_POINTS)?),
+            None => None,
+        };
+        let irradiance_cap = match f.irradiance.count {
+            Some(n) => Some(self.count("irradiance.count", "", n, None, 1, MAX_IRRADIANCE_POINTS)?),
+            None => None,
+        };
+        let spacing_rule = self.spacing(f.irradiance.spacing.as_ref())?;
         let (eye, target, up, fov) = self.camera(f)?;
         let materials = self.materials(&f.materials)?;
         let built = self.shapes(&f.shapes, &materials)?;
@@ -422,6 +449,22 @@ impl Loader<'_> {
             ));
         }
 
+        let (irradiance, capped) = irradiance::plan(
+            spacing_rule,
+            irradiance_override,
+            irradiance_cap,
+            MAX_IRRADIANCE_POINTS,
+            &materials,
+            &objects,
+        );
+        if let Some(w) = capped {
+            self.warn("irradiance", w);
+        }
+        // `--irradiance-points N` means N, also where no object is translucent to take them.
+        let irradiance_count = match irradiance_override {
+            Some(n) if irradiance.total() == 0 => n,
+            _ => irradiance.total().min(u64::from(MAX_IRRADIANCE_POINTS)) as u32,
+        };
         let world = World {
             source: self.path.to_path_buf(),
             render,
@@ -432,6 +475,7 @@ impl Loader<'_> {
                 clamp,
             },
             irradiance_count,
+            irradiance,
             method,
             materials,
             objects,
@@ -1040,7 +1084,9 @@ mod tests {
             (256, 256, 4, 1)
         );
         assert_eq!((w.vpls.count, w.vpls.bounces), (16384, 1));
-        assert_eq!(w.irradiance_count, 65536);
+        // The example's count caps auto spacing; its small scene needs fewer.
+        assert!(w.irradiance_count > 0 && w.irradiance_count <= 65536, "{}", w.irradiance_count);
+        assert_eq!(u64::from(w.irradiance_count), w.irradiance.total());
         assert_eq!(w.method.method, Method::Triplet);
         assert_eq!(
             (w.method.epsilon, w.method.alpha, w.method.max_error),

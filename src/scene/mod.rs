@@ -4,6 +4,7 @@
 //! becomes f32, so a scene far from the origin renders like the same scene near it.
 
 pub mod file;
+pub mod irradiance;
 pub mod load;
 pub mod mesh;
 
@@ -172,8 +173,12 @@ pub struct World {
     pub render: RenderSettings,
     pub camera: Camera,
     pub vpls: VplSettings,
-    /// Irradiance points over the translucent surfaces, before culling.
+    /// Irradiance points over the translucent surfaces, before culling: the plan's total after
+    /// load. A caller that lowers it (a test shrinking a world) makes the irradiance stage share
+    /// this many by area instead of following the plan.
     pub irradiance_count: u32,
+    /// Points per object, from `[irradiance]` or `--irradiance-points` ([`irradiance::plan`]).
+    pub irradiance: irradiance::IrradiancePlan,
     pub method: MethodSettings,
     pub materials: Vec<Material>,
     pub objects: Vec<Object>,
@@ -210,6 +215,28 @@ impl World {
                 MaterialKind::Translucent { .. }
             )
         })
+    }
+
+    /// Irradiance points to generate per object: the plan's, or `irradiance_count` shared by
+    /// area when the two disagree (see `irradiance_count`).
+    #[must_use]
+    pub fn irradiance_per_object(&self) -> Vec<u32> {
+        let p = &self.irradiance;
+        if p.per_object.len() == self.objects.len() && p.total() == u64::from(self.irradiance_count) {
+            return p.per_object.clone();
+        }
+        let areas: Vec<f64> = self
+            .objects
+            .iter()
+            .map(|o| {
+                if matches!(self.materials[o.material as usize].kind, MaterialKind::Translucent { .. }) {
+                    o.area
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        irradiance::share_by_area(self.irradiance_count, &areas)
     }
 
     /// Diagonal of the scene bounds.

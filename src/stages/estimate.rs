@@ -79,7 +79,7 @@ pub fn run(
                         let val = values[v as usize];
                         let xi = irr.points.position(val.i as usize);
                         let r2 = xi.distance_squared(tile_ref.shading.position(row));
-                        let rd = d.rd(r2);
+                        let rd = d.rd_point(r2, irr.points.area[val.i as usize]);
                         std::array::from_fn(|c| f64::from(rd[c]) * f64::from(val.h[c]))
                     }
                     _ => {

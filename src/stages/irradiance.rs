@@ -5,8 +5,9 @@
 //! translucent shading points of the whole frame (culling needs every visible point, so it runs before any tile).
 //! Writes: the irradiance table and the culling report.
 //!
-//! Placement: `irradiance.count` points are split among the translucent objects by area;
-//! within an object, triangles get their share by systematic sampling of the area CDF (one
+//! Placement: each translucent object gets the points its plan gives it
+//! (`scene::irradiance`: a spacing from its material's z_r, a spacing in scene units, or a
+//! total shared by area); within an object, triangles get their share by systematic sampling of the area CDF (one
 //! jitter per object, so every triangle gets its expected count to within one) and the points
 //! of one triangle form a randomly shifted rank-1 lattice mapped area-uniformly onto it. Each
 //! point is marginally uniform over the object's surface, so `A_i = A_o / N_o` makes
@@ -31,6 +32,63 @@ use crate::tables::shading::VisiblePoints;
 /// Relative dipole tail left out by culling (DESIGN.md §2.6).
 pub const TAIL_FRACTION: f64 = 1e-3;
 
+/// An object's point spacing against its material's diffusion lengths, for `--stats` and
+/// `tricut info`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectSpacing {
+    pub object: String,
+    /// `auto`, `k zr`, `units` or `count` (`--irradiance-points`).
+    pub rule: String,
+    /// The spacing the rule asked for and the one the object gets (`sqrt(A_o / N_o)`), scene units.
+    pub wanted_spacing: f64,
+    pub spacing: f64,
+    /// Points generated on the object (before culling).
+    pub generated: u32,
+    /// `z_r = 1/σ_t'` and `1/σ_tr` per channel, scene units (`1/σ_tr` is ∞ without absorption).
+    pub z_r: [f64; 3],
+    pub inv_sigma_tr: [f64; 3],
+    /// `spacing / z_r` per channel: the near-field kernel keeps the picture within ~1% of the
+    /// surface integral while this is ≲ 2 (docs/scenes.md).
+    pub spacing_over_z_r: [f64; 3],
+    /// True when a cap made the spacing wider than the rule asked.
+    pub capped: bool,
+}
+
+/// Spacing figures of every translucent object of `world`, from its plan (no rendering needed).
+#[must_use]
+pub fn spacing_report(world: &World) -> Vec<ObjectSpacing> {
+    use crate::scene::irradiance::SpacingRule;
+    let counts = world.irradiance_per_object();
+    let plan = &world.irradiance;
+    let rule = match plan.rule {
+        SpacingRule::Count => "count".to_string(),
+        SpacingRule::ZrMultiple { auto: true, .. } => "auto".to_string(),
+        SpacingRule::ZrMultiple { factor, .. } => format!("{factor} zr"),
+        SpacingRule::Units(_) => "units".to_string(),
+    };
+    let mut out = Vec::new();
+    for (o, obj) in world.objects.iter().enumerate() {
+        let MaterialKind::Translucent { dipole, .. } = &world.materials[obj.material as usize].kind else {
+            continue;
+        };
+        let n = counts[o];
+        let spacing = if n > 0 { (obj.area / f64::from(n)).sqrt() } else { 0.0 };
+        let wanted = plan.wanted_spacing.get(o).copied().unwrap_or(spacing);
+        out.push(ObjectSpacing {
+            object: obj.name.clone(),
+            rule: rule.clone(),
+            wanted_spacing: wanted,
+            spacing,
+            generated: n,
+            z_r: dipole.z_r_f64,
+            inv_sigma_tr: dipole.sigma_tr_f64.map(|s| 1.0 / s),
+            spacing_over_z_r: dipole.z_r_f64.map(|z| spacing / z),
+            capped: spacing > wanted * (1.0 + 1e-9),
+        });
+    }
+    out
+}
+
 /// Per-object culling figures for `--stats`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ObjectCulling {
@@ -52,6 +110,8 @@ pub struct IrradianceReport {
     pub generated: usize,
     pub kept: usize,
     pub objects: Vec<ObjectCulling>,
+    /// Spacing against z_r per translucent object ([`spacing_report`]).
+    pub spacing: Vec<ObjectSpacing>,
 }
 
 /// Generates the points of one object (before culling).
@@ -165,15 +225,16 @@ pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, Irradian
     if translucent.is_empty() {
         return (table, report);
     }
-    let total_area: f64 = translucent.iter().map(|&o| world.objects[o].area).sum();
-    let budget = world.irradiance_count as usize;
+    let counts = world.irradiance_per_object();
+    report.spacing = spacing_report(world);
+    report.spacing = spacing_report(world);
 
     for &o in &translucent {
         let obj = &world.objects[o];
         let MaterialKind::Translucent { dipole, .. } = &world.materials[obj.material as usize].kind else {
             continue;
         };
-        let n = ((budget as f64 * obj.area / total_area).round() as usize).max(usize::from(budget > 0));
+        let n = counts[o] as usize;
         let radius = dipole.tail_radius(TAIL_FRACTION);
         let begin = table.len() as u32;
         let mut kept = 0;

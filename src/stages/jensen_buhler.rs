@@ -77,6 +77,9 @@ struct Node {
     rep: [f32; 3],
     /// `A_node / max_error`: the node is used when this is below `d²`.
     threshold: f32,
+    /// Mean point area `A_node / count`: the area the near-field kernel gives a used node
+    /// (which is never within its near field unless `max_error` is above 1/4).
+    point_area: f32,
     begin: u32,
     end: u32,
     /// Right child (`tree::NONE` for a leaf); the left child is the next node (pre-order).
@@ -144,6 +147,7 @@ impl<'a> Hierarchy<'a> {
                     rep: std::array::from_fn(|k| ((p[k] / w) as f32).clamp(min[k], max[k])),
                     // f64 quotient, then f32: a tiny max_error gives +inf, which no d² exceeds.
                     threshold: (nodes.weight[n] / max_error) as f32,
+                    point_area: (nodes.weight[n] / f64::from((nodes.end[n] - nodes.begin[n]).max(1))) as f32,
                     begin: nodes.begin[n],
                     end: nodes.end[n],
                     right: nodes.right[n],
@@ -174,7 +178,15 @@ impl<'a> Hierarchy<'a> {
                 &self.point_ae[1][b..e],
                 &self.point_ae[2][b..e],
             ];
-            let s = rd_weighted_sum(dipole, xs, &pts.x[b..e], &pts.y[b..e], &pts.z[b..e], w);
+            let s = rd_weighted_sum(
+                dipole,
+                xs,
+                &pts.x[b..e],
+                &pts.y[b..e],
+                &pts.z[b..e],
+                &pts.area[b..e],
+                w,
+            );
             for c in 0..3 {
                 acc[c] += s[c];
             }
@@ -190,7 +202,7 @@ impl<'a> Hierarchy<'a> {
                 let (dx, dy, dz) = (node.rep[0] - xs[0], node.rep[1] - xs[1], node.rep[2] - xs[2]);
                 if node.threshold < dx * dx + dy * dy + dz * dz {
                     work.approximated += 1;
-                    batch.push(node.rep, self.ae[n as usize], dipole, xs, &mut acc);
+                    batch.push(node.rep, node.point_area, self.ae[n as usize], dipole, xs, &mut acc);
                     continue;
                 }
             }
@@ -222,6 +234,7 @@ struct Batch {
     x: [f32; BATCH],
     y: [f32; BATCH],
     z: [f32; BATCH],
+    area: [f32; BATCH],
     w: [[f64; BATCH]; 3],
 }
 
@@ -232,6 +245,7 @@ impl Default for Batch {
             x: [0.0; BATCH],
             y: [0.0; BATCH],
             z: [0.0; BATCH],
+            area: [0.0; BATCH],
             w: [[0.0; BATCH]; 3],
         }
     }
@@ -239,8 +253,9 @@ impl Default for Batch {
 
 impl Batch {
     #[inline]
-    fn push(&mut self, p: [f32; 3], w: [f64; 3], dipole: &Dipole, xs: [f32; 3], acc: &mut [f64; 3]) {
+    fn push(&mut self, p: [f32; 3], area: f32, w: [f64; 3], dipole: &Dipole, xs: [f32; 3], acc: &mut [f64; 3]) {
         let k = self.len;
+        self.area[k] = area;
         self.x[k] = p[0];
         self.y[k] = p[1];
         self.z[k] = p[2];
@@ -265,6 +280,7 @@ impl Batch {
             &self.x[..n],
             &self.y[..n],
             &self.z[..n],
+            &self.area[..n],
             [&self.w[0][..n], &self.w[1][..n], &self.w[2][..n]],
         );
         for c in 0..3 {
@@ -389,9 +405,11 @@ mod tests {
         let mut w = Work::default();
         let xs = [2.0, 0.0, 0.0];
         let got = h.sum(root, xs, &d, &mut w);
+        // Points of area 1 at distances 2 and 1: inside their near fields (2 spacings), so
+        // the near-field kernel is what is summed.
         let want: f64 = [(0.0f32, 1.0), (1.0, 3.0)]
             .iter()
-            .map(|&(x, ae)| f64::from(d.rd((x - 2.0) * (x - 2.0))[0]) * ae)
+            .map(|&(x, ae)| f64::from(d.rd_point((x - 2.0) * (x - 2.0), 1.0)[0]) * ae)
             .sum();
         assert_eq!((w.visited, w.approximated, w.points), (1, 0, 3));
         // Two nonzero terms summed in one block or one chain: rounding only.

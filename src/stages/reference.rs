@@ -23,6 +23,7 @@ struct Sources {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    area: Vec<f32>,
     ae: [Vec<f64>; 3],
 }
 
@@ -33,6 +34,7 @@ fn sources(irr: &IrradianceTable, e: &[[f64; 3]], o: u32) -> Sources {
         x: irr.x[r.clone()].to_vec(),
         y: irr.y[r.clone()].to_vec(),
         z: irr.z[r.clone()].to_vec(),
+        area: irr.area[r.clone()].to_vec(),
         ae: [a(0), a(1), a(2)],
     }
 }
@@ -60,7 +62,7 @@ pub fn run(
         };
         work.traversals += 1;
         work.points += src.x.len() as u64;
-        rd_weighted_sum(dipole, xs, &src.x, &src.y, &src.z, [&src.ae[0], &src.ae[1], &src.ae[2]])
+        rd_weighted_sum(dipole, xs, &src.x, &src.y, &src.z, &src.area, [&src.ae[0], &src.ae[1], &src.ae[2]])
     });
     rays
 }
