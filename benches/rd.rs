@@ -27,6 +27,9 @@ struct Inputs {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    /// Point areas: 0, so no lane is in a near field and the kernel is the point-sampled R_d
+    /// the per-point form below computes (the near-field pass only adds a compare per lane).
+    area: Vec<f32>,
     w: [Vec<f64>; 3],
 }
 
@@ -52,6 +55,7 @@ impl Inputs {
             xs: [h, h, h],
             x,
             y,
+            area: vec![0.0; z.len()],
             z,
             w,
         }
@@ -60,7 +64,7 @@ impl Inputs {
     /// The kernel.
     fn blocked(&self) -> [f64; 3] {
         let w = [self.w[0].as_slice(), &self.w[1], &self.w[2]];
-        rd_weighted_sum(&self.dipole, self.xs, &self.x, &self.y, &self.z, w)
+        rd_weighted_sum(&self.dipole, self.xs, &self.x, &self.y, &self.z, &self.area, w)
     }
 
     /// The form it replaced: one `Dipole::rd` (three channels) per point, each product and

@@ -9,7 +9,8 @@
 //!
 //! Per triple j = (L, I, S) and point combination (k, i, s) the sample is evaluated the way the
 //! `visibility` and `estimate` stages evaluate it (`H = Φ_k/lum Φ_k · F_t · G` in f32, then
-//! `f = R_d(|x_i − x_s|) · H`), and checked against the bounds with no tolerance at all: the
+//! `f = K(|x_i − x_s|², A_i) · H` with K the near-field kernel `Dipole::rd_point`, which is R_d
+//! beyond two point spacings and R_d integrated over the point's area within them), and checked against the bounds with no tolerance at all: the
 //! bounds are padded outward by a relative 1e-5 (DESIGN.md §2.2) precisely so that f32 rounding
 //! never puts a sample above them, so any sample above is a bug.
 //!
@@ -276,7 +277,8 @@ fn check_triples(name: &str, seed: u64) -> Summary {
                 format!("{}: F_t({cos_r}) = {ft} > F_t^u {ftu} (cos^u {})", ctx(), pb.cos_recv)
             });
             let r2 = x.distance_squared(tile.shading.position(rowu));
-            let rd = dipole.rd(r2);
+            // What every method sums: R_d through the near-field kernel at the point's area.
+            let rd = dipole.rd_point(r2, irr.points.area[pu]);
             for (c, &rdc) in rd.iter().enumerate() {
                 sum.record(2, rdc, rdu, || {
                     format!("{}: R_d[{c}]({r2}) = {rdc} > R_d^u {rdu}", ctx())

@@ -75,7 +75,9 @@ fn dense_slab(preset: &str, half: f64, points: u32) -> String {
     r.insert("height".into(), Value::Integer(1));
     r.insert("spp".into(), Value::Integer(1));
     table(&mut t, "camera").insert("fov".into(), Value::Float(0.05));
+    // A spacing far below what the count allows, so the count (a cap) sets the points.
     table(&mut t, "irradiance").insert("count".into(), Value::Integer(i64::from(points)));
+    table(&mut t, "irradiance").insert("spacing".into(), Value::Float(1e-4));
     let m = array(&mut t, "materials")[0].as_table_mut().unwrap();
     m.insert("preset".into(), Value::String(preset.into()));
     assert_eq!(

@@ -104,6 +104,9 @@ mod tests {
     #[test]
     fn rd_weighted_sum_of_nothing_is_zero() {
         let d = Dipole::from_preset(find_preset("marble").unwrap(), 1.0).unwrap();
-        assert_eq!(rd_weighted_sum(&d, [0.0; 3], &[], &[], &[], &[], [&[], &[], &[]]), [0.0; 3]);
+        assert_eq!(
+            rd_weighted_sum(&d, [0.0; 3], &[], &[], &[], &[], [&[], &[], &[]]),
+            [0.0; 3]
+        );
     }
 }

@@ -698,7 +698,10 @@ mod tests {
     /// (spacing z_r/1000) to far outside it (spacing 30 z_r).
     fn near_areas(d: &Dipole) -> Vec<f32> {
         let zr = d.z_r.iter().copied().fold(f32::INFINITY, f32::min);
-        [1e-3f32, 0.1, 0.5, 1.0, 2.0, 5.0, 30.0].iter().map(|k| (k * zr) * (k * zr)).collect()
+        [1e-3f32, 0.1, 0.5, 1.0, 2.0, 5.0, 30.0]
+            .iter()
+            .map(|k| (k * zr) * (k * zr))
+            .collect()
     }
 
     #[test]
@@ -731,7 +734,13 @@ mod tests {
                 let h = big_s / n as f64;
                 let mut acc = [0.0f64; 3];
                 for i in 0..=n {
-                    let w = if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 };
+                    let w = if i == 0 || i == n {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
                     let v = d.rd_point((h * i as f64) as f32, a);
                     for c in 0..3 {
                         acc[c] += w * f64::from(v[c]);
@@ -798,7 +807,11 @@ mod tests {
                 for c in 0..3 {
                     let fd = (p[c] - m[c]) / (2.0 * e);
                     // Central difference: O(e²) truncation and 1e-16/1e-5 rounding: 1e-6.
-                    assert!((fd - g[c]).abs() <= 1e-6 * g[c].abs(), "{name} s={s} [{c}]: {fd} vs {}", g[c]);
+                    assert!(
+                        (fd - g[c]).abs() <= 1e-6 * g[c].abs(),
+                        "{name} s={s} [{c}]: {fd} vs {}",
+                        g[c]
+                    );
                 }
             }
         }

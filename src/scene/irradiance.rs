@@ -18,7 +18,7 @@
 //! `--irradiance-points N` keeps its own meaning: exactly N points, shared among the
 //! translucent objects by area, whatever the file says.
 
-use super::{MaterialKind, Material, Object};
+use super::{Material, MaterialKind, Object};
 
 /// Spacing of `"auto"`, in units of a material's smallest z_r.
 pub const AUTO_SPACING_ZR: f64 = 1.0;
@@ -91,7 +91,11 @@ pub fn share_by_area(total: u32, areas: &[f64]) -> Vec<u32> {
     let given: u64 = n.iter().map(|&v| u64::from(v)).sum();
     let mut left = u64::from(total).saturating_sub(given);
     let mut order: Vec<usize> = (0..areas.len()).filter(|&i| areas[i] > 0.0).collect();
-    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        (exact[b] - exact[b].floor())
+            .total_cmp(&(exact[a] - exact[a].floor()))
+            .then(a.cmp(&b))
+    });
     for &i in order.iter().cycle().take(order.len().max(1) * 2) {
         if left == 0 {
             break;
@@ -115,7 +119,13 @@ pub fn plan(
 ) -> (IrradiancePlan, Option<String>) {
     let areas: Vec<f64> = objects
         .iter()
-        .map(|o| if min_z_r(&materials[o.material as usize]).is_some() { o.area } else { 0.0 })
+        .map(|o| {
+            if min_z_r(&materials[o.material as usize]).is_some() {
+                o.area
+            } else {
+                0.0
+            }
+        })
         .collect();
     if let Some(n) = count_override {
         let per_object = share_by_area(n, &areas);
@@ -124,7 +134,12 @@ pub fn plan(
             .zip(&per_object)
             .map(|(a, &k)| if k > 0 { (a / f64::from(k)).sqrt() } else { 0.0 })
             .collect();
-        let plan = IrradiancePlan { rule: SpacingRule::Count, per_object, wanted_spacing, capped: false };
+        let plan = IrradiancePlan {
+            rule: SpacingRule::Count,
+            per_object,
+            wanted_spacing,
+            capped: false,
+        };
         return (plan, None);
     }
     let wanted_spacing: Vec<f64> = objects
@@ -139,22 +154,29 @@ pub fn plan(
     let wanted: Vec<f64> = areas
         .iter()
         .zip(&wanted_spacing)
-        .map(|(&a, &h)| if a > 0.0 && h > 0.0 { (a / (h * h)).ceil().max(1.0) } else { 0.0 })
+        .map(|(&a, &h)| {
+            if a > 0.0 && h > 0.0 {
+                (a / (h * h)).ceil().max(1.0)
+            } else {
+                0.0
+            }
+        })
         .collect();
     let total: f64 = wanted.iter().sum();
     let limit = f64::from(cap.unwrap_or(max_total).min(max_total));
     let (per_object, capped) = if total <= limit {
         (wanted.iter().map(|&n| n as u32).collect::<Vec<_>>(), false)
     } else {
-        // Every spacing widened by sqrt(total / limit), so the densities keep their ratios.
-        let s = limit / total;
-        let n: Vec<u32> = wanted
-            .iter()
-            .map(|&w| if w > 0.0 { ((w * s).floor() as u32).max(1) } else { 0 })
-            .collect();
-        (n, true)
+        // Every spacing widened by the same factor, so the densities keep their ratios: the
+        // cap shared in proportion to the wanted counts, exactly (the total is the count).
+        (share_by_area(limit as u32, &wanted), true)
     };
-    let plan = IrradiancePlan { rule, per_object, wanted_spacing, capped };
+    let plan = IrradiancePlan {
+        rule,
+        per_object,
+        wanted_spacing,
+        capped,
+    };
     let warning = capped.then(|| {
         let what = match cap {
             Some(c) if c < max_total => format!("irradiance.count = {c} caps the points"),

@@ -251,13 +251,19 @@ impl Loader<'_> {
         let key = At::Key("irradiance.spacing");
         let positive = |x: f64| x.is_finite() && x > 0.0;
         match v {
-            None => Ok(SpacingRule::ZrMultiple { factor: irradiance::AUTO_SPACING_ZR, auto: true }),
+            None => Ok(SpacingRule::ZrMultiple {
+                factor: irradiance::AUTO_SPACING_ZR,
+                auto: true,
+            }),
             Some(SpacingFile::Number(x)) if positive(*x) => Ok(SpacingRule::Units(*x)),
             Some(SpacingFile::Number(x)) => Err(self.err(key, format!("{x} must be finite and > 0"))),
             Some(SpacingFile::Text(t)) => {
                 let t = t.trim();
                 if t == "auto" {
-                    return Ok(SpacingRule::ZrMultiple { factor: irradiance::AUTO_SPACING_ZR, auto: true });
+                    return Ok(SpacingRule::ZrMultiple {
+                        factor: irradiance::AUTO_SPACING_ZR,
+                        auto: true,
+                    });
                 }
                 let k = t.strip_suffix("zr").map(str::trim).and_then(|k| k.parse::<f64>().ok());
                 match k {
@@ -1085,7 +1091,11 @@ mod tests {
         );
         assert_eq!((w.vpls.count, w.vpls.bounces), (16384, 1));
         // The example's count caps auto spacing; its small scene needs fewer.
-        assert!(w.irradiance_count > 0 && w.irradiance_count <= 65536, "{}", w.irradiance_count);
+        assert!(
+            w.irradiance_count > 0 && w.irradiance_count <= 65536,
+            "{}",
+            w.irradiance_count
+        );
         assert_eq!(u64::from(w.irradiance_count), w.irradiance.total());
         assert_eq!(w.method.method, Method::Triplet);
         assert_eq!(

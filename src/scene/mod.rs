@@ -229,7 +229,10 @@ impl World {
             .objects
             .iter()
             .map(|o| {
-                if matches!(self.materials[o.material as usize].kind, MaterialKind::Translucent { .. }) {
+                if matches!(
+                    self.materials[o.material as usize].kind,
+                    MaterialKind::Translucent { .. }
+                ) {
                     o.area
                 } else {
                     0.0

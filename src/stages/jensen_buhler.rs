@@ -178,15 +178,7 @@ impl<'a> Hierarchy<'a> {
                 &self.point_ae[1][b..e],
                 &self.point_ae[2][b..e],
             ];
-            let s = rd_weighted_sum(
-                dipole,
-                xs,
-                &pts.x[b..e],
-                &pts.y[b..e],
-                &pts.z[b..e],
-                &pts.area[b..e],
-                w,
-            );
+            let s = rd_weighted_sum(dipole, xs, &pts.x[b..e], &pts.y[b..e], &pts.z[b..e], &pts.area[b..e], w);
             for c in 0..3 {
                 acc[c] += s[c];
             }

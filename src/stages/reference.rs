@@ -62,7 +62,15 @@ pub fn run(
         };
         work.traversals += 1;
         work.points += src.x.len() as u64;
-        rd_weighted_sum(dipole, xs, &src.x, &src.y, &src.z, &src.area, [&src.ae[0], &src.ae[1], &src.ae[2]])
+        rd_weighted_sum(
+            dipole,
+            xs,
+            &src.x,
+            &src.y,
+            &src.z,
+            &src.area,
+            [&src.ae[0], &src.ae[1], &src.ae[2]],
+        )
     });
     rays
 }
