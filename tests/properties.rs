@@ -440,7 +440,10 @@ proptest! {
                 prop_assert!(cos_r <= pb.cos_recv, "{kind:?}: cos {cos_r} > cos^u {}", pb.cos_recv);
                 let ft = fresnel_transmittance(d.eta, cos_r);
                 prop_assert!(ft <= ftu, "{kind:?}: F_t {ft} > F_t^u {ftu}");
-                let rd = d.rd(d2(x, shade.points[q]));
+                // What the methods sum: the near-field kernel, at the node's point area
+                // (every point of the one-node cluster stands for the same area).
+                let area = (irr_nodes.weight[0] / f64::from(irr_nodes.end[0] - irr_nodes.begin[0])) as f32;
+                let rd = d.rd_point(d2(x, shade.points[q]), area);
                 for (c, v) in rd.iter().enumerate() {
                     prop_assert!(*v <= rdu, "R_d[{c}] {v} > R_d^u {rdu}");
                 }

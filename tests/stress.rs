@@ -373,7 +373,8 @@ fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
             sum.record(&format!("{kind:?} cos"), cos_r, pb.cos_recv);
             let ft = fresnel_transmittance(dipole.eta, cos_r);
             sum.record("F_t", ft, ftu);
-            let rd = dipole.rd(x.distance_squared(tile.shading.position(row)));
+            // What the methods sum: the near-field kernel at the point's area.
+            let rd = dipole.rd_point(x.distance_squared(tile.shading.position(row)), irr.points.area[p]);
             for c in rd {
                 sum.record("R_d", c, rdu);
             }
