@@ -271,6 +271,9 @@ struct TripletArgs {
     /// sigma_j = max(sample std, SIGMA_FLOOR * e_j).
     #[arg(long, default_value_t = TripletSettings::default().sigma_floor, help_heading = "Triplet tuning")]
     sigma_floor: f64,
+    /// Cut size past which the σ floor shrinks as 1/sqrt(cut size) (0: a constant floor).
+    #[arg(long, default_value_t = TripletSettings::default().floor_cut, help_heading = "Triplet tuning")]
+    floor_cut: u32,
     /// Split rule: diagonal (Multidimensional Lightcuts) or child-bound (smallest sum of the
     /// children's squared bounds).
     #[arg(long, default_value = "diagonal", help_heading = "Triplet tuning")]
@@ -338,6 +341,7 @@ impl TripletArgs {
         Ok(TripletSettings {
             samples: self.samples,
             sigma_floor: self.sigma_floor,
+            floor_cut: self.floor_cut,
             split,
             share: !self.no_share,
             cache_capacity: self.cache_capacity,

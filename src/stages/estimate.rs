@@ -3,7 +3,7 @@
 //!
 //! `f = R_d(|x_i − x_s|) · H(k, i)` for a translucent sample and `ρ/π · Φ_k/lum(Φ_k) · G · V`
 //! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)`; `σ̂_j = max(sample std of the mean,
-//! sigma_floor · e_j)` — never the sample variance alone, which lets a pixel whose few samples
+//! floor · e_j)` (floor = sigma_floor, shrinking as 1/sqrt(cut size) past `floor_cut`) — never the sample variance alone, which lets a pixel whose few samples
 //! all missed stop black. Exactly summed triplets have σ = 0. The pixel's `Î_p` and `Σ σ̂_j²`
 //! are kept running (children added here, popped parents taken out by `heap`) only to say
 //! when to look; they are summed anew from the cut every [`RESUM_ROUNDS`] rounds and before
@@ -21,6 +21,14 @@ use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTab
 pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &RoundTable, pass: Pass) {
     let pts = &ctx.irr.points;
     let rows = &round.rows;
+    // The σ floor of this round's triplets (TripletSettings::floor_cut): constant until the
+    // cut is `floor_cut` triplets, then shrinking as 1/sqrt(cut size).
+    let (k_cut, size) = (f64::from(ctx.settings.floor_cut), px.cut.size() as f64);
+    let floor = if k_cut > 0.0 && size > k_cut {
+        ctx.settings.sigma_floor * (k_cut / size).sqrt()
+    } else {
+        ctx.settings.sigma_floor
+    };
     let t = &mut px.triplets;
     for (q, &j) in round.new.iter().enumerate() {
         let j = j as usize;
@@ -87,7 +95,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             0.0
         };
         let sd = w * (var_f / n).sqrt();
-        let sigma = sd.max(ctx.settings.sigma_floor * t.e[j]);
+        let sigma = sd.max(floor * t.e[j]);
         t.var[j] = sigma * sigma;
     }
     let cut = &mut px.cut;

@@ -189,6 +189,16 @@ pub struct TripletSettings {
     /// early); on the bunny (64², ε = 0.02) 0.2 costs 1.2× the time and 1.35× the rays of 0.1
     /// for 0.992 instead of 0.966 within ε, and 0.3 costs 2.3× the time.
     pub sigma_floor: f64,
+    /// Once a pixel's cut holds more than this many triplets, the floor of its new triplets
+    /// shrinks as `sigma_floor · sqrt(floor_cut / cut size)` (0: a constant floor). The floor
+    /// guards against a few samples that all missed; in a cut of thousands of triplets the
+    /// sum of their sample variances is itself a good estimate, and the constant floor made
+    /// 93% of a bunny pixel's final cut sit on it (median bound 53× the estimate). Measured
+    /// 2026-12-16 (calibration sweep of the bench scenes at their own sizes, ε = 0.05): 64
+    /// takes samples per pixel −29% on bunny-marble-area, −14% on room-skin, −7% on the slab,
+    /// −18% on the spheres and −40% on bunny-skimmilk-large (32², 4096 VPLs) with 0.957–0.991
+    /// of lit pixels within ε (0.963–0.996 with the constant floor); 256 keeps 0.962–0.993.
+    pub floor_cut: u32,
     pub split: SplitRule,
     /// Share (L, I) sample streams across pixels (docs/design.md §2.5); off gives every pixel
     /// its own streams (the same estimator, without the sharing).
@@ -225,6 +235,7 @@ impl Default for TripletSettings {
         Self {
             samples: 4,
             sigma_floor: 0.2,
+            floor_cut: 64,
             split: SplitRule::Diagonal,
             share: true,
             cache_capacity: 1 << 22,
