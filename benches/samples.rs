@@ -55,7 +55,7 @@ fn samples(c: &mut Criterion) {
         .objects
         .iter()
         .map(|o| match &world.materials[o.material as usize].kind {
-            MaterialKind::Translucent { dipole, .. } => Some(dipole.clone()),
+            MaterialKind::Translucent { dipole, .. } => Some(*dipole),
             _ => None,
         })
         .collect();

@@ -461,7 +461,7 @@ fn prepare_triplet(
         .objects
         .iter()
         .map(|o| match &world.materials[o.material as usize].kind {
-            MaterialKind::Translucent { dipole, .. } => Some(dipole.clone()),
+            MaterialKind::Translucent { dipole, .. } => Some(*dipole),
             _ => None,
         })
         .collect();
@@ -687,7 +687,7 @@ fn render_triplet(
                         out.push(refine_pixel(
                             &ctx,
                             &tile,
-                            &albedo,
+                            albedo,
                             &cache,
                             &mut worker,
                             first,

@@ -195,14 +195,17 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
     let csv2 = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert!(csv2.starts_with(&csv), "first run's rows lost:\n{csv2}");
     let lines2: Vec<&str> = csv2.lines().collect();
-    assert_eq!(lines2.len(), 11, "{csv2}");
+    // Rows of one run: the reference, the triplet's ε and both jensen-buhler variants' max_error.
+    let per_run = csv.lines().count() - 1;
+    assert_eq!(lines2.len(), 1 + 2 * per_run, "{csv2}");
+    let second = 1 + per_run;
     let cell = |l: &str, name: &str| l.split(',').nth(col(name)).unwrap().to_string();
-    assert_ne!(cell(lines2[1], "run_id"), cell(lines2[6], "run_id"));
+    assert_ne!(cell(lines2[1], "run_id"), cell(lines2[second], "run_id"));
     assert_eq!(cell(lines2[1], "reference_cached"), "false");
-    assert_eq!(cell(lines2[6], "reference_cached"), "true");
+    assert_eq!(cell(lines2[second], "reference_cached"), "true");
     // Same reference, same deterministic renders: the same errors.
     let relmse = |ls: &[&str]| -> Vec<String> { ls.iter().map(|l| cell(l, "relmse")).collect() };
-    assert_eq!(relmse(&lines2[1..6]), relmse(&lines2[6..]));
+    assert_eq!(relmse(&lines2[1..second]), relmse(&lines2[second..]));
     let runs: Vec<_> = std::fs::read_dir(out.join("runs")).unwrap().collect();
     assert_eq!(runs.len(), 2, "one JSON per run");
     // A reference time from the cache is not from this run: its ratio says so.
