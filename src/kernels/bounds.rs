@@ -182,10 +182,9 @@ fn node_point_area(irr: &NodeTable, i: u32) -> f32 {
 /// reach, where the kernel is R_d and the far-field bound holds as it is.
 #[inline]
 fn near_field_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: u32) -> Option<f32> {
-    let a = node_point_area(irr, i);
-    let d2 = box_distance2(irr.box_min(i), irr.box_max(i), shade.box_min(s), shade.box_max(s)) * (1.0 - D2_SHRINK);
-    let reach = crate::physics::dipole::NEAR_FIELD_SPACINGS * crate::physics::dipole::NEAR_FIELD_SPACINGS * a;
-    (d2 < reach).then(|| pad(dipole.rd_point_max(d2, a)))
+    // The largest padded channel: padding is a multiplication by one positive constant, so it
+    // commutes with the max bit for bit.
+    near_field_bound_rgb(dipole, irr, i, shade, s).map(|[r, g, b]| r.max(g).max(b))
 }
 
 /// `R_d^u(I, S)` per channel: channel c of `R_d(|x_i − x_s|)` for points in the nodes is at
