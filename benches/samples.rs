@@ -15,7 +15,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tricut::kernels::normal::normal_quantile;
-use tricut::scene::{MaterialKind, Overrides, load_scene};
+use tricut::scene::{Overrides, load_scene};
 use tricut::stages;
 use tricut::tables::bvh::Bvh;
 use tricut::tables::cache::PairCache;
@@ -51,22 +51,8 @@ fn samples(c: &mut Criterion) {
     // Row 16 of the image: one tile of one row.
     let first = 16 * SIDE;
     let tile = stages::trees::run_tile(&world, stages::shading::run(&world, &bvh, first, SIDE), None);
-    let dipoles: Vec<_> = world
-        .objects
-        .iter()
-        .map(|o| match &world.materials[o.material as usize].kind {
-            MaterialKind::Translucent { dipole, .. } => Some(*dipole),
-            _ => None,
-        })
-        .collect();
-    let albedo: Vec<[f32; 3]> = world
-        .materials
-        .iter()
-        .map(|m| match m.kind {
-            MaterialKind::Diffuse { albedo } => albedo,
-            _ => [0.0; 3],
-        })
-        .collect();
+    let dipoles = world.object_dipoles();
+    let albedo = world.material_albedo();
     // A stopping rule that never stops: the cut keeps growing for the rounds below.
     let ctx = RoundContext {
         seed: 1,

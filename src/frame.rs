@@ -26,7 +26,6 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::profile::LocalProfile;
-use crate::scene::MaterialKind;
 use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Window};
 use crate::tables::round::{PixelState, RoundContext, RoundTable, StopRule};
@@ -457,22 +456,8 @@ fn prepare_triplet(
         epsilon: world.method.epsilon,
         floor: world.method.epsilon * settings.dark_floor * scale,
     };
-    let dipoles = world
-        .objects
-        .iter()
-        .map(|o| match &world.materials[o.material as usize].kind {
-            MaterialKind::Translucent { dipole, .. } => Some(*dipole),
-            _ => None,
-        })
-        .collect();
-    let albedo = world
-        .materials
-        .iter()
-        .map(|m| match m.kind {
-            MaterialKind::Diffuse { albedo } => albedo,
-            _ => [0.0; 3],
-        })
-        .collect();
+    let dipoles = world.object_dipoles();
+    let albedo = world.material_albedo();
     Ok(TripletSetup {
         lights,
         irr_trees,

@@ -238,6 +238,30 @@ pub struct World {
 }
 
 impl World {
+    /// Per object, its dipole if it is translucent (the round context's column).
+    #[must_use]
+    pub fn object_dipoles(&self) -> Vec<Option<crate::physics::Dipole>> {
+        self.objects
+            .iter()
+            .map(|o| match &self.materials[o.material as usize].kind {
+                MaterialKind::Translucent { dipole, .. } => Some(*dipole),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Per material, its diffuse albedo (0 for the other kinds).
+    #[must_use]
+    pub fn material_albedo(&self) -> Vec<[f32; 3]> {
+        self.materials
+            .iter()
+            .map(|m| match m.kind {
+                MaterialKind::Diffuse { albedo } => albedo,
+                _ => [0.0; 3],
+            })
+            .collect()
+    }
+
     /// The material of triangle `t`.
     #[inline]
     #[must_use]
