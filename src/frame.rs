@@ -195,27 +195,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     // Culling needs the translucent points of the whole view (never of one window, so that
     // windows merge into the same image), gathered band by band.
     let bands = bands(world, opts.triplet.tile_pixels);
-    let mut visible = VisiblePoints::default();
-    let mut counts = Counts::default();
-    for &(first, count) in &bands {
-        let t = prof.stage("shading", count as usize, || {
-            let t = stages::shading::run(world, &bvh, first, count);
-            let n = t.len();
-            (t, n)
-        });
-        check(opts.validate, "shading", t.validate())?;
-        interrupted()?;
-        count_shading(&t, &mut counts);
-        visible.add(&t);
-    }
-    let (irr, irr_report) = prof.stage("irradiance", visible.len(), || {
-        let r = stages::irradiance::run(world, &visible);
-        let n = r.0.len();
-        (r, n)
-    });
-    drop(visible);
-    check(opts.validate, "irradiance", irr.validate())?;
-    interrupted()?;
+    let (mut counts, irr, irr_report) = culling_pass(world, opts, &prof, &bvh, &bands)?;
 
     let mut film = Film::new(w as usize, h as usize);
     let mut triplet_report = None;
@@ -231,7 +211,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 (p, n)
             })?;
             interrupted()?;
-            let costs = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &probe);
+            let costs = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &probe, opts.triplet.warm_group);
             let choice = costs.choose();
             if choice == Method::Triplet {
                 setup = Some(ts);
@@ -373,6 +353,43 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     })
 }
 
+/// The culling pass: the shading points of the whole view (never of one window, so that
+/// windows merge into the same image), gathered band by band and counted by kind, and the
+/// irradiance points made near the visible translucent ones.
+fn culling_pass(
+    world: &World,
+    opts: &FrameOptions,
+    prof: &Profiler,
+    bvh: &Bvh,
+    bands: &[(u32, u32)],
+) -> Result<(
+    Counts,
+    crate::tables::irradiance::IrradianceTable,
+    stages::irradiance::IrradianceReport,
+)> {
+    let mut visible = VisiblePoints::default();
+    let mut counts = Counts::default();
+    for &(first, count) in bands {
+        let t = prof.stage("shading", count as usize, || {
+            let t = stages::shading::run(world, bvh, first, count);
+            let n = t.len();
+            (t, n)
+        });
+        check(opts.validate, "shading", t.validate())?;
+        interrupted()?;
+        count_shading(&t, &mut counts);
+        visible.add(&t);
+    }
+    let (irr, irr_report) = prof.stage("irradiance", visible.len(), || {
+        let r = stages::irradiance::run(world, &visible);
+        let n = r.0.len();
+        (r, n)
+    });
+    check(opts.validate, "irradiance", irr.validate())?;
+    interrupted()?;
+    Ok((counts, irr, irr_report))
+}
+
 /// Tiles: bands of whole rows with about `tile_pixels` pixels, as `(first pixel, count)`.
 fn bands(world: &World, tile_pixels: u32) -> Vec<(u32, u32)> {
     let (w, h) = (world.render.width, world.render.height);
@@ -468,16 +485,36 @@ fn prepare_triplet(
 }
 
 /// Pixels the `auto` probe refines (at most; a grid over the whole image, never over one
-/// window, so that every window of a frame makes the same choice).
+/// window, so that every window of a frame makes the same choice); with a warm start, pairs of
+/// neighbours, the left one from the roots and the right one warm-started from it.
 const PROBE_PIXELS: usize = 48;
 
-/// What the `auto` probe measured: the triplet method's work on a grid of pixels.
+/// What the `auto` probe measured: the triplet method's work on a grid of pixel pairs.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Probe {
+    /// Pixels refined from the roots, and their samples, rays and triplets.
     pub pixels: usize,
     pub samples: u64,
     pub rays: u64,
     pub triplets: u64,
+    /// Pixels warm-started from their left neighbour, and their samples.
+    pub warm_pixels: usize,
+    pub warm_samples: u64,
+}
+
+impl Probe {
+    /// Expected samples per pixel of a render whose warm-start groups are `group` pixels:
+    /// one cold pixel and `group − 1` warm ones per group.
+    #[must_use]
+    pub fn samples_per_pixel(&self, group: u32) -> f64 {
+        let cold = self.samples as f64 / self.pixels.max(1) as f64;
+        if group <= 1 || self.warm_pixels == 0 {
+            return cold;
+        }
+        let warm = self.warm_samples as f64 / self.warm_pixels as f64;
+        let g = f64::from(group);
+        (cold + (g - 1.0) * warm) / g
+    }
 }
 
 /// Refines a grid of up to [`PROBE_PIXELS`] pixels of the whole image with the triplet
@@ -485,7 +522,8 @@ pub struct Probe {
 /// function of the scene alone (no timing, no thread count: the choice is reproducible).
 fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &FrameOptions) -> Result<Probe> {
     let (w, h) = (world.render.width, world.render.height);
-    let side = (PROBE_PIXELS as f64).sqrt().ceil() as u32;
+    let per_cell = if opts.triplet.warm_group > 1 { 2 } else { 1 };
+    let side = ((PROBE_PIXELS / per_cell) as f64).sqrt().ceil() as u32;
     let (nx, ny) = (side.min(w), side.min(h));
     let ctx = ts.context(world, &opts.triplet, bvh);
     let cache = PairCache::new(opts.triplet.cache_capacity.min(1 << 20));
@@ -498,16 +536,23 @@ fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &FrameOption
     for gy in 0..ny {
         for gx in 0..nx {
             interrupted()?;
-            // Cell centres of an nx × ny grid.
+            // Cell centres of an nx × ny grid, and the pixel right of each when there is one.
             let (x, y) = ((2 * gx + 1) * w / (2 * nx), (2 * gy + 1) * h / (2 * ny));
             let pixel = y * w + x;
-            let shading = stages::shading::run(world, bvh, pixel, 1);
+            let pair = if x + 1 < w && opts.triplet.warm_group > 1 { 2 } else { 1 };
+            let shading = stages::shading::run(world, bvh, pixel, pair);
             let tile = stages::trees::run_tile(world, shading, None);
+            worker.px.warm.clear();
             let r = refine_pixel(&ctx, &tile, &ts.albedo, &cache, &mut worker, pixel, 0, &limits)?;
             probe.pixels += 1;
             probe.samples += r.samples;
             probe.rays += r.rays;
             probe.triplets += r.created;
+            if pair == 2 {
+                let r = refine_pixel(&ctx, &tile, &ts.albedo, &cache, &mut worker, pixel, 1, &limits)?;
+                probe.warm_pixels += 1;
+                probe.warm_samples += r.samples;
+            }
         }
     }
     Ok(probe)
@@ -530,6 +575,8 @@ pub struct Costs {
     pub reference_core_seconds: f64,
     pub triplet_samples: f64,
     pub triplet_core_seconds: f64,
+    /// Pixels of the frame the estimate is for.
+    pub pixels: u32,
 }
 
 impl Costs {
@@ -537,17 +584,18 @@ impl Costs {
     /// and the probe: the reference traces |V|·|I| + |V|·|S_diffuse| rays and sums
     /// |S_translucent|·|I| terms; the triplet draws the probe's samples per pixel.
     #[must_use]
-    pub fn estimate(counts: &Counts, vpls: usize, irradiance: usize, pixels: u32, probe: &Probe) -> Self {
+    pub fn estimate(counts: &Counts, vpls: usize, irradiance: usize, pixels: u32, probe: &Probe, group: u32) -> Self {
         let (v, i) = (vpls as f64, irradiance as f64);
         let rays = v * i + v * counts.shading_diffuse as f64;
         let rd = counts.shading_translucent as f64 * i;
-        let samples = probe.samples as f64 / probe.pixels.max(1) as f64 * f64::from(pixels);
+        let samples = probe.samples_per_pixel(group) * f64::from(pixels);
         Self {
             reference_rays: rays,
             reference_rd_terms: rd,
             reference_core_seconds: rays * CORE_S_PER_RAY + rd * CORE_S_PER_RD,
             triplet_samples: samples,
             triplet_core_seconds: samples * CORE_S_PER_SAMPLE,
+            pixels,
         }
     }
 
@@ -575,13 +623,14 @@ impl AutoReport {
     fn new(chose: Method, costs: &Costs, probe: &Probe) -> Self {
         let reason = format!(
             "estimated {:.3} core-s for reference ({:.2e} shadow rays, {:.2e} R_d terms) against {:.3} core-s for \
-             triplet ({:.0} samples per pixel over a probe of {} pixels)",
+             triplet ({:.0} samples per pixel over a probe of {} pixels, {} of them warm-started)",
             costs.reference_core_seconds,
             costs.reference_rays,
             costs.reference_rd_terms,
             costs.triplet_core_seconds,
-            probe.samples as f64 / probe.pixels.max(1) as f64,
-            probe.pixels
+            costs.triplet_samples / f64::from(costs.pixels.max(1)),
+            probe.pixels + probe.warm_pixels,
+            probe.warm_pixels
         );
         Self {
             chose: chose.name(),
@@ -590,6 +639,88 @@ impl AutoReport {
             probe: *probe,
         }
     }
+}
+
+/// Irradiance points whose light cuts the cost estimate computes to price jensen-buhler's
+/// (an even subsample; their rays per point scale to the whole set).
+const LIGHTCUT_PROBE_POINTS: usize = 256;
+
+/// What a render of a scene is expected to cost with each method, on this machine.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MethodCosts {
+    /// The cost model `auto` uses (reference and triplet).
+    pub costs: Costs,
+    pub probe: Probe,
+    /// Jensen–Buhler with per-point light cuts: its shadow rays (the probed light cuts'
+    /// rays per point times the points, plus the exact gather of the diffuse points) and
+    /// core-seconds.
+    pub jensen_buhler_rays: f64,
+    pub jensen_buhler_core_seconds: f64,
+    /// CPU seconds of what every method does first (BVH, VPLs, the culling pass, the
+    /// irradiance points and the trees), measured while estimating; included in each total.
+    pub setup_core_seconds: f64,
+    /// Worker threads a render would use.
+    pub threads: usize,
+}
+
+impl MethodCosts {
+    /// Estimated core-seconds of `method` (auto: the one it would choose), setup included.
+    #[must_use]
+    pub fn core_seconds(&self, method: Method) -> f64 {
+        self.setup_core_seconds
+            + match method {
+                Method::Reference => self.costs.reference_core_seconds,
+                Method::Triplet => self.costs.triplet_core_seconds,
+                Method::JensenBuhler => self.jensen_buhler_core_seconds,
+                Method::Auto => self.costs.reference_core_seconds.min(self.costs.triplet_core_seconds),
+            }
+    }
+}
+
+/// Estimates what rendering `world` costs with each method, by doing the work every method
+/// does first and probing the rest: the triplet method on `auto`'s probe pixels, and the
+/// light cuts of [`LIGHTCUT_PROBE_POINTS`] irradiance points for jensen-buhler. Its own time
+/// is about the setup's plus a probe's, so a second or two where a render takes minutes.
+pub fn estimate_costs(world: &World, opts: &FrameOptions) -> Result<MethodCosts> {
+    let prof = Profiler::new();
+    let (cpu0, wall0) = (crate::profile::process_cpu_seconds(), Instant::now());
+    let bvh = Bvh::build(&world.tris, world.diagonal());
+    let (vpls, vpl_report) = stages::vpls::run(world, &bvh);
+    let bands = bands(world, opts.triplet.tile_pixels);
+    let (counts, irr, _) = culling_pass(world, opts, &prof, &bvh, &bands)?;
+    let ts = prepare_triplet(world, opts, &prof, &vpls, &irr, &vpl_report)?;
+    let setup = match (cpu0, crate::profile::process_cpu_seconds()) {
+        (Some(a), Some(b)) => b - a,
+        _ => wall0.elapsed().as_secs_f64(),
+    };
+    let probe = probe_triplet(world, &bvh, &ts, opts)?;
+    let pixels = world.render.width * world.render.height;
+    let costs = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &probe, opts.triplet.warm_group);
+    // Jensen–Buhler: light cuts on an even subsample of the irradiance points.
+    let step = irr.len().div_ceil(LIGHTCUT_PROBE_POINTS).max(1);
+    let mut sub = crate::tables::irradiance::IrradianceTable::default();
+    for i in (0..irr.len()).step_by(step) {
+        sub.push(irr.position(i), irr.normal(i), irr.area[i], irr.object[i]);
+    }
+    let settings = stages::lightcut::LightcutSettings {
+        error: world.method.lightcut_error,
+        max_cut: stages::lightcut::DEFAULT_MAX_CUT,
+    };
+    let lightcut_rays = if sub.is_empty() {
+        0.0
+    } else {
+        let (_, rays, _) = stages::lightcut::run(world, &bvh, &ts.lights, &sub, &settings, &|_| {});
+        rays as f64 / sub.len() as f64 * irr.len() as f64
+    };
+    let jb_rays = lightcut_rays + vpls.len() as f64 * counts.shading_diffuse as f64;
+    Ok(MethodCosts {
+        costs,
+        probe,
+        jensen_buhler_rays: jb_rays,
+        jensen_buhler_core_seconds: jb_rays * CORE_S_PER_RAY,
+        setup_core_seconds: setup,
+        threads: rayon::current_num_threads(),
+    })
 }
 
 /// The triplet method (docs/design.md): per tile, every pixel refined by its rounds of
@@ -646,50 +777,65 @@ fn render_triplet(
             let n = t.len();
             (t, n)
         });
+        // Warm-start groups: runs of up to `g` pixels of one row, aligned to x = 0 so that
+        // they do not depend on the window. A group the window cuts on its left is refined
+        // from its start: the pixels left of the window only seed the ones after them, so
+        // they get shading trees too (the extended window) but never reach the film.
+        let g = settings.warm_group.max(1);
+        let grown = Window {
+            x0: window.x0 / g * g,
+            ..*window
+        };
         let tile = prof.stage("trees", shading.len(), || {
-            let t = stages::trees::run_tile(world, shading, Some(window));
+            let t = stages::trees::run_tile(world, shading, Some(&grown));
             let n = t.trees.nodes.len();
             (t, n)
         });
         if opts.validate {
             check(true, "shading trees", tile.trees.validate(&tile.shading, &tile.weight))?;
         }
-        let pixels: Vec<u32> = (0..tile.shading.pixels() as u32)
-            .filter(|&p| window.contains(first + p, width))
-            .collect();
+        let mut groups: Vec<(u32, u32)> = Vec::new();
+        for y in y0.max(window.y0)..y1.min(window.y1) {
+            let mut x = grown.x0;
+            while x < window.x1 {
+                let end = (x + g).min(window.x1);
+                groups.push((y * width + x - first, y * width + end - first));
+                x += g;
+            }
+        }
         // Every pixel of the tile is refined from its first round to its last by one worker
-        // (its heap and triplets stay in that worker's caches); pixels share only the cache.
-        // Chunks of 8 pixels: enough per rayon task, small enough to balance two workers
-        // over a tile whose cost is concentrated on a few pixels (not measured).
-        let chunks: Vec<Result<(Vec<PixelResult>, LocalProfile)>> = prof.stage("refine", pixels.len(), || {
-            let r: Vec<_> = pixels
-                .par_chunks(8)
-                .map(|chunk| {
-                    let mut worker = Worker::default();
-                    let mut out = Vec::with_capacity(chunk.len());
-                    for &p in chunk {
+        // (its heap and triplets stay in that worker's caches), one group per rayon task, in
+        // order; pixels share only the cache and, within a group, the warm start.
+        let chunks: Vec<Result<(Vec<PixelResult>, LocalProfile)>> = prof.stage("refine", groups.len(), || {
+            // One worker's scratch per rayon split, not per group: its tables keep their
+            // allocations from group to group (a fresh scratch per chunk of 8 pixels regrew
+            // every column, memmove 5% of a bunny-skimmilk-large render, 2026-12-16).
+            let r: Vec<_> = groups
+                .par_iter()
+                .map_init(Worker::default, |worker, &(b, e)| {
+                    let mut out = Vec::with_capacity((e - b) as usize);
+                    for p in b..e {
                         interrupted()?;
-                        out.push(refine_pixel(
-                            &ctx,
-                            &tile,
-                            albedo,
-                            &cache,
-                            &mut worker,
-                            first,
-                            p,
-                            &limits,
-                        )?);
+                        if p == b {
+                            worker.px.warm.clear(); // a group's first pixel starts from the roots
+                        }
+                        out.push(refine_pixel(&ctx, &tile, albedo, &cache, worker, first, p, &limits)?);
                     }
-                    Ok((out, worker.profile))
+                    Ok((out, std::mem::take(&mut worker.profile)))
                 })
                 .collect();
-            (r, pixels.len())
+            (r, groups.len())
         });
         // Film and report, in pixel order.
         for chunk in chunks {
             let (results, profile) = chunk?;
             prof.merge(&profile);
             for r in results {
+                report.samples += r.samples;
+                report.shadow_rays += r.rays;
+                if !window.contains(r.pixel, width) {
+                    continue; // a warm-start seed left of the window
+                }
                 let gp = r.pixel as usize;
                 film.rgb[gp] = r.rgb;
                 film.relerr[gp] = r.relerr;
@@ -704,8 +850,6 @@ fn render_triplet(
                 report.exact_sums += u64::from(r.exact_count);
                 report.triplets_created += r.created;
                 report.peak_triplet_rows = report.peak_triplet_rows.max(r.created);
-                report.samples += r.samples;
-                report.shadow_rays += r.rays;
                 report.rounds += u64::from(r.rounds);
             }
         }
@@ -831,6 +975,11 @@ fn refine_pixel(
             (limits.check_rows)(rows)?;
             next_check = 2 * rows;
         }
+    }
+    if ctx.settings.warm_group > 1 {
+        let mut warm = std::mem::take(&mut px.warm);
+        warm.capture(&tile.trees, px);
+        px.warm = warm;
     }
     // Film: direct radiance, exact sums and the cut's estimates.
     let cut = &px.cut;

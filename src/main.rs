@@ -274,6 +274,10 @@ struct TripletArgs {
     /// Cut size past which the σ floor shrinks as 1/sqrt(cut size) (0: a constant floor).
     #[arg(long, default_value_t = TripletSettings::default().floor_cut, help_heading = "Triplet tuning")]
     floor_cut: u32,
+    /// Pixels per warm-start group along a row: each pixel but a group's first starts its cut
+    /// from its left neighbour's final cut (1: every pixel starts from the roots).
+    #[arg(long, default_value_t = TripletSettings::default().warm_group, help_heading = "Triplet tuning")]
+    warm_group: u32,
     /// Split rule: diagonal (Multidimensional Lightcuts) or child-bound (smallest sum of the
     /// children's squared bounds).
     #[arg(long, default_value = "diagonal", help_heading = "Triplet tuning")]
@@ -342,6 +346,7 @@ impl TripletArgs {
             samples: self.samples,
             sigma_floor: self.sigma_floor,
             floor_cut: self.floor_cut,
+            warm_group: self.warm_group,
             split,
             share: !self.no_share,
             cache_capacity: self.cache_capacity,

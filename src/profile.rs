@@ -350,6 +350,19 @@ impl Profiler {
     }
 }
 
+/// User + system CPU seconds of this process so far, all threads: Linux's `/proc/self/stat`
+/// (fields 14 and 15, in the kernel's fixed 1/100 s ticks). `None` where that file is not
+/// there or does not parse.
+#[must_use]
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces: count from after it.
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    Some(ticks as f64 / 100.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -389,5 +402,22 @@ mod tests {
             let ((t0, d0), (t1, _)) = (t(w[0]), t(w[1]));
             assert!(d0 >= 0.0 && t0 + d0 <= t1 + 1e-3, "spans overlap: {t0}+{d0} > {t1}");
         }
+    }
+
+    #[test]
+    fn process_cpu_seconds_grows_with_work_on_linux() {
+        let Some(a) = process_cpu_seconds() else {
+            assert!(!cfg!(target_os = "linux"), "/proc/self/stat must parse on Linux");
+            return;
+        };
+        // Spin for 0.3 s of CPU by the wall clock; at a 1/100 s tick the count must move.
+        let t = std::time::Instant::now();
+        let mut x = 0u64;
+        while t.elapsed().as_secs_f64() < 0.3 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+        }
+        std::hint::black_box(x);
+        let b = process_cpu_seconds().expect("parsed once, parses again");
+        assert!(b > a, "CPU seconds {a} then {b} after 0.3 s of spinning");
     }
 }

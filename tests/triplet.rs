@@ -568,6 +568,111 @@ fn triplet_with_sharing_is_independent_of_tile_size() {
     assert_bit_identical(&small, &large, "tile_pixels 64 vs 4096");
 }
 
+/// The warm start (TripletSettings::warm_group) seeds each pixel of a row group with its left
+/// neighbour's final cut. The groups are aligned to x = 0, not to the window, so windows that
+/// cut a group (x0 = 5 and 11 in a 16-pixel-wide image, groups of 16 and of 4) must merge into
+/// the whole render bit for bit: the pixels left of a window are refined only to seed the rest.
+#[test]
+fn triplet_crop_windows_with_warm_start_match_full_render_bit_for_bit() {
+    use tricut::tables::film::Window;
+    let world = load("bunny", SMALL_SPP4, 0.05, 1);
+    let (w, h) = (world.render.width, world.render.height);
+    for group in [4, 16] {
+        let settings = TripletSettings {
+            warm_group: group,
+            ..TripletSettings::default()
+        };
+        let full = render_with(&world, settings.clone());
+        let windows = [
+            Window {
+                x0: 0,
+                y0: 0,
+                x1: w,
+                y1: 3,
+            },
+            Window {
+                x0: 0,
+                y0: 3,
+                x1: 5,
+                y1: h,
+            },
+            Window {
+                x0: 5,
+                y0: 3,
+                x1: 11,
+                y1: h,
+            },
+            Window {
+                x0: 11,
+                y0: 3,
+                x1: w,
+                y1: h,
+            },
+        ];
+        let mut merged = vec![[f64::NAN; 3]; (w * h) as usize];
+        for win in windows {
+            let part = render(
+                &world,
+                &FrameOptions {
+                    progress: false,
+                    validate: true,
+                    crop: Some(win),
+                    memory_limit: None,
+                    triplet: settings.clone(),
+                },
+            )
+            .expect("render a window");
+            for p in 0..(w * h) {
+                if win.contains(p, w) {
+                    merged[p as usize] = part.film.rgb[p as usize];
+                } else {
+                    assert_eq!(part.film.rgb[p as usize], [0.0; 3], "outside the window stays 0");
+                }
+            }
+        }
+        let bits = |v: &[[f64; 3]]| v.iter().flat_map(|p| p.map(f64::to_bits)).collect::<Vec<_>>();
+        assert!(
+            bits(&merged) == bits(&full.film.rgb),
+            "warm group {group}: merged windows differ"
+        );
+    }
+}
+
+/// The warm start changes where a pixel's refinement begins, not what it estimates: on the
+/// bunny (16², 4 spp, ε = 0.05, seeds 1–3) groups of 16 must start pixels from their
+/// neighbours (so the cuts differ from a render from the roots) and keep the calibration
+/// test's 0.90 of lit pixels within ε against the reference.
+#[test]
+fn triplet_warm_start_changes_the_cuts_and_keeps_the_calibration() {
+    let (mut ok, mut lit) = (0, 0);
+    for seed in 1..=3 {
+        let world = load("bunny", SMALL_SPP4, 0.05, seed);
+        let r = reference_of(&world);
+        let cold = render_with(&world, TripletSettings::default());
+        let warm = render_with(
+            &world,
+            TripletSettings {
+                warm_group: 16,
+                ..TripletSettings::default()
+            },
+        );
+        assert_ne!(
+            cold.film.cut, warm.film.cut,
+            "seed {seed}: a warm start that never engages leaves every cut as it was"
+        );
+        let (o, l) = within_epsilon(&warm.film.rgb, &r.film.rgb, 0.05);
+        eprintln!(
+            "seed {seed}: triplets created cold {} warm {}; within ε {o}/{l}",
+            report(&cold).triplets_created,
+            report(&warm).triplets_created
+        );
+        ok += o;
+        lit += l;
+    }
+    let frac = ok as f64 / lit as f64;
+    assert!(frac >= 0.90, "warm start: {ok}/{lit} = {frac:.3} < 0.90 within ε");
+}
+
 /// Every cache entry is a pure function of its key, so evicting it and recomputing it later
 /// gives the same bits (docs/design.md §2.5: "results do not depend on eviction"): a 1000-entry
 /// cache, which must evict, against the default 2²² entries, which need not.

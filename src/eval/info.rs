@@ -8,7 +8,7 @@ use std::fmt::Write;
 
 use glam::{DVec3, Vec3};
 
-use crate::frame::{FrameOptions, render};
+use crate::frame::FrameOptions;
 use crate::scene::{Method, World};
 use crate::stages;
 use crate::tables::bvh::Bvh;
@@ -33,6 +33,15 @@ pub fn num(x: f64) -> String {
 #[must_use]
 pub fn vec3(v: DVec3) -> String {
     format!("[{}, {}, {}]", num(v.x), num(v.y), num(v.z))
+}
+
+/// `x` rounded to three significant digits (estimates are not more precise than that).
+fn sig(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let k = 10f64.powi(2 - x.abs().log10().floor() as i32);
+    (x * k).round() / k
 }
 
 /// An RGB triple as `[r, g, b]`.
@@ -173,10 +182,6 @@ pub fn describe(world: &World) -> String {
     let t = stages::shading::run(&probe, &bvh, 0, probe.render.width * probe.render.height);
     let frac = |k: ShadingKind| t.kind.iter().filter(|s| **s == k).count() as f64 / t.len().max(1) as f64;
     let total = f64::from(r.width) * f64::from(r.height) * f64::from(r.spp);
-    let (nt, nd) = (
-        frac(ShadingKind::Translucent) * total,
-        frac(ShadingKind::Diffuse) * total,
-    );
     let _ = writeln!(
         s,
         "shading      {total:.0} points: ~{:.0}% translucent, ~{:.0}% diffuse, ~{:.0}% emitter, ~{:.0}% background",
@@ -185,49 +190,59 @@ pub fn describe(world: &World) -> String {
         100.0 * frac(ShadingKind::Emitter),
         100.0 * frac(ShadingKind::Background)
     );
-    let nv = f64::from(world.vpls.count);
-    let ni = if world.has_translucent() && nt > 0.0 {
-        f64::from(world.irradiance_count)
-    } else {
-        0.0
-    };
-    let _ = writeln!(
-        s,
-        "reference    <= {:.3e} shadow rays ({:.3e} for irradiance, {:.3e} for diffuse points), <= {:.3e} R_d evaluations",
-        ni * nv + nd * nv,
-        ni * nv,
-        nd * nv,
-        nt * ni
-    );
-    // Triplet work: render a scaled-down probe (at most 24×24 pixels, the same spp, ε, VPL
-    // and irradiance counts) with the triplet method and scale its per-pixel figures by the
-    // pixel count. Cut sizes depend mostly on ε and the scene, little on resolution.
-    let pscale = (24.0 / f64::from(r.width.max(r.height))).min(1.0);
-    let mut tp = world.clone();
-    tp.render.width = ((f64::from(r.width) * pscale).round() as u32).max(1);
-    tp.render.height = ((f64::from(r.height) * pscale).round() as u32).max(1);
-    tp.method.method = Method::Triplet;
-    match render(&tp, &FrameOptions::default()) {
-        Ok(f) => {
-            if let Some(t) = &f.stats.triplet {
-                let k = f64::from(r.width) * f64::from(r.height)
-                    / (f64::from(tp.render.width) * f64::from(tp.render.height));
+    // Time per method: the cost model `auto` uses (frame::estimate_costs), which does the
+    // setup every method does (so its counts are the render's, not a scaled-down guess) and
+    // probes the rest.
+    match crate::frame::estimate_costs(world, &FrameOptions::default()) {
+        Ok(m) => {
+            let c = &m.costs;
+            let threads = m.threads.max(1) as f64;
+            let line = |s: &mut String, name: &str, core: f64, what: String| {
                 let _ = writeln!(
                     s,
-                    "triplet      ~{:.3e} triplets, ~{:.3e} samples, ~{:.3e} shadow rays, mean cut {:.0} (probe {}x{}: {:.2} s, x{:.0} pixels)",
-                    t.triplets_created as f64 * k,
-                    t.samples as f64 * k,
-                    t.shadow_rays as f64 * k,
-                    t.mean_cut,
-                    tp.render.width,
-                    tp.render.height,
-                    f.stats.seconds,
-                    k
+                    "{name:<12} ~{} s on {} threads ({} core-s): {what}",
+                    num(sig(core / threads)),
+                    m.threads,
+                    num(sig(core))
                 );
-            }
+            };
+            line(
+                &mut s,
+                "reference",
+                m.core_seconds(Method::Reference),
+                format!(
+                    "{:.3e} shadow rays, {:.3e} R_d terms",
+                    c.reference_rays, c.reference_rd_terms
+                ),
+            );
+            line(
+                &mut s,
+                "triplet",
+                m.core_seconds(Method::Triplet),
+                format!(
+                    "{:.0} samples per pixel (probe of {} pixels)",
+                    c.triplet_samples / f64::from(c.pixels.max(1)),
+                    m.probe.pixels + m.probe.warm_pixels
+                ),
+            );
+            line(
+                &mut s,
+                "jensen-buhler",
+                m.core_seconds(Method::JensenBuhler),
+                format!(
+                    "{:.3e} shadow rays (light cuts and the diffuse gather)",
+                    m.jensen_buhler_rays
+                ),
+            );
+            let _ = writeln!(
+                s,
+                "auto         would choose {} (setup, counted in each: {} core-s)",
+                c.choose().name(),
+                num(sig(m.setup_core_seconds))
+            );
         }
         Err(e) => {
-            let _ = writeln!(s, "triplet      no estimate: the probe render failed: {e}");
+            let _ = writeln!(s, "estimate     none: the setup failed: {e}");
         }
     }
     s

@@ -26,6 +26,8 @@ struct Child {
     s: u32,
     s_root: u32,
     object: u32,
+    /// The triplet it is split from.
+    parent: u32,
 }
 
 /// Which cluster to split.
@@ -141,12 +143,28 @@ fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, px: &mut PixelS
     }
 }
 
-/// Runs the stage for one pixel: seeds its cut in its first round, pops and splits
-/// afterwards. Leaves `round.new` empty when the pixel is done.
+/// Seeds the cut of pixel `local` with the warm start's triplets (the final cut of the pixel
+/// before it, whose shading trees have the same shape): each keeps its light and irradiance
+/// clusters, and its shading node at the same position under this pixel's root.
+fn seed_warm(tile: &Tile, px: &mut PixelState, new: &mut Vec<u32>) {
+    let (b, _) = tile.trees.pixel_roots[px.local as usize];
+    for &(kind, l, i, t, root) in &px.warm.entries {
+        let root = tile.trees.roots[(b + root) as usize];
+        new.push(px.triplets.push(kind, l, i, root.node + t, root.node, root.object));
+    }
+}
+
+/// Runs the stage for one pixel: seeds its cut in its first round (from the warm start when
+/// it fits the pixel, else from the roots), pops and splits afterwards. Leaves `round.new`
+/// empty when the pixel is done.
 pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut RoundTable) {
     round.new.clear();
     if px.triplets.is_empty() {
-        seed(ctx.lights, ctx.irr, tile, px, &mut round.new);
+        if px.warm.fits(&tile.trees, px.local) {
+            seed_warm(tile, px, &mut round.new);
+        } else {
+            seed(ctx.lights, ctx.irr, tile, px, &mut round.new);
+        }
         return;
     }
     let cut = &mut px.cut;
@@ -178,6 +196,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
             s: t.s[j],
             s_root: t.s_root[j],
             object: t.object[j],
+            parent: j as u32,
         };
         let which = match ctx.settings.split {
             SplitRule::Diagonal => split_by_diagonal(lights, irr, tile, &c, ctx.split_floor),
@@ -189,6 +208,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
         };
         match which.and_then(|w| children_of(&c, w, lights, irr, tile)) {
             Some(kids) => {
+                px.triplets.split[j] = true;
                 cut.refined += 1;
                 kids_out.extend(kids);
             }
@@ -203,8 +223,9 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
         }
     }
     for c in kids_out {
-        round
-            .new
-            .push(px.triplets.push(c.kind, c.l, c.i, c.s, c.s_root, c.object));
+        round.new.push(
+            px.triplets
+                .push_child(c.kind, c.l, c.i, c.s, c.s_root, c.object, c.parent),
+        );
     }
 }

@@ -14,7 +14,9 @@ use crate::physics::Dipole;
 use crate::tables::bvh::{Bvh, ShadowRays};
 use crate::tables::cache::{BlockKey, SampleValue};
 use crate::tables::tree::{IrradianceTrees, LightTrees};
+use crate::tables::tree::{NONE, ShadingTrees};
 use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable};
+use crate::tables::vpl::VplKind;
 
 /// Row marker: no shadow ray (the sample's value needs none, or is 0).
 pub const NO_RAY: u32 = u32::MAX;
@@ -78,16 +80,130 @@ pub struct PixelState {
     pub cut: PixelCut,
     /// Rounds run.
     pub rounds: u32,
+    /// The final cut of the pixel refined before this one in its warm-start group, which
+    /// the heap stage seeds this pixel's cut from when the shading trees have its shape
+    /// (empty: seed from the roots).
+    pub warm: WarmStart,
 }
 
 impl PixelState {
-    /// Empties the state for pixel `pixel` (tile-local `local`), keeping the allocations.
+    /// Empties the state for pixel `pixel` (tile-local `local`), keeping the allocations
+    /// and the warm start.
     pub fn reset(&mut self, pixel: u32, local: u32) {
         self.pixel = pixel;
         self.local = local;
         self.triplets.clear();
         self.cut = PixelCut::default();
         self.rounds = 0;
+    }
+}
+
+/// One pixel's final cut, written so that a neighbour can start from it: every triplet of the
+/// cut (sampled, summed exactly, or dropped for a zero bound — together they partition the
+/// pixel's light × irradiance × shading space) by its clusters, with the shading node given
+/// relative to its root and the root by its position among the pixel's roots, and the shape
+/// of the pixel's shading trees, which a neighbour's must match for the same triplets to
+/// partition its own space.
+#[derive(Debug, Clone, Default)]
+pub struct WarmStart {
+    /// `(kind, l, i, t, root)`: root = position among the pixel's roots, t = s − s_root.
+    pub entries: Vec<(VplKind, u32, u32, u32, u32)>,
+    /// [`tree_shape`] of the pixel the entries came from.
+    pub shape: Vec<u32>,
+    /// Scratch for the shape of the pixel being seeded.
+    scratch: Vec<u32>,
+    /// Scratch of [`WarmStart::capture`]: children in the cut per triplet.
+    kids: Vec<u8>,
+}
+
+impl WarmStart {
+    /// Forgets the cut (the next pixel starts from the roots).
+    pub fn clear(&mut self) {
+        self.entries.clear();
+        self.shape.clear();
+    }
+
+    /// Takes the final cut of `px` (tile-local pixel `px.local` of `trees`) less its last
+    /// level of refinement: every triplet that was not split, except that two siblings that
+    /// both stayed in the cut are replaced by their parent. A neighbour starting from the
+    /// whole cut would inherit every refinement of every pixel before it in the group (the
+    /// cut doubled along a group of 16, 2026-12-16 calibration sweep); from one level less it
+    /// keeps what it needs by refining again, and what only its neighbour needed fades out.
+    pub fn capture(&mut self, trees: &ShadingTrees, px: &PixelState) {
+        self.clear();
+        let (b, e) = trees.pixel_roots[px.local as usize];
+        tree_shape(trees, b, e, &mut self.shape);
+        let t = &px.triplets;
+        // Per triplet: how many of its children are in the cut (0, 1 or 2).
+        let mut kids = std::mem::take(&mut self.kids);
+        kids.clear();
+        kids.resize(t.len(), 0);
+        for j in 0..t.len() {
+            if !t.split[j] && t.parent[j] != u32::MAX {
+                kids[t.parent[j] as usize] += 1;
+            }
+        }
+        for j in 0..t.len() {
+            if t.split[j] {
+                continue;
+            }
+            let p = t.parent[j];
+            let row = match p {
+                u32::MAX => j,
+                p if kids[p as usize] == 2 => {
+                    kids[p as usize] = 3; // the parent is taken once, at its first child
+                    p as usize
+                }
+                p if kids[p as usize] == 3 => continue,
+                _ => j,
+            };
+            let Some(root) = (b..e).position(|r| trees.roots[r as usize].node == t.s_root[row]) else {
+                // Not one of the pixel's roots (cannot happen): start the neighbour afresh.
+                self.clear();
+                self.kids = kids;
+                return;
+            };
+            self.entries
+                .push((t.kind[row], t.l[row], t.i[row], t.stream(row), root as u32));
+        }
+        self.kids = kids;
+    }
+
+    /// Whether the cut can seed tile-local pixel `local` of `trees`: there is one, and the
+    /// pixel's shading trees have the shape of those it came from.
+    pub fn fits(&mut self, trees: &ShadingTrees, local: u32) -> bool {
+        if self.entries.is_empty() {
+            return false;
+        }
+        let (b, e) = trees.pixel_roots[local as usize];
+        let mut shape = std::mem::take(&mut self.scratch);
+        tree_shape(trees, b, e, &mut shape);
+        let same = shape == self.shape;
+        self.scratch = shape;
+        same
+    }
+}
+
+/// The shape of a pixel's shading trees (roots `b..e`): per root its object, then per node
+/// in depth-first order its children's ids relative to the root and its point count. Two
+/// pixels with the same shape number their nodes alike, so a triplet's (root, s − s_root)
+/// means the same cluster position in both.
+pub fn tree_shape(trees: &ShadingTrees, b: u32, e: u32, out: &mut Vec<u32>) {
+    out.clear();
+    let nodes = &trees.nodes;
+    for r in b..e {
+        let root = trees.roots[r as usize];
+        out.push(root.object);
+        let mut stack = vec![root.node];
+        while let Some(n) = stack.pop() {
+            let rel = |c: u32| if c == NONE { NONE } else { c.wrapping_sub(root.node) };
+            let (l, rt) = (nodes.left[n as usize], nodes.right[n as usize]);
+            out.extend([rel(l), rel(rt), nodes.count(n)]);
+            if l != NONE {
+                stack.push(rt);
+                stack.push(l);
+            }
+        }
     }
 }
 

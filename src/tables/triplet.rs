@@ -38,6 +38,10 @@ columns! {
         pub e: f64,
         /// Summed exactly (σ = 0) rather than sampled.
         pub exact: bool,
+        /// Split by the heap stage (a parent: no longer in the cut).
+        pub split: bool,
+        /// The triplet this one was split from (`u32::MAX` for a seed).
+        pub parent: u32,
         /// `Î_j`, RGB.
         pub est: [f64; 3],
         /// `σ̂_j²` on luminance.
@@ -49,7 +53,15 @@ impl TripletTable {
     /// Appends a triplet with its bound and estimate fields zeroed (the bounds and estimate
     /// stages fill them).
     pub fn push(&mut self, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
-        self.push_row(kind, l, i, s, s_root, object, 0.0, 0.0, 0.0, false, [0.0; 3], 0.0)
+        self.push_child(kind, l, i, s, s_root, object, u32::MAX)
+    }
+
+    /// [`TripletTable::push`] for a child of triplet `parent`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_child(&mut self, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32, parent: u32) -> u32 {
+        self.push_row(
+            kind, l, i, s, s_root, object, 0.0, 0.0, 0.0, false, false, parent, [0.0; 3], 0.0,
+        )
     }
 
     /// Sample stream `t` of triplet `j`: the position of its shading node in its pixel's tree.
@@ -228,6 +240,23 @@ pub struct TripletSettings {
     /// slab at ε = 0.05). At σ floor 0.1 it lifts the slab from 0.912 to 0.937, still below
     /// the 0.2 floor without it at a similar cost.
     pub final_samples: u32,
+    /// Pixels per warm-start group: the image's rows are cut into groups of this many
+    /// pixels (aligned to x = 0, so the groups do not depend on a crop window); the first
+    /// pixel of a group starts its cut from the root triplets, every other one from the final
+    /// cut of the pixel before it, when their shading trees have the same shape (1: every
+    /// pixel starts from the roots).
+    ///
+    /// Off by default: measured 2026-12-16 (calibration sweep of the bench scenes at their
+    /// own sizes, ε = 0.05, machine loaded by other builds, CPU seconds) groups of 16 with
+    /// the whole neighbour's cut grew the mean cut 1.8–2.5× along a group (every pixel
+    /// inherited every refinement before it) and raised samples per pixel by up to 37%; with
+    /// the cut less its last level (what `WarmStart::capture` keeps) the cut still grew
+    /// 1.6–1.8× and samples per pixel moved −3% (slab) to +19% (bunny-skimmilk-large, 32²,
+    /// 4096 VPLs), with 0.969–0.997 of lit pixels within ε against 0.959–0.989 from the roots.
+    /// A seeded pixel stops as soon as its test passes, so it keeps whatever its seed held
+    /// beyond its own needs. At bunny-skimmilk-large 128², ε = 0.02, the whole-cut variant
+    /// took 113 CPU-s against 107 from the roots.
+    pub warm_group: u32,
 }
 
 impl Default for TripletSettings {
@@ -243,6 +272,7 @@ impl Default for TripletSettings {
             pop_divisor: 32,
             dark_floor: 1e-3,
             final_samples: 0,
+            warm_group: 1,
         }
     }
 }
