@@ -75,10 +75,29 @@ struct BenchArgs {
     /// Scene files (TOML).
     #[arg(required = true)]
     scenes: Vec<PathBuf>,
-    /// Output directory: each run writes OUT/runs/RUN-ID/ (results, plots) and appends to
-    /// OUT/results.csv; the reference cache is OUT/cache.
+    /// Output directory: each run appends its rows, with its run id, to OUT/results.csv
+    /// (a file of an older column layout is kept as OUT/results-before-RUN-ID.csv and its rows
+    /// carried over), writes OUT/runs/RUN-ID.json, and replaces OUT/results.json and the
+    /// plots; the reference cache is OUT/cache.
     #[arg(long, default_value = "bench-results", help_heading = "Output")]
     out: PathBuf,
+    /// Also write one self-contained HTML page: plots, image previews, error heat maps and
+    /// stage profiles.
+    #[arg(long, help_heading = "Output")]
+    html: Option<PathBuf>,
+    /// Resolution sweep, comma-separated sizes (e.g. 64,128,256): every scene is rendered with
+    /// its longer side at each size (keeping its aspect) instead of its own resolution, and
+    /// OUT/time_vs_pixels.svg plots time per pixel and total time against pixel count.
+    #[arg(long, value_delimiter = ',', help_heading = "Image")]
+    sizes: Vec<u32>,
+    /// Also measure each reference's own error: against a reference with 8x the irradiance
+    /// points (4x for bunny-skimmilk-paper) and against references from other seeds. Costs
+    /// about 8 + N reference renders per scene (cached like the references).
+    #[arg(long, help_heading = "Method")]
+    discretisation: bool,
+    /// Other seeds for --discretisation's seed-to-seed spread.
+    #[arg(long, default_value_t = 2, help_heading = "Method")]
+    discretisation_seeds: u32,
     /// The Markdown report [default: OUT/BENCHMARKS.md].
     #[arg(long, help_heading = "Output")]
     report: Option<PathBuf>,
@@ -688,6 +707,20 @@ fn bench(args: &BenchArgs) -> Result<()> {
         words.extend(["--threads".into(), t.to_string()]);
     }
     words.extend(["--report".into(), report.display().to_string()]);
+    if let Some(h) = &args.html {
+        words.extend(["--html".into(), h.display().to_string()]);
+    }
+    if !args.sizes.is_empty() {
+        let sizes: Vec<String> = args.sizes.iter().map(u32::to_string).collect();
+        words.extend(["--sizes".into(), sizes.join(",")]);
+    }
+    if args.discretisation {
+        words.extend([
+            "--discretisation".into(),
+            "--discretisation-seeds".into(),
+            args.discretisation_seeds.to_string(),
+        ]);
+    }
     let i = &args.image;
     for (flag, v) in [
         ("--width", i.width.map(|v| v.to_string())),
@@ -714,6 +747,10 @@ fn bench(args: &BenchArgs) -> Result<()> {
         command: words.iter().map(|w| shell_word(w)).collect::<Vec<_>>().join(" "),
         progress: true,
         rep_budget: args.rep_budget,
+        sizes: args.sizes.clone(),
+        html: args.html.clone(),
+        discretisation: args.discretisation,
+        discretisation_seeds: args.discretisation_seeds,
     };
     with_threads(args.threads, || bench::run(&args.scenes, &opts)).map(|_| ())
 }

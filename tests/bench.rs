@@ -228,18 +228,259 @@ fn bench_report_elsewhere_links_the_plots_relative_to_itself() {
     assert!(!out.join("BENCHMARKS.md").exists());
 }
 
+/// The header and first row of `docs/bench/results.csv` as committed before run ids and the
+/// per-pixel columns: the layout the first migration has to carry over.
+const OLD_LAYOUT: &str = "date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,method,\
+knob_name,knob,reps,time_median_s,time_min_s,time_max_s,relmse,rmse,within_own_epsilon,within_0.01,within_0.02,\
+within_0.05,max_rel_error,bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,\
+reference_cached\n2026-12-14T07:29:39Z,Intel(R) Xeon(R) Processor,2,2b62850,2,0.1.0,scenes/bench/bunny-marble-area.toml,\
+22aa5af034a7900d,0.95,40,40,2,triplet,epsilon,0.01,1,1.5,1.5,1.5,2e-5,0.001,0.97,0.97,0.99,1,0.02,0,0,977,7216922,\
+123,45,6.7,true,\n";
+
+/// The one file of `dir` whose name starts with `prefix`.
+fn only_file_starting(dir: &Path, prefix: &str) -> PathBuf {
+    let found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(prefix))
+        .collect();
+    assert_eq!(found.len(), 1, "{found:?}");
+    found[0].clone()
+}
+
 #[test]
-fn bench_refuses_results_csv_of_another_layout_before_rendering() {
+fn bench_older_results_csv_is_kept_aside_and_its_rows_migrated() {
     let dir = TempDir::new("bench-layout");
     let scene = dir.write("slab.toml", &scene_text("slab"));
     let out = dir.join("out");
-    let old = "date,machine,scene\n2026-01-01T00:00:00Z,x,slab.toml\n";
-    dir.write("out/results.csv", old);
+    dir.write("out/results.csv", OLD_LAYOUT);
     let run = run_tricut(bench_args(&scene, &out, &[]));
-    assert_eq!(run.status.code(), Some(1), "{}", stderr_of(&run));
-    assert!(stderr_of(&run).contains("results.csv: header"), "{}", stderr_of(&run));
-    assert_eq!(std::fs::read_to_string(out.join("results.csv")).unwrap(), old);
-    assert!(!out.join("cache").exists(), "rendered before refusing");
+    assert!(run.status.success(), "{}", stderr_of(&run));
+    let err = stderr_of(&run);
+    assert!(
+        err.contains("older column layout") && err.contains("results-before-"),
+        "{err}"
+    );
+    // The old file is kept byte for byte under a name of this run.
+    let aside = only_file_starting(&out, "results-before-");
+    assert_eq!(std::fs::read_to_string(&aside).unwrap(), OLD_LAYOUT);
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], tricut::eval::report::CSV_HEADER);
+    // The migrated row, then this run's seven.
+    assert_eq!(lines.len(), 1 + 1 + 7, "{csv}");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let cell = |l: &str, name: &str| {
+        let i = header.iter().position(|h| *h == name).unwrap();
+        l.split(',').nth(i).unwrap().to_string()
+    };
+    let old = lines[1];
+    assert_eq!(old.split(',').count(), header.len(), "{old}");
+    assert_eq!(cell(old, "scene"), "scenes/bench/bunny-marble-area.toml");
+    assert_eq!(cell(old, "samples"), "123");
+    assert_eq!(cell(old, "within"), "0.01=0.97;0.02=0.99;0.05=1");
+    // Columns the old layout lacked were not measured: empty, not made up.
+    for name in ["run_id", "cpu_median_s", "time_per_pixel_us", "core_us_per_sample"] {
+        assert_eq!(cell(old, name), "", "{name}");
+    }
+    assert!(!cell(lines[2], "run_id").is_empty());
+
+    // A layout whose columns cannot all be carried over: kept aside, its rows not mixed in.
+    let dir2 = TempDir::new("bench-layout-unknown");
+    let scene2 = dir2.write("slab.toml", &scene_text("slab"));
+    let out2 = dir2.join("out");
+    let odd = "date,machine,scene,colour\n2026-01-01T00:00:00Z,x,slab.toml,blue\n";
+    dir2.write("out/results.csv", odd);
+    let run = run_tricut(bench_args(&scene2, &out2, &[]));
+    assert!(run.status.success(), "{}", stderr_of(&run));
+    assert!(
+        stderr_of(&run).contains("cannot be carried over"),
+        "{}",
+        stderr_of(&run)
+    );
+    assert_eq!(
+        std::fs::read_to_string(only_file_starting(&out2, "results-before-")).unwrap(),
+        odd
+    );
+    let csv2 = std::fs::read_to_string(out2.join("results.csv")).unwrap();
+    assert_eq!(csv2.lines().count(), 1 + 7, "{csv2}");
+}
+
+#[test]
+fn committed_docs_bench_results_csv_migrates_without_loss() {
+    // `tricut bench --out docs/bench` must be able to carry the committed file over.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/bench/results.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let rows = tricut::eval::report::migrate_csv(&text).expect("every column has a place");
+    let before = tricut::eval::report::parse_csv(&text).unwrap().len() - 1;
+    assert_eq!(rows.lines().count(), before);
+    let width = tricut::eval::report::CSV_HEADER.split(',').count();
+    for r in tricut::eval::report::parse_csv(&rows).unwrap() {
+        assert_eq!(r.len(), width, "{r:?}");
+    }
+}
+
+/// The cells of column `name` in the CSV lines (header first).
+fn column(lines: &[&str], name: &str) -> Vec<String> {
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let i = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(i).unwrap().to_string())
+        .collect()
+}
+
+fn num(s: &str) -> f64 {
+    s.parse().unwrap_or_else(|_| panic!("not a number: {s:?}"))
+}
+
+#[test]
+fn bench_sizes_sweep_renders_each_size_with_per_pixel_columns() {
+    let dir = TempDir::new("bench-sizes");
+    // 32×16: the sweep keeps the aspect, longer side = the size.
+    let text = scene_text("slab").replace("height = 32", "height = 16");
+    let scene = dir.write("slab.toml", &text);
+    let out = dir.join("out");
+    let mut args = vec!["bench".to_string(), scene.display().to_string(), "--out".into()];
+    args.push(out.display().to_string());
+    for a in [
+        "--reps",
+        "1",
+        "--epsilons",
+        "0.05",
+        "--max-errors",
+        "0.2",
+        "--threads",
+        "2",
+        "--irradiance-points",
+        "2048",
+        "--sizes",
+        "6,12",
+    ] {
+        args.push(a.to_string());
+    }
+    let run = run_tricut(&args);
+    assert!(run.status.success(), "{}", stderr_of(&run));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    // Per size: the reference, one triplet ε and one max_error per jensen-buhler variant.
+    assert_eq!(lines.len(), 1 + 2 * 4, "{csv}");
+    let sizes: Vec<(String, String, String)> = column(&lines, "sweep_size")
+        .into_iter()
+        .zip(column(&lines, "width"))
+        .zip(column(&lines, "height"))
+        .map(|((s, w), h)| (s, w, h))
+        .collect();
+    assert!(
+        sizes[..4].iter().all(|s| *s == ("6".into(), "6".into(), "3".into())),
+        "{sizes:?}"
+    );
+    assert!(
+        sizes[4..].iter().all(|s| *s == ("12".into(), "12".into(), "6".into())),
+        "{sizes:?}"
+    );
+    let method = column(&lines, "method");
+    let pixels = column(&lines, "pixels");
+    let time = column(&lines, "time_median_s");
+    let per_pixel = column(&lines, "time_per_pixel_us");
+    let spp = column(&lines, "samples_per_pixel");
+    let samples = column(&lines, "samples");
+    let cpu = column(&lines, "cpu_median_s");
+    let core = column(&lines, "core_us_per_sample");
+    let rays = column(&lines, "shadow_rays");
+    let rays_pp = column(&lines, "shadow_rays_per_pixel");
+    let mut cpu_total = 0.0;
+    for k in 0..method.len() {
+        let px = num(&pixels[k]);
+        assert_eq!(px, num(&sizes[k].1) * num(&sizes[k].2));
+        // Each derived cell is one division of two printed cells: equal to f64 rounding (the
+        // printed values round-trip exactly; 1e-12 allows the one division's rounding).
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-300);
+        assert!(close(num(&per_pixel[k]), num(&time[k]) * 1e6 / px), "row {k}");
+        assert!(close(num(&rays_pp[k]), num(&rays[k]) / px), "row {k}");
+        let c = num(&cpu[k]);
+        assert!(c.is_finite() && c >= 0.0, "row {k}: cpu {c}");
+        cpu_total += c;
+        if method[k] == "reference" {
+            assert!(
+                samples[k].is_empty() && spp[k].is_empty() && core[k].is_empty(),
+                "row {k}"
+            );
+        } else {
+            let n = num(&samples[k]);
+            assert!(n > 0.0, "row {k}: {} has no samples", method[k]);
+            assert!(close(num(&spp[k]), n / px), "row {k}");
+            assert!(close(num(&core[k]), c * 1e6 / n), "row {k}");
+        }
+    }
+    // Eight renders of a few milliseconds each: together they used some CPU time.
+    assert!(cpu_total > 0.0, "no CPU time measured");
+    let svg = std::fs::read_to_string(out.join("time_vs_pixels.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    for label in [
+        "Time per pixel against pixel count",
+        "slab: triplet ε 0.05",
+        "slab: jensen-buhler-exact 0.2",
+    ] {
+        assert!(svg.contains(label), "missing {label:?}");
+    }
+    let report = std::fs::read_to_string(out.join("BENCHMARKS.md")).unwrap();
+    assert!(
+        report.contains("](time_vs_pixels.svg)") && report.contains("--sizes 6,12"),
+        "{report}"
+    );
+}
+
+#[test]
+fn bench_discretisation_measures_the_reference_against_denser_and_other_seeds() {
+    let dir = TempDir::new("bench-disc");
+    let scene = dir.write("slab.toml", &scene_text("slab"));
+    // The paper-scale scene's dense reference gets 4× the points, not 8× (by its name).
+    let paper = dir.write("bunny-skimmilk-paper.toml", &scene_text("slab"));
+    let out = dir.join("out");
+    let mut args = bench_args(&scene, &out, &["--discretisation", "--discretisation-seeds", "1"]);
+    args.insert(2, paper.display().to_string());
+    let run = run_tricut(&args);
+    assert!(run.status.success(), "{}", stderr_of(&run));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 1 + 2 * 7, "{csv}");
+    let dense = column(&lines, "ref_dense_points");
+    assert!(dense[..7].iter().all(|d| d == "16384"), "{dense:?}");
+    assert!(dense[7..].iter().all(|d| d == "8192"), "{dense:?}");
+    let vs_dense = column(&lines, "ref_vs_dense_relmse");
+    let spread = column(&lines, "ref_seed_spread_relmse");
+    let seeds = column(&lines, "ref_seeds");
+    for k in 0..vs_dense.len() {
+        // Other points and other seeds give another image: a reference's error is not 0.
+        assert!(num(&vs_dense[k]) > 0.0 && num(&spread[k]) > 0.0, "row {k}");
+        assert_eq!(seeds[k], "1");
+        // One figure per scene, repeated on each of its rows.
+        assert_eq!(vs_dense[k], vs_dense[k / 7 * 7]);
+    }
+    let within = column(&lines, "ref_vs_dense_within");
+    assert!(
+        within[0].starts_with("0.02=") && within[0].contains(";0.05="),
+        "{}",
+        within[0]
+    );
+    let report = std::fs::read_to_string(out.join("BENCHMARKS.md")).unwrap();
+    assert!(report.contains("How far the reference is from the picture"), "{report}");
+    assert!(report.contains("| reference | 8× points |") && report.contains("| reference | 4× points |"));
+
+    // Cached like the reference: the second run renders no reference at all.
+    let again = run_tricut(&args);
+    assert!(again.status.success(), "{}", stderr_of(&again));
+    let err = stderr_of(&again);
+    assert!(!err.contains("rendering the exact reference"), "{err}");
+    let csv2 = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let lines2: Vec<&str> = csv2.lines().collect();
+    let mut second = vec![lines2[0]];
+    second.extend(&lines2[15..]);
+    assert_eq!(column(&second, "ref_vs_dense_relmse"), vs_dense);
 }
 
 #[test]
@@ -253,6 +494,11 @@ fn bench_bad_options_fail_before_any_output() {
         &["--epsilons", "0.02,-1"],
         &["--max-errors", "0"],
         &["--report", "/nonexistent-dir-of-tricut/r.md"],
+        &["--sizes", "0,8"],
+        &["--sizes", "8,8"],
+        &["--sizes", "8"],
+        &["--html", "/nonexistent-dir-of-tricut/r.html"],
+        &["--discretisation", "--discretisation-seeds", "0"],
     ] {
         let mut args: Vec<String> = vec!["bench".into(), scene.display().to_string(), "--out".into()];
         args.push(out.display().to_string());

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::metrics::{self, ImageView, Metrics};
-pub use super::results::{BenchResults, Machine, ReferenceInfo, Row, SceneResult};
+pub use super::results::{BenchResults, Discretisation, ErrorSummary, Machine, ReferenceInfo, Row, SceneResult};
 use crate::error::{Error, Result};
 use crate::frame::{self, FrameOptions};
 use crate::output::{self, Staged};
@@ -183,6 +183,83 @@ pub struct BenchOptions {
     /// least one run always), so a scene whose one render takes minutes does not take
     /// `reps` times that for every knob value. Each row records the runs it got.
     pub rep_budget: f64,
+    /// The resolution sweep (`--sizes`): each scene is rendered at each of these sizes (the
+    /// longer side, in pixels; the other keeps the scene's aspect) instead of its own
+    /// resolution. Empty: the scene's own resolution only.
+    pub sizes: Vec<u32>,
+    /// The self-contained HTML report (`--html`), if asked for.
+    pub html: Option<PathBuf>,
+    /// Also measure each reference's own error (`--discretisation`): against a reference with
+    /// [`dense_factor`] times the irradiance points, and against references from
+    /// `discretisation_seeds` other seeds.
+    pub discretisation: bool,
+    pub discretisation_seeds: u32,
+}
+
+/// Scenes whose dense reference (`--discretisation`) gets 4× the irradiance points instead of
+/// 8×: their reference alone takes 10 minutes or more on 2 cores, and the dense one costs about
+/// the factor times that.
+pub const FOUR_TIMES_DENSE: [&str; 1] = ["bunny-skimmilk-paper"];
+
+/// The factor of irradiance points of `world`'s dense reference: 8, or 4 for the scenes of
+/// [`FOUR_TIMES_DENSE`] (by file stem).
+#[must_use]
+pub fn dense_factor(world: &World) -> u32 {
+    let stem = world.source.file_stem().map(|s| s.to_string_lossy().into_owned());
+    if stem.is_some_and(|s| FOUR_TIMES_DENSE.contains(&s.as_str())) {
+        4
+    } else {
+        8
+    }
+}
+
+/// User + system CPU seconds the process has used so far, every thread included
+/// (`getrusage(RUSAGE_SELF)`); `None` if the call fails. A render's CPU time is the difference
+/// of two readings around it: the bench renders one image at a time in this process, so the
+/// difference is that render's (and nothing else's but the few idle wake-ups of the pool).
+#[must_use]
+pub fn cpu_seconds() -> Option<f64> {
+    use nix::sys::resource::{UsageWho, getrusage};
+    let u = getrusage(UsageWho::RUSAGE_SELF).ok()?;
+    let secs = |t: nix::sys::time::TimeVal| t.tv_sec() as f64 + t.tv_usec() as f64 * 1e-6;
+    Some(secs(u.user_time()) + secs(u.system_time()))
+}
+
+/// One frame render with its wall and CPU seconds.
+fn render_timed(world: &World) -> Result<(frame::Frame, f64, Option<f64>)> {
+    let c0 = cpu_seconds();
+    let t0 = Instant::now();
+    let f = frame::render(world, &FrameOptions::default())?;
+    let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (c0, cpu_seconds()) {
+        (Some(a), Some(b)) => Some((b - a).max(0.0)),
+        _ => None,
+    };
+    Ok((f, wall, cpu))
+}
+
+/// The method's samples ([`Row::samples`]): the triplet's samples, jensen-buhler's R_d terms,
+/// nothing for the reference.
+fn samples_of(stats: &frame::FrameStats) -> Option<u64> {
+    if let Some(t) = &stats.triplet {
+        return Some(t.samples);
+    }
+    stats
+        .jensen_buhler
+        .as_ref()
+        .map(|j| j.nodes_approximated + j.points_summed)
+}
+
+/// The sizes of the sweep entry `size` for a scene of `width` × `height`: the longer side is
+/// `size`, the other keeps the aspect (rounded, at least 1).
+#[must_use]
+pub fn sweep_resolution(width: u32, height: u32, size: u32) -> (u32, u32) {
+    let other = |a: u32, b: u32| ((f64::from(size) * f64::from(a) / f64::from(b)).round() as u32).max(1);
+    if width >= height {
+        (size, other(height, width))
+    } else {
+        (other(width, height), size)
+    }
 }
 
 fn check_options(opts: &BenchOptions) -> Result<()> {
@@ -216,6 +293,42 @@ fn check_options(opts: &BenchOptions) -> Result<()> {
             "--rep-budget {}: must be a number of seconds >= 0",
             opts.rep_budget
         )));
+    }
+    if let Some(v) = opts.sizes.iter().find(|v| **v == 0 || **v > 1 << 14) {
+        return Err(Error::usage(format!(
+            "--sizes {v}: every size must be in 1..=16384 pixels"
+        )));
+    }
+    if let Some(v) = opts
+        .sizes
+        .iter()
+        .enumerate()
+        .find(|(k, v)| opts.sizes[..*k].contains(v))
+    {
+        return Err(Error::usage(format!("--sizes {}: given twice", v.1)));
+    }
+    if !opts.sizes.is_empty() && (opts.overrides.width.is_some() || opts.overrides.height.is_some()) {
+        return Err(Error::usage(
+            "--sizes sets each render's width and height itself: drop --width and --height",
+        ));
+    }
+    if opts.discretisation && opts.discretisation_seeds == 0 {
+        return Err(Error::usage("--discretisation-seeds 0: must be at least 1"));
+    }
+    if let Some(h) = &opts.html {
+        let dir = h
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        if h.as_os_str().is_empty() || h.is_dir() {
+            return Err(Error::usage(format!("--html {}: not a file path", h.display())));
+        }
+        if !dir.is_dir() && !dir.starts_with(&opts.out) {
+            return Err(Error::io(
+                h,
+                format!("--html: directory {} does not exist", dir.display()),
+            ));
+        }
     }
     let parent = opts
         .report
@@ -319,9 +432,7 @@ fn reference(
     );
     let mut rw = world.clone();
     rw.method.method = Method::Reference;
-    let t0 = Instant::now();
-    let f = frame::render(&rw, &FrameOptions::default())?;
-    let seconds = t0.elapsed().as_secs_f64();
+    let (f, seconds, cpu_seconds) = render_timed(&rw)?;
     let rgb = f.film.rgb_f32();
     let info = ReferenceInfo {
         seconds,
@@ -331,6 +442,8 @@ fn reference(
         commit: commit_id.to_string(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         shadow_rays: f.stats.counts.shadow_rays,
+        cpu_seconds,
+        stages: f.stats.stages.clone(),
         cached: false,
         exr: exr.clone(),
     };
@@ -364,6 +477,19 @@ pub fn method_name(world: &World) -> &'static str {
     }
 }
 
+/// What the reps of one setting measured, for [`row`].
+struct Measured {
+    reps: u32,
+    /// Median, min and max wall seconds.
+    times: (f64, f64, f64),
+    cpu_median: Option<f64>,
+    shadow_rays: u64,
+    samples: Option<u64>,
+    triplets: Option<u64>,
+    mean_cut: Option<f64>,
+    deterministic: bool,
+}
+
 /// Runs one method setting `reps` times and compares it with the reference.
 fn measure(
     world: &World,
@@ -373,16 +499,16 @@ fn measure(
     label: &str,
 ) -> Result<Row> {
     let mut times = Vec::with_capacity(opts.reps as usize);
+    let mut cpus = Vec::with_capacity(opts.reps as usize);
     let mut first: Option<(Vec<[f32; 3]>, frame::FrameStats)> = None;
     let mut deterministic = true;
     for rep in 0..opts.reps {
         if rep > 0 && times.iter().sum::<f64>() >= opts.rep_budget {
             break;
         }
-        let t0 = Instant::now();
-        let f = frame::render(world, &FrameOptions::default())?;
-        let dt = t0.elapsed().as_secs_f64();
+        let (f, dt, cpu) = render_timed(world)?;
         times.push(dt);
+        cpus.push(cpu);
         progress(
             opts,
             format_args!(
@@ -416,50 +542,65 @@ fn measure(
         rgb: &rgb,
     };
     let m = metrics::compare(&img, reference, &eps)?;
-    let (time_median, time_min, time_max) = median_min_max(&times);
+    let cpu_median = cpus
+        .iter()
+        .copied()
+        .collect::<Option<Vec<f64>>>()
+        .map(|c| median_min_max(&c).0);
     let t = stats.triplet.as_ref();
     let mut out = row(
         world,
         &m,
         &opts.epsilons,
         (method_name(world), knob.0, Some(knob.1)),
-        times.len() as u32,
-        (time_median, time_min, time_max),
-        stats.counts.shadow_rays,
-        (
-            t.map(|t| t.samples),
-            t.map(|t| t.triplets_created),
-            t.map(|t| t.mean_cut),
-        ),
-        deterministic,
+        &Measured {
+            reps: times.len() as u32,
+            times: median_min_max(&times),
+            cpu_median,
+            shadow_rays: stats.counts.shadow_rays,
+            samples: samples_of(&stats),
+            triplets: t.map(|t| t.triplets_created),
+            mean_cut: t.map(|t| t.mean_cut),
+            deterministic,
+        },
     );
     out.stages = stats.stages;
+    if opts.html.is_some() {
+        out.image = Some(std::sync::Arc::new(rgb));
+    }
     Ok(out)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn row(
     world: &World,
     m: &Metrics,
     calibration: &[f64],
     (method, knob_name, knob): (&'static str, &'static str, Option<f64>),
-    reps: u32,
-    (time_median, time_min, time_max): (f64, f64, f64),
-    shadow_rays: u64,
-    (samples, triplets, mean_cut): (Option<u64>, Option<u64>, Option<f64>),
-    deterministic: bool,
+    me: &Measured,
 ) -> Row {
     let own = if method == "triplet" { knob } else { None };
+    let pixels = u64::from(world.render.width) * u64::from(world.render.height);
+    let (time_median, time_min, time_max) = me.times;
+    let per_pixel = |v: f64| v / pixels.max(1) as f64;
     Row {
         date: now_utc(),
         scene: world.source.display().to_string(),
         method,
         knob_name,
         knob,
-        reps,
+        reps: me.reps,
         time_median,
         time_min,
         time_max,
+        cpu_median: me.cpu_median,
+        pixels,
+        time_per_pixel_us: per_pixel(time_median) * 1e6,
+        samples_per_pixel: me.samples.map(|n| per_pixel(n as f64)),
+        core_us_per_sample: match (me.cpu_median, me.samples) {
+            (Some(c), Some(n)) if n > 0 => Some(c / n as f64 * 1e6),
+            _ => None,
+        },
+        shadow_rays_per_pixel: per_pixel(me.shadow_rays as f64),
         relmse: m.relmse,
         rmse: m.rmse,
         within_own: own.and_then(|e| m.within_fraction(e)),
@@ -471,22 +612,212 @@ fn row(
         bias_rel: m.bias_rel,
         bias_abs: m.bias_abs,
         lit: m.lit,
-        shadow_rays,
-        samples,
-        triplets,
-        mean_cut,
-        deterministic,
+        shadow_rays: me.shadow_rays,
+        samples: me.samples,
+        triplets: me.triplets,
+        mean_cut: me.mean_cut,
+        deterministic: me.deterministic,
         stages: Vec::new(),
+        image: None,
     }
+}
+
+/// `image` judged against `reference` in the figures of [`ErrorSummary`].
+fn summary(image: &ImageView, reference: &ImageView, epsilons: &[f64]) -> Result<ErrorSummary> {
+    let m = metrics::compare(image, reference, epsilons)?;
+    Ok(ErrorSummary {
+        relmse: m.relmse,
+        within: epsilons
+            .iter()
+            .map(|e| m.within_fraction(*e).unwrap_or(f64::NAN))
+            .collect(),
+        max_rel_error: m.max_rel_error,
+        bias_rel: m.bias_rel,
+    })
+}
+
+/// The reference's own error (`--discretisation`): a reference with [`dense_factor`] × the
+/// irradiance points, and references from the next `opts.discretisation_seeds` seeds, each
+/// from the cache or rendered now (and cached) like the run's reference.
+fn discretisation(
+    world: &World,
+    overrides: &Overrides,
+    reference: &ImageView,
+    opts: &BenchOptions,
+    machine_info: &Machine,
+    commit_id: &str,
+) -> Result<Discretisation> {
+    let factor = dense_factor(world);
+    let mut ov = overrides.clone();
+    ov.irradiance_points = Some(world.irradiance_count.saturating_mul(factor));
+    let dense_world = scene::load_scene(&world.source, &ov)?;
+    let key = reference_key(&dense_world, &ov)?;
+    progress(
+        opts,
+        format_args!(
+            "{}: dense reference, {factor}× the irradiance points ({} of {})",
+            world.source.display(),
+            dense_world.irradiance_count,
+            world.irradiance_count
+        ),
+    );
+    let (dense_rgb, dense) = self::reference(&dense_world, key, opts, machine_info, commit_id)?;
+    let dense_view = ImageView {
+        name: "the dense reference",
+        width: reference.width,
+        height: reference.height,
+        rgb: &dense_rgb,
+    };
+    let against_dense = summary(reference, &dense_view, &opts.epsilons)?;
+    let mut seeds = Vec::new();
+    let mut seed_references = Vec::new();
+    let mut spreads = Vec::new();
+    for k in 1..=u64::from(opts.discretisation_seeds) {
+        let seed = world.render.seed.wrapping_add(k);
+        let mut ov = overrides.clone();
+        ov.seed = Some(seed);
+        let w = scene::load_scene(&world.source, &ov)?;
+        let key = reference_key(&w, &ov)?;
+        progress(
+            opts,
+            format_args!("{}: reference at seed {seed}", world.source.display()),
+        );
+        let (rgb, info) = self::reference(&w, key, opts, machine_info, commit_id)?;
+        let view = ImageView {
+            name: "another seed's reference",
+            width: reference.width,
+            height: reference.height,
+            rgb: &rgb,
+        };
+        spreads.push(summary(&view, reference, &opts.epsilons)?);
+        seeds.push(seed);
+        seed_references.push(info);
+    }
+    let n = spreads.len() as f64;
+    let seed_spread = (!spreads.is_empty()).then(|| ErrorSummary {
+        relmse: spreads.iter().map(|s| s.relmse).sum::<f64>() / n,
+        within: (0..opts.epsilons.len())
+            .map(|i| spreads.iter().map(|s| s.within[i]).sum::<f64>() / n)
+            .collect(),
+        max_rel_error: spreads.iter().map(|s| s.max_rel_error).fold(0.0, f64::max),
+        bias_rel: spreads.iter().map(|s| s.bias_rel).sum::<f64>() / n,
+    });
+    Ok(Discretisation {
+        dense_points: dense_world.irradiance_count,
+        dense_factor: factor,
+        dense,
+        against_dense,
+        seeds,
+        seed_spread,
+        seed_references,
+    })
+}
+
+/// Everything measured on one scene at one resolution: the reference (cached), every method
+/// setting, and with `--discretisation` the reference's own error.
+#[allow(clippy::too_many_arguments)]
+fn bench_scene(
+    world: &World,
+    overrides: &Overrides,
+    sweep_size: Option<u32>,
+    label: &str,
+    opts: &BenchOptions,
+    machine_info: &Machine,
+    commit_id: &str,
+) -> Result<SceneResult> {
+    let key = reference_key(world, overrides)?;
+    let (ref_rgb, ref_info) = reference(world, key, opts, machine_info, commit_id)?;
+    let name = world.source.display().to_string();
+    let (width, height) = (world.render.width, world.render.height);
+    let reference = ImageView {
+        name: &name,
+        width: width as usize,
+        height: height as usize,
+        rgb: &ref_rgb,
+    };
+    let m = metrics::compare(&reference, &reference, &epsilons_for(None, &opts.epsilons))?;
+    let mut reference_row = row(
+        world,
+        &m,
+        &opts.epsilons,
+        ("reference", "", None),
+        &Measured {
+            reps: 1,
+            times: (ref_info.seconds, ref_info.seconds, ref_info.seconds),
+            cpu_median: ref_info.cpu_seconds,
+            shadow_rays: ref_info.shadow_rays,
+            samples: None,
+            triplets: None,
+            mean_cut: None,
+            deterministic: true,
+        },
+    );
+    reference_row.stages = ref_info.stages.clone();
+    let mut rows = vec![reference_row];
+    for &eps in &opts.epsilons {
+        let mut w = world.clone();
+        w.method.method = Method::Triplet;
+        w.method.epsilon = eps;
+        rows.push(measure(&w, &reference, opts, ("epsilon", eps), label)?);
+    }
+    // Both irradiance variants of jensen-buhler, each its own method row set.
+    for irradiance in [JbIrradiance::Lightcut, JbIrradiance::Exact] {
+        for &me in &opts.max_errors {
+            let mut w = world.clone();
+            w.method.method = Method::JensenBuhler;
+            w.method.irradiance = irradiance;
+            w.method.max_error = me;
+            rows.push(measure(&w, &reference, opts, ("max_error", me), label)?);
+        }
+    }
+    let discretisation = if opts.discretisation {
+        Some(self::discretisation(
+            world,
+            overrides,
+            &reference,
+            opts,
+            machine_info,
+            commit_id,
+        )?)
+    } else {
+        None
+    };
+    let stem = world
+        .source
+        .file_stem()
+        .map_or_else(|| name.clone(), |s| s.to_string_lossy().into_owned());
+    Ok(SceneResult {
+        scene: name.clone(),
+        name: if sweep_size.is_some() {
+            format!("{stem} {width}x{height}")
+        } else {
+            stem
+        },
+        key: format!("{key:016x}"),
+        width,
+        height,
+        spp: world.render.spp,
+        seed: world.render.seed,
+        vpls: world.vpls.count,
+        irradiance_points: world.irradiance_count,
+        alpha: world.method.alpha,
+        sweep_size,
+        reference: ref_info,
+        discretisation,
+        rows,
+        reference_image: opts.html.is_some().then(|| std::sync::Arc::new(ref_rgb)),
+    })
 }
 
 /// Runs the benchmark over `scenes` and writes every output (see the module doc).
 ///
 /// Reads: the scene files and what they name; `OUT/cache`; `OUT/results.csv`. Writes:
 /// `OUT/cache/<key>.exr` and `.json` for each reference rendered; `OUT/results.csv` (this
-/// run's rows appended, with its run id), `OUT/results.json` and `OUT/runs/RUN_ID.json`,
-/// `OUT/time_vs_relmse.svg`, `OUT/calibration.svg` and the report, all renamed into place
-/// together once every scene is done.
+/// run's rows appended, with its run id; a file of an older column layout is first kept as
+/// `OUT/results-before-RUN_ID.csv` and its rows carried over, see [`Earlier`]),
+/// `OUT/results.json` and `OUT/runs/RUN_ID.json`, `OUT/time_vs_relmse.svg`,
+/// `OUT/calibration.svg`, with `--sizes` `OUT/time_vs_pixels.svg`, with `--html` the HTML
+/// page, and the report, all renamed into place together once every scene is done.
 ///
 /// # Errors
 /// A usage error for bad options (before any work), else the first scene, render or write error.
@@ -495,34 +826,62 @@ pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
         return Err(Error::usage("bench: give at least one scene file"));
     }
     check_options(opts)?;
-    // Load every scene first: a typo in the last one is found before minutes of rendering.
-    let mut worlds = Vec::with_capacity(scenes.len());
+    // Load every scene first (at every size of the sweep): a typo in the last one is found
+    // before minutes of rendering.
+    let mut entries: Vec<(World, Overrides, Option<u32>)> = Vec::new();
     for s in scenes {
         let w = scene::load_scene(s, &opts.overrides)?;
         for warning in &w.warnings {
             eprintln!("warning: {warning}");
         }
-        worlds.push(w);
+        if opts.sizes.is_empty() {
+            entries.push((w, opts.overrides.clone(), None));
+            continue;
+        }
+        for &size in &opts.sizes {
+            let (width, height) = sweep_resolution(w.render.width, w.render.height, size);
+            let mut ov = opts.overrides.clone();
+            ov.width = Some(width);
+            ov.height = Some(height);
+            let ws = scene::load_scene(s, &ov)?;
+            entries.push((ws, ov, Some(size)));
+        }
     }
-    // Outputs that are inputs or each other, and a results.csv this run cannot append to,
-    // are refused before minutes of rendering.
-    let outs = output_paths(opts, "RUN");
+    let date = now_utc();
+    let run_id = run_id(&date);
+    // Outputs that are inputs or each other are refused before minutes of rendering.
+    let outs = output_paths(opts, &run_id);
     let outs: Vec<(&str, &Path)> = outs.iter().map(|(w, p)| (*w, p.as_path())).collect();
-    let ins: Vec<(&str, &Path)> = worlds
+    let ins: Vec<(&str, &Path)> = entries
         .iter()
-        .flat_map(|w| w.inputs.iter().map(|p| ("input", p.as_path())))
+        .flat_map(|(w, _, _)| w.inputs.iter().map(|p| ("input", p.as_path())))
         .collect();
     output::check_distinct(&outs, &ins)?;
-    earlier_csv(opts)?;
+    if let Earlier::Older { aside, rows, .. } = earlier_csv(opts, &run_id)? {
+        progress(
+            opts,
+            format_args!(
+                "{} has an older column layout: at the end of the run it is kept unchanged as {}{}",
+                opts.out.join("results.csv").display(),
+                aside.display(),
+                if rows.is_some() {
+                    ", and its rows are carried into the new results.csv"
+                } else {
+                    " (its rows cannot be carried over: see that file)"
+                }
+            ),
+        );
+    }
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    if let Some(parent) = opts.report.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    for file in std::iter::once(&opts.report).chain(&opts.html) {
+        if let Some(parent) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
     }
     let machine_info = machine();
     let commit_id = commit();
-    let date = now_utc();
     let mut results = BenchResults {
-        run_id: run_id(&date),
+        run_id,
         epsilons: opts.epsilons.clone(),
         date,
         machine: machine_info.clone(),
@@ -531,64 +890,21 @@ pub fn run(scenes: &[PathBuf], opts: &BenchOptions) -> Result<BenchResults> {
         version: env!("CARGO_PKG_VERSION"),
         command: opts.command.clone(),
         reps: opts.reps,
-        scenes: Vec::with_capacity(worlds.len()),
+        sizes: opts.sizes.clone(),
+        scenes: Vec::with_capacity(entries.len()),
     };
-    for (k, world) in worlds.iter().enumerate() {
-        let label = format!("[{}/{}] {}", k + 1, worlds.len(), world.source.display());
-        let key = reference_key(world, &opts.overrides)?;
-        let (ref_rgb, ref_info) = reference(world, key, opts, &machine_info, &commit_id)?;
-        let name = world.source.display().to_string();
-        let reference = ImageView {
-            name: &name,
-            width: world.render.width as usize,
-            height: world.render.height as usize,
-            rgb: &ref_rgb,
-        };
-        let m = metrics::compare(&reference, &reference, &epsilons_for(None, &opts.epsilons))?;
-        let mut rows = vec![row(
-            world,
-            &m,
-            &opts.epsilons,
-            ("reference", "", None),
-            1,
-            (ref_info.seconds, ref_info.seconds, ref_info.seconds),
-            ref_info.shadow_rays,
-            (None, None, None),
-            true,
-        )];
-        for &eps in &opts.epsilons {
-            let mut w = world.clone();
-            w.method.method = Method::Triplet;
-            w.method.epsilon = eps;
-            rows.push(measure(&w, &reference, opts, ("epsilon", eps), &label)?);
-        }
-        // Both irradiance variants of jensen-buhler, each its own method row set.
-        for irradiance in [JbIrradiance::Lightcut, JbIrradiance::Exact] {
-            for &me in &opts.max_errors {
-                let mut w = world.clone();
-                w.method.method = Method::JensenBuhler;
-                w.method.irradiance = irradiance;
-                w.method.max_error = me;
-                rows.push(measure(&w, &reference, opts, ("max_error", me), &label)?);
-            }
-        }
-        results.scenes.push(SceneResult {
-            scene: name.clone(),
-            name: world
-                .source
-                .file_stem()
-                .map_or_else(|| name.clone(), |s| s.to_string_lossy().into_owned()),
-            key: format!("{key:016x}"),
-            width: world.render.width,
-            height: world.render.height,
-            spp: world.render.spp,
-            seed: world.render.seed,
-            vpls: world.vpls.count,
-            irradiance_points: world.irradiance_count,
-            alpha: world.method.alpha,
-            reference: ref_info,
-            rows,
-        });
+    for (k, (world, ov, size)) in entries.iter().enumerate() {
+        let label = format!(
+            "[{}/{}] {} {}x{}",
+            k + 1,
+            entries.len(),
+            world.source.display(),
+            world.render.width,
+            world.render.height
+        );
+        results
+            .scenes
+            .push(bench_scene(world, ov, *size, &label, opts, &machine_info, &commit_id)?);
     }
     write_outputs(&results, opts)?;
     Ok(results)
@@ -603,90 +919,158 @@ fn run_id(date: &str) -> String {
 
 /// The files a run writes: (what, path).
 fn output_paths(opts: &BenchOptions, run_id: &str) -> Vec<(&'static str, PathBuf)> {
-    vec![
+    let mut v = vec![
         ("results.csv", opts.out.join("results.csv")),
         ("results.json", opts.out.join("results.json")),
         ("the run's JSON", opts.out.join("runs").join(format!("{run_id}.json"))),
         ("time_vs_relmse.svg", opts.out.join("time_vs_relmse.svg")),
         ("calibration.svg", opts.out.join("calibration.svg")),
         ("--report", opts.report.clone()),
-    ]
+    ];
+    if !opts.sizes.is_empty() {
+        v.push(("time_vs_pixels.svg", opts.out.join("time_vs_pixels.svg")));
+    }
+    if let Some(h) = &opts.html {
+        v.push(("--html", h.clone()));
+    }
+    v
 }
 
-/// The rows already in `OUT/results.csv` (without the header), to keep; an error if the file
-/// has another header (an older layout), before any work is done.
-fn earlier_csv(opts: &BenchOptions) -> Result<String> {
+/// What `OUT/results.csv` holds before the run.
+#[derive(Debug)]
+pub enum Earlier {
+    /// No file, or an empty one.
+    Nothing,
+    /// This layout: its rows (without the header), kept as they are.
+    Same(String),
+    /// Another (older) column layout. Its bytes are kept unchanged as `aside`
+    /// (`OUT/results-before-RUN_ID.csv`); `rows` is its rows in this layout (columns it lacked
+    /// left empty, `within_E` columns folded into `within`), or `None` when they cannot be
+    /// carried over without loss (a column this layout has no place for, or a ragged row).
+    Older {
+        aside: PathBuf,
+        original: Vec<u8>,
+        rows: Option<String>,
+    },
+}
+
+/// Reads `OUT/results.csv` (see [`Earlier`]).
+///
+/// # Errors
+/// An I/O error naming the file if it exists but cannot be read.
+pub fn earlier_csv(opts: &BenchOptions, run_id: &str) -> Result<Earlier> {
     let path = opts.out.join("results.csv");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        return Ok(String::new());
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Earlier::Nothing),
+        Err(e) => return Err(Error::io(&path, e)),
     };
-    match text.split_once('\n') {
-        None if text.is_empty() => Ok(String::new()),
-        Some((header, rest)) if header.trim_end() == super::report::CSV_HEADER => Ok(rest.to_string()),
-        _ => Err(Error::input(
-            &path,
-            "header",
-            "not the column layout this tricut appends to (an older results file?); move it away to keep it",
-        )),
+    if bytes.is_empty() {
+        return Ok(Earlier::Nothing);
     }
+    let text = String::from_utf8_lossy(&bytes).into_owned();
+    if let Some((header, rest)) = text.split_once('\n')
+        && header.trim_end() == super::report::CSV_HEADER
+    {
+        return Ok(Earlier::Same(rest.to_string()));
+    }
+    Ok(Earlier::Older {
+        aside: opts.out.join(format!("results-before-{run_id}.csv")),
+        rows: super::report::migrate_csv(&text),
+        original: bytes,
+    })
 }
 
 /// Writes the CSV (earlier runs' rows kept, this run's appended), the JSON (latest, and
-/// `runs/RUN_ID.json`), the plots and the report together.
+/// `runs/RUN_ID.json`), the plots, the HTML page and the report together.
 fn write_outputs(results: &BenchResults, opts: &BenchOptions) -> Result<()> {
     let paths = output_paths(opts, &results.run_id);
-    let path = |what: &str| {
-        paths
-            .iter()
-            .find(|p| p.0 == what)
-            .map(|p| p.1.clone())
-            .unwrap_or_default()
-    };
+    let path = |what: &str| paths.iter().find(|p| p.0 == what).map(|p| p.1.clone());
+    let req = |what: &str| path(what).unwrap_or_default();
     let (csv_path, json_path, run_json, time_svg, cal_svg) = (
-        path("results.csv"),
-        path("results.json"),
-        path("the run's JSON"),
-        path("time_vs_relmse.svg"),
-        path("calibration.svg"),
+        req("results.csv"),
+        req("results.json"),
+        req("the run's JSON"),
+        req("time_vs_relmse.svg"),
+        req("calibration.svg"),
     );
-    let earlier = earlier_csv(opts)?;
+    let earlier = earlier_csv(opts, &results.run_id)?;
     let csv = super::report::csv(results);
+    let (kept, aside) = match earlier {
+        Earlier::Nothing => (String::new(), None),
+        Earlier::Same(rows) => (rows, None),
+        Earlier::Older { aside, original, rows } => (rows.unwrap_or_default(), Some((aside, original))),
+    };
     let csv = match csv.split_once('\n') {
-        Some((header, rows)) => format!("{header}\n{earlier}{rows}"),
+        Some((header, rows)) => format!("{header}\n{kept}{rows}"),
         None => csv,
     };
     let json = serde_json::to_string_pretty(results).map_err(|e| Error::io(&json_path, e))?;
     let plot_time = super::plot::time_vs_relmse(results).map_err(|e| Error::io(&time_svg, e))?;
     let plot_cal = super::plot::calibration(results).map_err(|e| Error::io(&cal_svg, e))?;
-    let md = super::report::markdown(results, &opts.report, &time_svg, &cal_svg);
+    let sweep = match path("time_vs_pixels.svg") {
+        Some(p) => Some((super::plot::time_vs_pixels(results).map_err(|e| Error::io(&p, e))?, p)),
+        None => None,
+    };
+    let md = super::report::markdown(
+        results,
+        &opts.report,
+        &time_svg,
+        &cal_svg,
+        sweep.as_ref().map(|s| s.1.as_path()),
+    );
+    let html = match &opts.html {
+        Some(_) => Some(super::html::page(
+            results,
+            &plot_time,
+            &plot_cal,
+            sweep.as_ref().map(|s| s.0.as_str()),
+        )?),
+        None => None,
+    };
     if let Some(d) = run_json.parent() {
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
     }
+    let mut files: Vec<(PathBuf, &[u8])> = vec![
+        (csv_path.clone(), csv.as_bytes()),
+        (json_path.clone(), json.as_bytes()),
+        (run_json.clone(), json.as_bytes()),
+        (time_svg.clone(), plot_time.as_bytes()),
+        (cal_svg.clone(), plot_cal.as_bytes()),
+        (opts.report.clone(), md.as_bytes()),
+    ];
+    if let Some((svg, p)) = &sweep {
+        files.push((p.clone(), svg.as_bytes()));
+    }
+    if let (Some(p), Some(h)) = (&opts.html, &html) {
+        files.push((p.clone(), h.as_bytes()));
+    }
+    if let Some((p, original)) = &aside {
+        files.push((p.clone(), original.as_slice()));
+    }
     let mut staged = Staged::new();
-    for (path, text) in [
-        (&csv_path, &csv),
-        (&json_path, &json),
-        (&run_json, &json),
-        (&time_svg, &plot_time),
-        (&cal_svg, &plot_cal),
-        (&opts.report, &md),
-    ] {
-        staged.stage(path, |tmp| {
-            std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(path, e))
-        })?;
+    for (path, bytes) in &files {
+        staged.stage(path, |tmp| std::fs::write(tmp, bytes).map_err(|e| Error::io(path, e)))?;
     }
     staged.commit()?;
+    if let Some((p, _)) = &aside {
+        progress(
+            opts,
+            format_args!(
+                "{}: the older layout's file is kept unchanged as {}",
+                csv_path.display(),
+                p.display()
+            ),
+        );
+    }
+    let written: Vec<String> = files.iter().skip(1).map(|f| f.0.display().to_string()).collect();
     progress(
         opts,
         format_args!(
-            "run {}: appended to {}; wrote {}, {}, {}, {}, {}",
+            "run {}: appended to {}; wrote {}",
             results.run_id,
             csv_path.display(),
-            json_path.display(),
-            run_json.display(),
-            time_svg.display(),
-            cal_svg.display(),
-            opts.report.display()
+            written.join(", ")
         ),
     );
     Ok(())

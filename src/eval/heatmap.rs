@@ -4,9 +4,10 @@
 //! errors, exact zeros included, take the bottom colour and larger ones the top. The range is
 //! fixed so that two heat maps can be compared by eye. Unlit pixels (docs/design.md §6) are grey.
 //!
-//! The colour map is this crate's own: five sRGB anchors from dark blue-violet through blue,
-//! teal and yellow-green to pale yellow, interpolated linearly in sRGB. Lightness rises
-//! monotonically along it, so a larger error always reads as brighter, also in grey scale.
+//! The colour map is viridis (van der Walt and Smith's perceptually uniform map, the default of
+//! matplotlib), from the `colorous` crate: dark violet through blue and green to yellow. Its
+//! lightness rises monotonically, so a larger error always reads as brighter, also in grey
+//! scale and for the common forms of colour blindness.
 //!
 //! Tick labels and the title are drawn with a built-in 3×5 pixel font (digits, `.`, `-` and the
 //! few capitals the labels need), scaled ×2: a PNG has no text, and a font crate for five labels
@@ -20,24 +21,12 @@ pub const UNLIT_GREY: [u8; 3] = [128, 128, 128];
 const BACKGROUND: [u8; 3] = [255, 255, 255];
 const INK: [u8; 3] = [0, 0, 0];
 
-/// sRGB anchors of the colour map at t = 0, 0.25, 0.5, 0.75, 1.
-const ANCHORS: [[f64; 3]; 5] = [
-    [13.0, 8.0, 60.0],
-    [40.0, 60.0, 150.0],
-    [20.0, 140.0, 140.0],
-    [140.0, 200.0, 60.0],
-    [250.0, 240.0, 150.0],
-];
-
-/// The colour of position `t ∈ [0, 1]` on the map (clamped).
+/// The colour of position `t ∈ [0, 1]` on the map (clamped; NaN takes the bottom).
 #[must_use]
 pub fn colour_map(t: f64) -> [u8; 3] {
     let t = if t > 0.0 { t.min(1.0) } else { 0.0 };
-    let x = t * (ANCHORS.len() - 1) as f64;
-    let i = (x.floor() as usize).min(ANCHORS.len() - 2);
-    let f = x - i as f64;
-    let (a, b) = (ANCHORS[i], ANCHORS[i + 1]);
-    [0, 1, 2].map(|c| (a[c] + f * (b[c] - a[c])).round() as u8)
+    let c = colorous::VIRIDIS.eval_continuous(t);
+    [c.r, c.g, c.b]
 }
 
 /// The colour of a relative error (its magnitude on the log scale).

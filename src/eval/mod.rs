@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod heatmap;
+pub mod html;
 pub mod info;
 pub mod metrics;
 pub mod plot;

@@ -9,6 +9,10 @@
 //!   within ε on [`CALIBRATION_FLOOR`, 1], one curve per scene, with a dashed line at each
 //!   scene's α; a fraction below the floor sits on the bottom edge, hollow.
 //!
+//! - `time_vs_pixels.svg` (with `--sizes`): log-log, wall time per pixel (top) and the whole
+//!   frame's wall time (bottom) against the pixel count, one line per method setting per scene
+//!   (hue per method, shade per knob value, marker per scene).
+//!
 //! Points with a time ≤ 0 (which a log axis cannot show) are left out; the caption says how
 //! many.
 
@@ -45,6 +49,7 @@ fn method_hue(method: &str) -> RGBColor {
     match method {
         "triplet" => RGBColor(31, 100, 200),
         "jensen-buhler" => RGBColor(230, 110, 0),
+        "jensen-buhler-exact" => RGBColor(40, 150, 60),
         _ => RGBColor(100, 100, 100),
     }
 }
@@ -326,6 +331,162 @@ pub fn calibration(r: &BenchResults) -> Result<String, String> {
             .draw()
             .map_err(err)?;
         root.present().map_err(err)?;
+    }
+    Ok(svg)
+}
+
+/// The SVG text of `time_vs_pixels.svg`: the resolution sweep's time per pixel and total time
+/// against pixel count (see the module doc). Only the scene entries of the sweep are drawn.
+///
+/// # Errors
+/// A message if plotters fails to lay the chart out.
+pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
+    const TALL: (u32, u32) = (1200, 1000);
+    let entries: Vec<_> = r.scenes.iter().filter(|s| s.sweep_size.is_some()).collect();
+    // Scenes by file, in first-seen order: one marker each.
+    let mut files: Vec<&str> = Vec::new();
+    for e in &entries {
+        if !files.contains(&e.scene.as_str()) {
+            files.push(&e.scene);
+        }
+    }
+    let rows = || {
+        entries
+            .iter()
+            .flat_map(|e| e.rows.iter())
+            .filter(|row| row.time_median > 0.0)
+    };
+    let (x0, x1) = log_range(entries.iter().map(|e| f64::from(e.width) * f64::from(e.height)));
+    let (p0, p1) = log_range(rows().map(|row| row.time_per_pixel_us));
+    let (t0, t1) = log_range(rows().map(|row| row.time_median));
+    // (label, colour, knob index) of each series, the same in both charts.
+    let mut series: Vec<(usize, &str, Option<f64>)> = Vec::new();
+    for (k, file) in files.iter().enumerate() {
+        for e in entries.iter().filter(|e| e.scene == *file) {
+            for row in &e.rows {
+                if !series.iter().any(|s| s.0 == k && s.1 == row.method && s.2 == row.knob) {
+                    series.push((k, row.method, row.knob));
+                }
+            }
+        }
+    }
+    let knob_index = |method: &str, knob: Option<f64>| {
+        let mut ks: Vec<f64> = series.iter().filter(|s| s.1 == method).filter_map(|s| s.2).collect();
+        ks.sort_by(f64::total_cmp);
+        ks.dedup();
+        knob.and_then(|v| ks.iter().position(|x| *x == v)).unwrap_or(0)
+    };
+    let mut svg = String::new();
+    {
+        let whole = SVGBackend::with_string(&mut svg, TALL).into_drawing_area();
+        whole.fill(&WHITE).map_err(err)?;
+        let (charts, legend_area) = whole.split_horizontally(TALL.0 - LEGEND_WIDTH);
+        let (top, bottom) = charts.split_vertically(TALL.1 / 2);
+        for (area, (y0, y1), caption, y_desc, per_pixel) in [
+            (
+                &top,
+                (p0, p1),
+                "Time per pixel against pixel count",
+                "wall time per pixel (µs)",
+                true,
+            ),
+            (
+                &bottom,
+                (t0, t1),
+                "Frame time against pixel count",
+                "wall time (s)",
+                false,
+            ),
+        ] {
+            let mut chart = ChartBuilder::on(area)
+                .caption(caption, ("sans-serif", 20))
+                .margin(15)
+                .x_label_area_size(45)
+                .y_label_area_size(70)
+                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_labels(12)
+                .y_labels(12)
+                .x_desc("pixels (width × height)")
+                .y_desc(y_desc)
+                .x_label_formatter(&|v| tick_label(*v))
+                .y_label_formatter(&|v| tick_label(*v))
+                .draw()
+                .map_err(err)?;
+            for &(k, method, knob) in &series {
+                let c = shade(method_hue(method), knob_index(method, knob));
+                let mut pts: Vec<(f64, f64)> = entries
+                    .iter()
+                    .filter(|e| e.scene == files[k])
+                    .flat_map(|e| {
+                        let px = f64::from(e.width) * f64::from(e.height);
+                        e.rows
+                            .iter()
+                            .filter(|row| row.method == method && row.knob == knob && row.time_median > 0.0)
+                            .map(move |row| {
+                                (
+                                    px,
+                                    if per_pixel {
+                                        row.time_per_pixel_us
+                                    } else {
+                                        row.time_median
+                                    },
+                                )
+                            })
+                    })
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let width = if method == "triplet" { 2 } else { 1 };
+                if method == "reference" {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, c.stroke_width(2)))
+                        .map_err(err)?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(pts.clone(), c.stroke_width(width)))
+                        .map_err(err)?;
+                }
+                chart
+                    .draw_series(pts.iter().map(|p| marker(*p, k, c, false)))
+                    .map_err(err)?;
+            }
+        }
+        for (row, &(k, method, knob)) in series.iter().enumerate() {
+            let c = shade(method_hue(method), knob_index(method, knob));
+            let y = 60 + 16 * row as i32;
+            let line = vec![(8, y), (36, y)];
+            if method == "reference" {
+                legend_area
+                    .draw(&DashedPathElement::new(line, 5, 3, c.stroke_width(2)))
+                    .map_err(err)?;
+            } else {
+                legend_area
+                    .draw(&PathElement::new(line, c.stroke_width(2)))
+                    .map_err(err)?;
+            }
+            let name = files[k]
+                .rsplit('/')
+                .next()
+                .unwrap_or(files[k])
+                .trim_end_matches(".toml");
+            let knob = knob.map_or_else(String::new, |v| {
+                if method == "triplet" {
+                    format!(" ε {v}")
+                } else {
+                    format!(" {v}")
+                }
+            });
+            legend_area
+                .draw(&Text::new(
+                    format!("{name}: {method}{knob}"),
+                    (44, y - 6),
+                    ("sans-serif", 11),
+                ))
+                .map_err(err)?;
+        }
+        whole.present().map_err(err)?;
     }
     Ok(svg)
 }

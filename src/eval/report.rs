@@ -21,8 +21,10 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
 
 /// The CSV header.
 pub const CSV_HEADER: &str = "run_id,date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,\
-method,knob_name,knob,reps,time_median_s,time_min_s,time_max_s,relmse,rmse,within_own_epsilon,within,max_rel_error,\
-bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,reference_cached";
+sweep_size,method,knob_name,knob,reps,time_median_s,time_min_s,time_max_s,cpu_median_s,pixels,time_per_pixel_us,\
+samples_per_pixel,core_us_per_sample,shadow_rays_per_pixel,relmse,rmse,within_own_epsilon,within,max_rel_error,\
+bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,reference_cached,\
+ref_dense_points,ref_vs_dense_relmse,ref_vs_dense_within,ref_seeds,ref_seed_spread_relmse,ref_seed_spread_within";
 
 /// The `within` cell: `EPS=FRACTION` for each ε of the run, `;`-separated, so that runs with
 /// different `--epsilons` append to one file with one header.
@@ -36,13 +38,16 @@ fn within_cell(epsilons: &[f64], within: &[f64]) -> String {
 }
 
 /// `results.csv`: one line per method setting per scene (the reference included), every line
-/// carrying the run id, date, machine, commit, thread count and version.
+/// carrying the run id, date, machine, commit, thread count and version, and the scene's
+/// discretisation figures when the run measured them.
 #[must_use]
 pub fn csv(r: &BenchResults) -> String {
     let mut s = String::new();
     s.push_str(CSV_HEADER);
     s.push('\n');
     for sc in &r.scenes {
+        let d = sc.discretisation.as_ref();
+        let spread = d.and_then(|d| d.seed_spread.as_ref());
         for row in &sc.rows {
             let cells = [
                 r.run_id.clone(),
@@ -58,6 +63,7 @@ pub fn csv(r: &BenchResults) -> String {
                 sc.width.to_string(),
                 sc.height.to_string(),
                 sc.spp.to_string(),
+                opt(sc.sweep_size),
                 row.method.to_string(),
                 row.knob_name.to_string(),
                 opt(row.knob),
@@ -65,6 +71,12 @@ pub fn csv(r: &BenchResults) -> String {
                 row.time_median.to_string(),
                 row.time_min.to_string(),
                 row.time_max.to_string(),
+                opt(row.cpu_median),
+                row.pixels.to_string(),
+                row.time_per_pixel_us.to_string(),
+                opt(row.samples_per_pixel),
+                opt(row.core_us_per_sample),
+                row.shadow_rays_per_pixel.to_string(),
                 row.relmse.to_string(),
                 row.rmse.to_string(),
                 opt(row.within_own),
@@ -83,6 +95,12 @@ pub fn csv(r: &BenchResults) -> String {
                 } else {
                     String::new()
                 },
+                opt(d.map(|d| d.dense_points)),
+                opt(d.map(|d| d.against_dense.relmse)),
+                d.map_or_else(String::new, |d| within_cell(&r.epsilons, &d.against_dense.within)),
+                opt(d.map(|d| d.seeds.len())),
+                opt(spread.map(|s| s.relmse)),
+                spread.map_or_else(String::new, |s| within_cell(&r.epsilons, &s.within)),
             ];
             let line: Vec<String> = cells.iter().map(|c| field(c)).collect();
             s.push_str(&line.join(","));
@@ -90,6 +108,86 @@ pub fn csv(r: &BenchResults) -> String {
         }
     }
     s
+}
+
+/// Splits CSV text into records of fields (RFC 4180: fields in double quotes may hold commas,
+/// line breaks and doubled quotes). `None` for an unterminated quote.
+#[must_use]
+pub fn parse_csv(text: &str) -> Option<Vec<Vec<String>>> {
+    let mut records = Vec::new();
+    let mut record = Vec::new();
+    let mut field = String::new();
+    let mut quoted = false;
+    let mut chars = text.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (quoted, c) {
+            (true, '"') if chars.peek() == Some(&'"') => {
+                chars.next();
+                field.push('"');
+            }
+            (true, '"') => quoted = false,
+            (true, c) => field.push(c),
+            (false, '"') if field.is_empty() => quoted = true,
+            (false, ',') => record.push(std::mem::take(&mut field)),
+            (false, '\r') if chars.peek() == Some(&'\n') => {}
+            (false, '\n') => {
+                record.push(std::mem::take(&mut field));
+                records.push(std::mem::take(&mut record));
+            }
+            (false, c) => field.push(c),
+        }
+    }
+    if quoted {
+        return None;
+    }
+    if !field.is_empty() || !record.is_empty() {
+        record.push(field);
+        records.push(record);
+    }
+    Some(records)
+}
+
+/// The rows of a `results.csv` of another column layout, rewritten in [`CSV_HEADER`]'s
+/// (without the header): each column goes to the column of the same name, the `within_E`
+/// columns of older layouts are folded into one `within` cell (`E=FRACTION;…`), and columns
+/// the old layout lacked stay empty (they were not measured). `None` when that would lose
+/// something: a column with no place here, a row of another length, or text that is not CSV.
+#[must_use]
+pub fn migrate_csv(text: &str) -> Option<String> {
+    let records = parse_csv(text)?;
+    let (header, rows) = records.split_first()?;
+    let new: Vec<&str> = CSV_HEADER.split(',').collect();
+    let mut within_cols: Vec<(usize, String)> = Vec::new();
+    for (i, h) in header.iter().enumerate() {
+        if let Some(e) = h.strip_prefix("within_").filter(|e| e.parse::<f64>().is_ok()) {
+            within_cols.push((i, e.to_string()));
+        } else if !new.contains(&h.as_str()) {
+            return None;
+        }
+    }
+    let mut out = String::new();
+    for r in rows {
+        if r.len() != header.len() {
+            return None;
+        }
+        let cells: Vec<String> = new
+            .iter()
+            .map(|name| match header.iter().position(|h| h == name) {
+                Some(i) => r[i].clone(),
+                None if *name == "within" => within_cols
+                    .iter()
+                    .filter(|(i, _)| !r[*i].is_empty())
+                    .map(|(i, e)| format!("{e}={}", r[*i]))
+                    .collect::<Vec<_>>()
+                    .join(";"),
+                None => String::new(),
+            })
+            .collect();
+        let line: Vec<String> = cells.iter().map(|c| field(c)).collect();
+        out.push_str(&line.join(","));
+        out.push('\n');
+    }
+    Some(out)
 }
 
 /// The result of reading a curve at one relMSE.
@@ -198,7 +296,7 @@ pub fn largest_calibrated(sc: &SceneResult) -> Option<&Row> {
 /// The Markdown report. `report` is where it will be written; the plots' links are relative
 /// to its directory.
 #[must_use]
-pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path) -> String {
+pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path, sweep_svg: Option<&Path>) -> String {
     let dir = report
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -243,6 +341,26 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
         "The calibration axis spans [{CALIBRATION_FLOOR}, 1]; a fraction below {CALIBRATION_FLOOR} is \
          drawn on the bottom edge (hollow) and its value is in the table below.\n"
     );
+    if let Some(p) = sweep_svg {
+        let sizes: Vec<String> = r.sizes.iter().map(u32::to_string).collect();
+        let _ = writeln!(s, "![time against pixel count]({})\n", relative_link(dir, p));
+        let _ = writeln!(
+            s,
+            "Resolution sweep (`--sizes {}`): each scene rendered with its longer side at each size, \
+             the other side keeping its aspect. Top: wall time per pixel; bottom: the whole frame's \
+             wall time, both against the pixel count, one line per method setting.\n",
+            sizes.join(",")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "Per-pixel columns divide by the image's pixels. A *sample* is the method's unit of work: \
+         for the triplet method one (VPL node, irradiance node) pair evaluated for a pixel, for \
+         jensen-buhler one R_d term (a hierarchy node or a single point) summed at a shading point; \
+         the reference's terms are not counted. Core-µs per sample is the render's user + system \
+         CPU time (all threads, `getrusage(RUSAGE_SELF)` before and after the render) over its \
+         samples.\n"
+    );
 
     for sc in &r.scenes {
         let _ = writeln!(s, "## {}\n", sc.name);
@@ -273,20 +391,29 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
         let within_heads: String = r.epsilons.iter().map(|e| format!(" within {e} |")).collect();
         let _ = writeln!(
             s,
-            "| method | knob | median time (s) | min–max (s) | relMSE | within own ε |{within_heads} max rel. err | \
-             rel. bias | shadow rays |"
+            "| method | knob | median time (s) | min–max (s) | time/pixel (µs) | samples/pixel | core-µs/sample | \
+             shadow rays/pixel | relMSE | within own ε |{within_heads} max rel. err | rel. bias | shadow rays |"
         );
-        let _ = writeln!(s, "|{}", " --- |".repeat(9 + r.epsilons.len()));
-        for row in sc.rows.iter().filter(|r| r.method != "reference") {
+        let _ = writeln!(s, "|{}", " --- |".repeat(13 + r.epsilons.len()));
+        let f3 = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
+        for row in &sc.rows {
             let _ = writeln!(
                 s,
-                "| {} | {} = {} | {:.3} | {:.3}–{:.3} | {:.3e} | {} |{} {:.3e} | {:+.2e} | {} |{}",
+                "| {} | {} | {:.3} | {:.3}–{:.3} | {:.3} | {} | {} | {:.1} | {:.3e} | {} |{} {:.3e} | {:+.2e} | {} |{}",
                 row.method,
-                row.knob_name,
-                opt(row.knob),
+                if row.knob_name.is_empty() {
+                    "-".to_string()
+                } else {
+                    format!("{} = {}", row.knob_name, opt(row.knob))
+                },
                 row.time_median,
                 row.time_min,
                 row.time_max,
+                row.time_per_pixel_us,
+                row.samples_per_pixel
+                    .map_or_else(|| "-".to_string(), |v| format!("{v:.1}")),
+                f3(row.core_us_per_sample),
+                row.shadow_rays_per_pixel,
                 row.relmse,
                 row.within_own.map_or_else(|| "-".to_string(), pct),
                 row.within.iter().map(|w| format!(" {} |", pct(*w))).collect::<String>(),
@@ -297,6 +424,9 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
             );
         }
         let _ = writeln!(s);
+        if let Some(d) = &sc.discretisation {
+            let _ = writeln!(s, "{}", discretisation_markdown(r, sc, d));
+        }
     }
 
     let _ = writeln!(s, "## Calibration\n");
@@ -397,6 +527,69 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
             );
         }
         let _ = writeln!(s);
+    }
+    s
+}
+
+/// A figure's cell: `-` for NaN.
+fn sci(v: f64) -> String {
+    if v.is_nan() {
+        "-".to_string()
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+/// The side-by-side table of `--discretisation`: each method's error against the reference,
+/// next to the reference's own error against the denser reference and across seeds.
+#[must_use]
+pub fn discretisation_markdown(r: &BenchResults, sc: &SceneResult, d: &super::results::Discretisation) -> String {
+    let mut s = String::new();
+    let seeds: Vec<String> = d.seeds.iter().map(u64::to_string).collect();
+    let _ = writeln!(
+        s,
+        "How far the reference is from the picture: the reference against one with {}× the irradiance \
+         points ({} generated instead of {}), and the references of seed{} {} against it (mean over \
+         the seeds; the seed draws the VPLs, the irradiance points and the pixels' jitter alike). \
+         Compare them with each method's error against the reference.\n",
+        d.dense_factor,
+        d.dense_points,
+        sc.irradiance_points,
+        if seeds.len() == 1 { "" } else { "s" },
+        seeds.join(", ")
+    );
+    let heads: String = r.epsilons.iter().map(|e| format!(" within {e} |")).collect();
+    let _ = writeln!(s, "| error of | against | relMSE |{heads} max rel. err |");
+    let _ = writeln!(s, "|{}", " --- |".repeat(4 + r.epsilons.len()));
+    let cells = |w: &[f64]| w.iter().map(|w| format!(" {} |", pct(*w))).collect::<String>();
+    let _ = writeln!(
+        s,
+        "| reference | {}× points | {} |{} {} |",
+        d.dense_factor,
+        sci(d.against_dense.relmse),
+        cells(&d.against_dense.within),
+        sci(d.against_dense.max_rel_error)
+    );
+    if let Some(sp) = &d.seed_spread {
+        let _ = writeln!(
+            s,
+            "| other seeds' references | reference | {} |{} {} |",
+            sci(sp.relmse),
+            cells(&sp.within),
+            sci(sp.max_rel_error)
+        );
+    }
+    for row in sc.rows.iter().filter(|r| r.method != "reference") {
+        let _ = writeln!(
+            s,
+            "| {} {} = {} | reference | {} |{} {} |",
+            row.method,
+            row.knob_name,
+            opt(row.knob),
+            sci(row.relmse),
+            cells(&row.within),
+            sci(row.max_rel_error)
+        );
     }
     s
 }

@@ -34,6 +34,14 @@ pub struct ReferenceInfo {
     pub commit: String,
     pub version: String,
     pub shadow_rays: u64,
+    /// User + system CPU seconds of the process while the reference rendered
+    /// ([`crate::eval::bench::cpu_seconds`]); absent in cache entries written before it was
+    /// recorded.
+    #[serde(default)]
+    pub cpu_seconds: Option<f64>,
+    /// The stage profile of the render (this run's only: not stored in the cache).
+    #[serde(skip_deserializing)]
+    pub stages: Vec<crate::frame::StageRow>,
     /// Whether this run reused it from the cache (not stored).
     #[serde(skip_deserializing)]
     pub cached: bool,
@@ -57,6 +65,20 @@ pub struct Row {
     pub time_median: f64,
     pub time_min: f64,
     pub time_max: f64,
+    /// Median over the reps of the user + system CPU seconds the process spent in the render
+    /// (`getrusage(RUSAGE_SELF)` before and after; every worker thread counts). `None` for a
+    /// reference reused from a cache entry that did not record it.
+    pub cpu_median: Option<f64>,
+    /// Pixels of the image (width × height).
+    pub pixels: u64,
+    /// `time_median / pixels`, in microseconds.
+    pub time_per_pixel_us: f64,
+    /// The method's samples ([`Row::samples`]) per pixel.
+    pub samples_per_pixel: Option<f64>,
+    /// `cpu_median / samples`, in microseconds of core time.
+    pub core_us_per_sample: Option<f64>,
+    /// `shadow_rays / pixels`.
+    pub shadow_rays_per_pixel: f64,
     pub relmse: f64,
     pub rmse: f64,
     /// Fraction of lit pixels within the row's own ε (triplet only).
@@ -69,8 +91,12 @@ pub struct Row {
     pub bias_abs: f64,
     pub lit: usize,
     pub shadow_rays: u64,
-    /// Triplet figures.
+    /// The method's unit of work: for the triplet method its samples (one (VPL node,
+    /// irradiance node) pair evaluated for a pixel); for both jensen-buhler variants the R_d
+    /// terms summed over the shading points (hierarchy nodes used plus points summed one by
+    /// one); `None` for the reference, whose frame does not count its terms.
     pub samples: Option<u64>,
+    /// Triplet figures.
     pub triplets: Option<u64>,
     pub mean_cut: Option<f64>,
     /// Every rep gave the same image, bit for bit.
@@ -78,6 +104,9 @@ pub struct Row {
     /// The stage profile of the first rep (calls, seconds, rows in/out per stage); empty for
     /// the reference row. In `results.json` only.
     pub stages: Vec<crate::frame::StageRow>,
+    /// The first rep's image, kept for the HTML report only (not serialised).
+    #[serde(skip)]
+    pub image: Option<std::sync::Arc<Vec<[f32; 3]>>>,
 }
 
 /// Everything measured on one scene.
@@ -94,8 +123,46 @@ pub struct SceneResult {
     pub vpls: u32,
     pub irradiance_points: u32,
     pub alpha: f64,
+    /// The size of the resolution sweep (`--sizes`) this entry was rendered at: its longer
+    /// side, in pixels; `None` at the scene's own resolution.
+    pub sweep_size: Option<u32>,
     pub reference: ReferenceInfo,
+    /// The reference's own error (`--discretisation`), else `None`.
+    pub discretisation: Option<Discretisation>,
     pub rows: Vec<Row>,
+    /// The reference image, kept for the HTML report only (not serialised).
+    #[serde(skip)]
+    pub reference_image: Option<std::sync::Arc<Vec<[f32; 3]>>>,
+}
+
+/// One image's error against another, in the figures the bench tables show.
+#[derive(Debug, Clone, Serialize)]
+pub struct ErrorSummary {
+    pub relmse: f64,
+    /// Fractions of lit pixels within each ε of [`BenchResults::epsilons`], in that order.
+    pub within: Vec<f64>,
+    pub max_rel_error: f64,
+    pub bias_rel: f64,
+}
+
+/// How far a scene's exact reference is from the picture: against a reference with more
+/// irradiance points, and against references from other seeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Discretisation {
+    /// Irradiance points of the dense reference (generated, before culling), and the factor
+    /// over the scene's own count it was asked for.
+    pub dense_points: u32,
+    pub dense_factor: u32,
+    pub dense: ReferenceInfo,
+    /// The run's reference judged against the dense one.
+    pub against_dense: ErrorSummary,
+    /// The other seeds rendered.
+    pub seeds: Vec<u64>,
+    /// Each other seed's reference judged against the run's reference, averaged over the
+    /// seeds (every figure the mean of the per-seed figures; `max_rel_error` the largest).
+    pub seed_spread: Option<ErrorSummary>,
+    /// The other seeds' references (their times and cache entries), in `seeds` order.
+    pub seed_references: Vec<ReferenceInfo>,
 }
 
 /// A whole run.
@@ -113,5 +180,7 @@ pub struct BenchResults {
     pub version: &'static str,
     pub command: String,
     pub reps: u32,
+    /// The resolution sweep's sizes (`--sizes`), empty without one.
+    pub sizes: Vec<u32>,
     pub scenes: Vec<SceneResult>,
 }
