@@ -18,6 +18,10 @@ use crate::tables::triangles::TriangleTable;
 
 pub use load::{load_imported, load_scene, load_scene_str};
 
+/// Largest scene file read, bytes (64 MiB): scenes are short; meshes live in their own files.
+/// Both readers keep to it: the TOML loader and the Mitsuba importer (for its side file).
+pub const MAX_SCENE_BYTES: u64 = 64 << 20;
+
 /// `[render]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderSettings {

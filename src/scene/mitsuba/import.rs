@@ -70,7 +70,7 @@ fn finish(root: &El, path: &Path, reader: Reader) -> Result<Imported> {
 /// XML gave: its keys win (its `[render]` may override the film size and spp, and sets the
 /// seed). Any other table is an error naming it.
 fn apply_side_file(file: &mut SceneFile, side: &Path) -> Result<()> {
-    let bytes = crate::scene::mesh::read_at_most(side, crate::scene::load::MAX_SCENE_BYTES)?;
+    let bytes = crate::scene::mesh::read_at_most(side, crate::scene::MAX_SCENE_BYTES)?;
     let text = String::from_utf8(bytes).map_err(|_| Error::io(side, "not UTF-8 text"))?;
     let table: toml::Table = text
         .parse()
