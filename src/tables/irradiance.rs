@@ -3,49 +3,32 @@
 
 use glam::Vec3;
 
-use super::{check_finite, check_len};
-
-/// Irradiance points as columns, grouped by object: the points of object `o` are the rows
-/// `ranges[o].0 .. ranges[o].1` (empty for objects that are not translucent or not seen).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct IrradianceTable {
-    pub x: Vec<f32>,
-    pub y: Vec<f32>,
-    pub z: Vec<f32>,
-    /// Outward unit normal.
-    pub nx: Vec<f32>,
-    pub ny: Vec<f32>,
-    pub nz: Vec<f32>,
-    /// Area the point stands for, scene units².
-    pub area: Vec<f32>,
-    /// Object index.
-    pub object: Vec<u32>,
-    /// Row range per object, indexed by object id.
-    pub ranges: Vec<(u32, u32)>,
+columns! {
+    /// Irradiance points as columns, grouped by object: the points of object `o` are the rows
+    /// `ranges[o].0 .. ranges[o].1` (empty for objects that are not translucent or not seen).
+    #[derive(PartialEq)]
+    pub struct IrradianceTable in "irradiance" {
+        /// Row range per object, indexed by object id.
+        pub ranges: Vec<(u32, u32)>,
+        rows {
+            pub x: f32,
+            pub y: f32,
+            pub z: f32,
+            /// Outward unit normal.
+            pub nx: f32,
+            pub ny: f32,
+            pub nz: f32,
+            /// Area the point stands for, scene units².
+            pub area: f32,
+            /// Object index.
+            pub object: u32,
+        }
+    }
 }
 
 impl IrradianceTable {
-    #[inline]
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.x.len()
-    }
-
-    #[inline]
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
-    }
-
     pub fn push(&mut self, p: Vec3, n: Vec3, area: f32, object: u32) {
-        self.x.push(p.x);
-        self.y.push(p.y);
-        self.z.push(p.z);
-        self.nx.push(n.x);
-        self.ny.push(n.y);
-        self.nz.push(n.z);
-        self.area.push(area);
-        self.object.push(object);
+        self.push_row(p.x, p.y, p.z, n.x, n.y, n.z, area, object);
     }
 
     #[inline]
@@ -71,28 +54,8 @@ impl IrradianceTable {
     /// Checks lengths, finiteness, positive areas and that the ranges tile the table by object.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.len();
-        for (c, len) in [
-            ("y", self.y.len()),
-            ("z", self.z.len()),
-            ("nx", self.nx.len()),
-            ("ny", self.ny.len()),
-            ("nz", self.nz.len()),
-            ("area", self.area.len()),
-            ("object", self.object.len()),
-        ] {
-            check_len("irradiance", c, len, n)?;
-        }
-        for (c, col) in [
-            ("x", &self.x),
-            ("y", &self.y),
-            ("z", &self.z),
-            ("nx", &self.nx),
-            ("ny", &self.ny),
-            ("nz", &self.nz),
-            ("area", &self.area),
-        ] {
-            check_finite("irradiance", c, col)?;
-        }
+        self.check_columns()?;
+        self.check_finite_columns()?;
         if let Some(i) = self.area.iter().position(|a| *a <= 0.0) {
             return Err(format!("irradiance.area[{i}] = {} is not positive", self.area[i]));
         }

@@ -2,8 +2,6 @@
 
 use glam::Vec3;
 
-use super::{check_finite, check_len};
-
 /// What a camera ray hit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
@@ -48,47 +46,45 @@ impl VisiblePoints {
     }
 }
 
-/// Shading points as columns, sorted by pixel; `pixel_start[p] .. pixel_start[p + 1]` are
-/// the rows of pixel `p - first_pixel` of the table's pixel range.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct ShadingTable {
-    /// First pixel (row-major index into the image) this table covers.
-    pub first_pixel: u32,
-    /// Row offsets per pixel, `pixels + 1` entries.
-    pub pixel_start: Vec<u32>,
-    pub kind: Vec<ShadingKind>,
-    pub x: Vec<f32>,
-    pub y: Vec<f32>,
-    pub z: Vec<f32>,
-    /// Unit normal: facing the eye for diffuse points, outward for translucent ones.
-    pub nx: Vec<f32>,
-    pub ny: Vec<f32>,
-    pub nz: Vec<f32>,
-    /// Pixel weight w_s (the weights of one pixel sum to 1).
-    pub weight: Vec<f32>,
-    /// F_t(η, cos θ_o) for translucent points, 1 otherwise.
-    pub ft_out: Vec<f32>,
-    /// Object index (u32::MAX for background).
-    pub object: Vec<u32>,
-    /// Material index (u32::MAX for background).
-    pub material: Vec<u32>,
-    /// Radiance seen directly: L_e for emitters, the environment for background, else 0.
-    pub direct: Vec<[f32; 3]>,
+columns! {
+    /// Shading points as columns, sorted by pixel; `pixel_start[p] .. pixel_start[p + 1]` are
+    /// the rows of pixel `p - first_pixel` of the table's pixel range.
+    #[derive(PartialEq)]
+    pub struct ShadingTable in "shading" {
+        /// First pixel (row-major index into the image) this table covers.
+        pub first_pixel: u32,
+        /// Row offsets per pixel, `pixels + 1` entries.
+        pub pixel_start: Vec<u32>,
+        rows {
+            pub kind: ShadingKind,
+            pub x: f32,
+            pub y: f32,
+            pub z: f32,
+            /// Unit normal: facing the eye for diffuse points, outward for translucent ones.
+            pub nx: f32,
+            pub ny: f32,
+            pub nz: f32,
+            /// Pixel weight w_s (the weights of one pixel sum to 1).
+            pub weight: f32,
+            /// F_t(η, cos θ_o) for translucent points, 1 otherwise.
+            pub ft_out: f32,
+            /// Object index (u32::MAX for background).
+            pub object: u32,
+            /// Material index (u32::MAX for background).
+            pub material: u32,
+            /// Radiance seen directly: L_e for emitters, the environment for background, else 0.
+            pub direct: [f32; 3],
+        }
+    }
+}
+
+impl super::ColumnValue for ShadingKind {
+    fn is_finite_value(&self) -> bool {
+        true
+    }
 }
 
 impl ShadingTable {
-    #[inline]
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.kind.len()
-    }
-
-    #[inline]
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.kind.is_empty()
-    }
-
     /// Number of pixels covered.
     #[inline]
     #[must_use]
@@ -127,50 +123,16 @@ impl ShadingTable {
         material: u32,
         direct: [f32; 3],
     ) {
-        self.kind.push(kind);
-        self.x.push(p.x);
-        self.y.push(p.y);
-        self.z.push(p.z);
-        self.nx.push(n.x);
-        self.ny.push(n.y);
-        self.nz.push(n.z);
-        self.weight.push(weight);
-        self.ft_out.push(ft_out);
-        self.object.push(object);
-        self.material.push(material);
-        self.direct.push(direct);
+        self.push_row(
+            kind, p.x, p.y, p.z, n.x, n.y, n.z, weight, ft_out, object, material, direct,
+        );
     }
 
     /// Checks lengths, finiteness, the pixel offsets and that each pixel's weights sum to 1.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.len();
-        for (c, len) in [
-            ("x", self.x.len()),
-            ("y", self.y.len()),
-            ("z", self.z.len()),
-            ("nx", self.nx.len()),
-            ("ny", self.ny.len()),
-            ("nz", self.nz.len()),
-            ("weight", self.weight.len()),
-            ("ft_out", self.ft_out.len()),
-            ("object", self.object.len()),
-            ("material", self.material.len()),
-            ("direct", self.direct.len()),
-        ] {
-            check_len("shading", c, len, n)?;
-        }
-        for (c, col) in [
-            ("x", &self.x),
-            ("y", &self.y),
-            ("z", &self.z),
-            ("nx", &self.nx),
-            ("ny", &self.ny),
-            ("nz", &self.nz),
-            ("weight", &self.weight),
-            ("ft_out", &self.ft_out),
-        ] {
-            check_finite("shading", c, col)?;
-        }
+        self.check_columns()?;
+        self.check_finite_columns()?;
         if self.pixel_start.first().copied().unwrap_or(0) != 0
             || self.pixel_start.last().copied().unwrap_or(0) as usize != n
             || self.pixel_start.windows(2).any(|w| w[0] > w[1])
@@ -183,15 +145,8 @@ impl ShadingTable {
                 return Err(format!("pixel {p}: weights sum to {sum}, expected 1"));
             }
         }
-        if let Some(s) = self
-            .direct
-            .iter()
-            .position(|d| d.iter().any(|v| !v.is_finite() || *v < 0.0))
-        {
-            return Err(format!(
-                "shading.direct[{s}] = {:?} is not finite and >= 0",
-                self.direct[s]
-            ));
+        if let Some(s) = self.direct.iter().position(|d| d.iter().any(|v| *v < 0.0)) {
+            return Err(format!("shading.direct[{s}] = {:?} is not >= 0", self.direct[s]));
         }
         Ok(())
     }

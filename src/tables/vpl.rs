@@ -2,8 +2,6 @@
 
 use glam::Vec3;
 
-use super::{check_finite, check_len};
-
 /// The three kinds of VPL; they are never summed into one cluster.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u8)]
@@ -30,47 +28,37 @@ impl VplKind {
     }
 }
 
-/// VPLs as columns. For surface VPLs `n` is the emitter normal; for spot VPLs `n` is the
-/// cone axis and `cos_spot` the cosine of its half-angle (−1 for an omni light, which then
-/// has no profile); for directional VPLs `p` is the travel direction and `n` is unused.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct VplTable {
-    pub kind: Vec<VplKind>,
-    pub px: Vec<f32>,
-    pub py: Vec<f32>,
-    pub pz: Vec<f32>,
-    pub nx: Vec<f32>,
-    pub ny: Vec<f32>,
-    pub nz: Vec<f32>,
-    pub cos_spot: Vec<f32>,
-    /// Φ per channel (units depend on the kind, see [`VplKind`]).
-    pub phi: Vec<[f32; 3]>,
+columns! {
+    /// VPLs as columns. For surface VPLs `n` is the emitter normal; for spot VPLs `n` is the
+    /// cone axis and `cos_spot` the cosine of its half-angle (−1 for an omni light, which then
+    /// has no profile); for directional VPLs `p` is the travel direction and `n` is unused.
+    #[derive(PartialEq)]
+    pub struct VplTable in "vpls" {
+        rows {
+            pub kind: VplKind,
+            pub px: f32,
+            pub py: f32,
+            pub pz: f32,
+            pub nx: f32,
+            pub ny: f32,
+            pub nz: f32,
+            pub cos_spot: f32,
+            /// Φ per channel (units depend on the kind, see [`VplKind`]).
+            pub phi: [f32; 3],
+        }
+    }
+}
+
+impl super::ColumnValue for VplKind {
+    fn is_finite_value(&self) -> bool {
+        true
+    }
 }
 
 impl VplTable {
-    #[inline]
-    #[must_use]
-    pub fn len(&self) -> usize {
-        self.kind.len()
-    }
-
-    #[inline]
-    #[must_use]
-    pub fn is_empty(&self) -> bool {
-        self.kind.is_empty()
-    }
-
     /// Appends one VPL.
     pub fn push(&mut self, kind: VplKind, p: Vec3, n: Vec3, cos_spot: f32, phi: [f32; 3]) {
-        self.kind.push(kind);
-        self.px.push(p.x);
-        self.py.push(p.y);
-        self.pz.push(p.z);
-        self.nx.push(n.x);
-        self.ny.push(n.y);
-        self.nz.push(n.z);
-        self.cos_spot.push(cos_spot);
-        self.phi.push(phi);
+        self.push_row(kind, p.x, p.y, p.z, n.x, n.y, n.z, cos_spot, phi);
     }
 
     #[inline]
@@ -97,33 +85,11 @@ impl VplTable {
 
     /// Checks column lengths, finiteness and Φ ≥ 0.
     pub fn validate(&self) -> Result<(), String> {
-        let n = self.len();
-        for (c, len) in [
-            ("px", self.px.len()),
-            ("py", self.py.len()),
-            ("pz", self.pz.len()),
-            ("nx", self.nx.len()),
-            ("ny", self.ny.len()),
-            ("nz", self.nz.len()),
-            ("cos_spot", self.cos_spot.len()),
-            ("phi", self.phi.len()),
-        ] {
-            check_len("vpls", c, len, n)?;
-        }
-        for (c, col) in [
-            ("px", &self.px),
-            ("py", &self.py),
-            ("pz", &self.pz),
-            ("nx", &self.nx),
-            ("ny", &self.ny),
-            ("nz", &self.nz),
-            ("cos_spot", &self.cos_spot),
-        ] {
-            check_finite("vpls", c, col)?;
-        }
+        self.check_columns()?;
+        self.check_finite_columns()?;
         for (k, phi) in self.phi.iter().enumerate() {
-            if phi.iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return Err(format!("vpls.phi[{k}] = {phi:?} is not finite and >= 0"));
+            if phi.iter().any(|v| *v < 0.0) {
+                return Err(format!("vpls.phi[{k}] = {phi:?} is not >= 0"));
             }
         }
         Ok(())

@@ -262,10 +262,6 @@ fn into_table(recs: Vec<NodeRec>, prefix: &[f64], leaf_rgb: Option<&dyn Fn(usize
     t
 }
 
-pub(super) fn gather<T: Copy>(col: &[T], order: &[u32]) -> Vec<T> {
-    order.iter().map(|&k| col[k as usize]).collect()
-}
-
 /// Builds the light trees (docs/design.md §2.1). Surface VPLs: split by normal first (median on
 /// the normal component of largest spread) while a node's cone is wider than 90°, otherwise
 /// median on the longest box axis. Point/spot VPLs: position splits only, no cone
@@ -298,17 +294,7 @@ pub fn build_light_trees(vpls: &VplTable) -> LightTrees {
         b = e;
     }
     let (recs, r) = build_forest(&jobs, &mut order);
-    let sorted = VplTable {
-        kind: gather(&vpls.kind, &order),
-        px: gather(&vpls.px, &order),
-        py: gather(&vpls.py, &order),
-        pz: gather(&vpls.pz, &order),
-        nx: gather(&vpls.nx, &order),
-        ny: gather(&vpls.ny, &order),
-        nz: gather(&vpls.nz, &order),
-        cos_spot: gather(&vpls.cos_spot, &order),
-        phi: gather(&vpls.phi, &order),
-    };
+    let sorted = vpls.gather(&order);
     let prefix = prefix_sum(sorted.phi.iter().map(|c| luminance_f64(c.map(f64::from))));
     let rgb = |k: usize| sorted.phi[k].map(f64::from);
     let nodes = into_table(recs, &prefix, Some(&rgb));
@@ -363,17 +349,7 @@ pub fn build_irradiance_trees(points: &IrradianceTable) -> IrradianceTrees {
     for (&(_, _, o), root) in objects.iter().zip(r) {
         roots[o] = root;
     }
-    let sorted = IrradianceTable {
-        x: gather(&points.x, &order),
-        y: gather(&points.y, &order),
-        z: gather(&points.z, &order),
-        nx: gather(&points.nx, &order),
-        ny: gather(&points.ny, &order),
-        nz: gather(&points.nz, &order),
-        area: gather(&points.area, &order),
-        object: gather(&points.object, &order),
-        ranges: points.ranges.clone(),
-    };
+    let sorted = points.gather(&order);
     let prefix = prefix_sum(sorted.area.iter().map(|&a| f64::from(a)));
     let nodes = into_table(recs, &prefix, None);
     IrradianceTrees {

@@ -1,6 +1,5 @@
 //! The invariants of every tree, checked against the points it was built over.
 
-use super::build::gather;
 use super::{IrradianceTrees, LightTrees, NONE, NodeTable, ShadingTrees, TreePoints};
 use crate::physics::luminance_f64;
 use crate::tables::shading::{ShadingKind, ShadingTable};
@@ -371,4 +370,9 @@ fn check_prefix(prefix: &[f64], n: usize) -> Result<(), String> {
         return Err("prefix is not finite and non-decreasing".into());
     }
     Ok(())
+}
+
+/// The values of `col` at the rows `order`.
+fn gather<T: Copy>(col: &[T], order: &[u32]) -> Vec<T> {
+    order.iter().map(|&k| col[k as usize]).collect()
 }
