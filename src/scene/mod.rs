@@ -185,15 +185,17 @@ pub struct EnvMap {
     pub rgb: Vec<[f32; 3]>,
 }
 
-/// `[[lights]]` (area lights are emitter triangles, not listed here).
+/// `[[lights]]` (area lights are emitter triangles, not listed here). `P` is the type of a
+/// position: `Vec3` in a [`World`] (re-centred, f32); the loader holds `DVec3` (file
+/// coordinates) until the origin is known, then [`Light::map_position`] places it.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Light {
+pub enum Light<P = Vec3> {
     Point {
-        position: Vec3,
+        position: P,
         intensity: [f32; 3],
     },
     Spot {
-        position: Vec3,
+        position: P,
         /// Unit axis of the cone.
         direction: Vec3,
         /// Cosine of the half-angle.
@@ -208,6 +210,32 @@ pub enum Light {
     Environment {
         map: EnvMap,
     },
+}
+
+impl<P> Light<P> {
+    /// The same light with its position (if it has one) mapped by `f`.
+    #[must_use]
+    pub fn map_position<Q>(self, f: impl FnOnce(P) -> Q) -> Light<Q> {
+        match self {
+            Self::Point { position, intensity } => Light::Point {
+                position: f(position),
+                intensity,
+            },
+            Self::Spot {
+                position,
+                direction,
+                cos_angle,
+                intensity,
+            } => Light::Spot {
+                position: f(position),
+                direction,
+                cos_angle,
+                intensity,
+            },
+            Self::Directional { direction, irradiance } => Light::Directional { direction, irradiance },
+            Self::Environment { map } => Light::Environment { map },
+        }
+    }
 }
 
 /// A loaded, validated, re-centred scene.

@@ -1,34 +1,18 @@
 //! `[[lights]]`: point, spot, directional and environment lights (a constant or an EXR map),
-//! each with only the keys of its type; positions are placed once the origin is known.
+//! each with only the keys of its type; positions stay f64 in file coordinates
+//! (`Light<DVec3>`) until the origin is known.
 
 use glam::{DVec3, Vec3};
 
-use super::DEFAULT_LIGHT_POWER;
-use super::DEFAULT_SPOT_ANGLE;
 use super::check::{At, Loader};
+use super::{DEFAULT_LIGHT_POWER, DEFAULT_SPOT_ANGLE};
 use crate::error::Result;
 use crate::scene::file::LightFile;
 use crate::scene::{EnvMap, Light};
 
-/// A light whose position is still f64 in file coordinates, until the origin is known.
-pub(super) enum PendingLight {
-    Point {
-        position: DVec3,
-        intensity: [f32; 3],
-    },
-    Spot {
-        position: DVec3,
-        direction: Vec3,
-        cos_angle: f32,
-        intensity: [f32; 3],
-    },
-    /// Lights without a position.
-    Other(Light),
-}
-
 impl Loader<'_> {
     /// Validated lights, positions still in file coordinates.
-    pub(super) fn lights(&self, list: &[LightFile]) -> Result<Vec<PendingLight>> {
+    pub(super) fn lights(&self, list: &[LightFile]) -> Result<Vec<Light<DVec3>>> {
         let mut out = Vec::with_capacity(list.len());
         for (i, l) in list.iter().enumerate() {
             let kind = l.kind.as_deref().ok_or_else(|| {
@@ -72,7 +56,7 @@ impl Loader<'_> {
             };
             let power = |key: &str, v: Option<[f64; 3]>| self.rgb(&item(key), v.unwrap_or(DEFAULT_LIGHT_POWER), None);
             let light = match kind {
-                "point" => PendingLight::Point {
+                "point" => Light::Point {
                     position: position()?,
                     intensity: power("intensity", l.intensity)?,
                 },
@@ -81,20 +65,20 @@ impl Loader<'_> {
                     if !(angle > 0.0 && angle <= 180.0) {
                         return Err(self.err(At::Key(&item("angle")), format!("{angle} must be in (0, 180] degrees")));
                     }
-                    PendingLight::Spot {
+                    Light::Spot {
                         position: position()?,
                         direction: direction()?,
                         cos_angle: angle.to_radians().cos() as f32,
                         intensity: power("intensity", l.intensity)?,
                     }
                 }
-                "directional" => PendingLight::Other(Light::Directional {
+                "directional" => Light::Directional {
                     direction: direction()?,
                     irradiance: power("irradiance", l.irradiance)?,
-                }),
-                _ => PendingLight::Other(Light::Environment {
+                },
+                _ => Light::Environment {
                     map: self.environment(l, &label)?,
-                }),
+                },
             };
             out.push(light);
         }
@@ -179,28 +163,11 @@ impl Loader<'_> {
     }
 
     /// The lights re-centred on `origin`, in f32.
-    pub(super) fn place_lights(&self, pending: Vec<PendingLight>, origin: DVec3) -> Result<Vec<Light>> {
-        let lights = pending
+    pub(super) fn place_lights(&self, pending: Vec<Light<DVec3>>, origin: DVec3) -> Result<Vec<Light>> {
+        let lights: Vec<Light> = pending
             .into_iter()
-            .map(|l| match l {
-                PendingLight::Point { position, intensity } => Light::Point {
-                    position: super::recentre(position, origin),
-                    intensity,
-                },
-                PendingLight::Spot {
-                    position,
-                    direction,
-                    cos_angle,
-                    intensity,
-                } => Light::Spot {
-                    position: super::recentre(position, origin),
-                    direction,
-                    cos_angle,
-                    intensity,
-                },
-                PendingLight::Other(light) => light,
-            })
-            .collect::<Vec<_>>();
+            .map(|l| l.map_position(|p| super::recentre(p, origin)))
+            .collect();
         if let Some(i) = lights.iter().position(|l| match l {
             Light::Point { position, .. } | Light::Spot { position, .. } => !position.is_finite(),
             _ => false,
