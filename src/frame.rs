@@ -48,10 +48,13 @@ pub struct FrameOptions {
     /// Refuse the render up front if its estimated memory exceeds this, and stop it if the
     /// triplet table outgrows it (`None`: no limit; the CLI always sets one).
     pub memory_limit: Option<crate::budget::MemoryLimit>,
+    /// The frame's shared tables, made once by [`prepare`] (`render --prepared`); `None`
+    /// makes them here.
+    pub prepared: Option<std::sync::Arc<Prepared>>,
 }
 
 /// Counts of a frame, for `--stats`.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct Counts {
     pub triangles: usize,
     pub vpls: usize,
@@ -184,38 +187,19 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         let n = b.len();
         (b, n)
     });
-    let (vpls, vpl_report) = prof.stage("vpls", world.lights.len(), || {
-        let r = stages::vpls::run(world, &bvh);
-        let n = r.0.len();
-        (r, n)
-    });
-    check(opts.validate, "vpls", vpls.validate())?;
-    interrupted()?;
-
-    // Culling needs the translucent points of the whole view (never of one window, so that
-    // windows merge into the same image), gathered band by band.
     let bands = bands(world, opts.triplet.tile_pixels);
-    let mut visible = VisiblePoints::default();
-    let mut counts = Counts::default();
-    for &(first, count) in &bands {
-        let t = prof.stage("shading", count as usize, || {
-            let t = stages::shading::run(world, &bvh, first, count);
-            let n = t.len();
-            (t, n)
-        });
-        check(opts.validate, "shading", t.validate())?;
-        interrupted()?;
-        count_shading(&t, &mut counts);
-        visible.add(&t);
-    }
-    let (irr, irr_report) = prof.stage("irradiance", visible.len(), || {
-        let r = stages::irradiance::run(world, &visible);
-        let n = r.0.len();
-        (r, n)
-    });
-    drop(visible);
-    check(opts.validate, "irradiance", irr.validate())?;
-    interrupted()?;
+    // The tables every window of a frame shares: given (`render --prepared`) or made here.
+    let made;
+    let pre: &Prepared = match &opts.prepared {
+        Some(p) => p,
+        None => {
+            made = prepare_tables(world, opts, &prof, &bvh, &bands)?;
+            &made
+        }
+    };
+    let (vpls, irr) = (&pre.vpls, &pre.irradiance);
+    let (vpl_report, irr_report) = (pre.vpl_report.clone(), pre.irradiance_report.clone());
+    let mut counts = pre.shading.clone();
 
     let mut film = Film::new(w as usize, h as usize);
     let mut triplet_report = None;
@@ -255,26 +239,15 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                     max_cut: stages::lightcut::DEFAULT_MAX_CUT,
                 });
             let mut lightcut_report = None;
-            let (e, rays) = if let Some(settings) = lightcut {
-                let lights = prof.stage("trees", vpls.len(), || {
-                    let t = crate::tables::tree::build_light_trees(&vpls);
-                    let n = t.nodes.len();
-                    (t, n)
-                });
-                check(opts.validate, "light trees", lights.validate())?;
-                let (e, rays, report) = prof.stage("lightcut", irr.len(), || {
-                    let r = stages::lightcut::run(world, &bvh, &lights, &irr, &settings, &tick);
-                    let n = r.0.len();
-                    (r, n)
-                });
-                lightcut_report = Some(report);
-                (e, rays)
-            } else {
-                prof.stage("gather", irr.len(), || {
-                    let r = stages::gather::run(world, &bvh, &vpls, &irr, &tick);
-                    let n = r.0.len();
-                    (r, n)
-                })
+            let made_e;
+            let (e, rays): (&[[f64; 3]], u64) = match pre.irradiance_for(lightcut.as_ref()) {
+                Some(e) => (e, 0),
+                None => {
+                    let (e, rays, report) = exact_irradiance(world, opts, &prof, &bvh, vpls, irr, lightcut.as_ref(), &tick)?;
+                    lightcut_report = report;
+                    made_e = e;
+                    (&made_e, rays)
+                }
             };
             counts.shadow_rays += rays;
             interrupted()?;
@@ -287,7 +260,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 check(opts.validate, "irradiance trees", trees.validate())?;
                 let (r, report) = prof.stage("jensen_buhler", shading.len(), || {
                     let r =
-                        stages::jensen_buhler::run(world, &bvh, &vpls, &trees, &e, &shading, &window, &mut film, &tick);
+                        stages::jensen_buhler::run(world, &bvh, vpls, &trees, e, &shading, &window, &mut film, &tick);
                     (r, pixels as usize)
                 });
                 counts.shadow_rays += r;
@@ -297,7 +270,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 });
             } else {
                 counts.shadow_rays += prof.stage("reference", shading.len(), || {
-                    let r = stages::reference::run(world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &tick);
+                    let r = stages::reference::run(world, &bvh, vpls, irr, e, &shading, &window, &mut film, &tick);
                     (r, pixels as usize)
                 });
             }
@@ -371,6 +344,167 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         stats,
         profiler: prof,
     })
+}
+
+/// What every window of a frame computes the same way, before its first pixel: the VPLs, the
+/// irradiance points (culled against the whole view) and, for a method that reads them, the
+/// E_i of the irradiance points. [`prepare`] makes it once; `render --prepared` reads it from
+/// the file `crate::farm::prepare` writes, and [`render`] then skips those stages.
+#[derive(Debug, Clone, Default)]
+pub struct Prepared {
+    pub vpls: crate::tables::vpl::VplTable,
+    pub vpl_report: stages::vpls::VplReport,
+    pub irradiance: crate::tables::irradiance::IrradianceTable,
+    pub irradiance_report: stages::irradiance::IrradianceReport,
+    /// The culling pass's shading counts (the `shading_*` fields; the rest are 0).
+    pub shading: Counts,
+    /// E_i per irradiance point, for the method the file was prepared for.
+    pub e: Option<PreparedIrradiance>,
+}
+
+/// E_i of every irradiance point and how it was computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreparedIrradiance {
+    /// `None`: the exact gather over every VPL; `Some`: per-point light cuts with these settings.
+    pub lightcut: Option<stages::lightcut::LightcutSettings>,
+    pub e: Vec<[f64; 3]>,
+    /// Shadow rays the computation traced.
+    pub rays: u64,
+}
+
+impl Prepared {
+    /// The prepared E_i if it was computed the way `lightcut` asks (`None`: exact).
+    #[must_use]
+    pub fn irradiance_for(&self, lightcut: Option<&stages::lightcut::LightcutSettings>) -> Option<&[[f64; 3]]> {
+        self.e
+            .as_ref()
+            .filter(|p| p.lightcut.as_ref() == lightcut)
+            .map(|p| p.e.as_slice())
+    }
+}
+
+/// How the E_i of `world`'s method is computed: `Some(None)` the exact gather (reference,
+/// jensen-buhler with `irradiance = "exact"`), `Some(Some(_))` light cuts (jensen-buhler's
+/// default), `None` for the methods that read no E_i (triplet; auto decides per frame).
+#[must_use]
+pub fn irradiance_rule(world: &World) -> Option<Option<stages::lightcut::LightcutSettings>> {
+    match world.method.method {
+        Method::Reference => Some(None),
+        Method::JensenBuhler => Some((world.method.irradiance == JbIrradiance::Lightcut).then_some(
+            stages::lightcut::LightcutSettings {
+                error: world.method.lightcut_error,
+                max_cut: stages::lightcut::DEFAULT_MAX_CUT,
+            },
+        )),
+        Method::Triplet | Method::Auto => None,
+    }
+}
+
+/// Makes the frame's shared tables ([`Prepared`]) with the stages `render` runs for them, E_i
+/// included when `world`'s method reads it. Returns them with the profiler of those stages.
+///
+/// # Errors
+/// An invariant violation (with `opts.validate`), Ctrl-C.
+pub fn prepare(world: &World, opts: &FrameOptions) -> Result<(Prepared, Profiler)> {
+    let prof = Profiler::new();
+    let bvh = prof.stage("bvh", world.tris.len(), || {
+        let b = Bvh::build(&world.tris, world.diagonal());
+        let n = b.len();
+        (b, n)
+    });
+    let bands = bands(world, opts.triplet.tile_pixels);
+    let mut pre = prepare_tables(world, opts, &prof, &bvh, &bands)?;
+    if let Some(lightcut) = irradiance_rule(world) {
+        let bar = progress_bar(opts.progress, pre.irradiance.len() as u64, "prepare");
+        let tick = |n: u64| bar.inc(n);
+        let (e, rays, _) =
+            exact_irradiance(world, opts, &prof, &bvh, &pre.vpls, &pre.irradiance, lightcut.as_ref(), &tick)?;
+        bar.finish_and_clear();
+        pre.e = Some(PreparedIrradiance { lightcut, e, rays });
+    }
+    Ok((pre, prof))
+}
+
+/// Stages `vpls`, the culling pass of `shading` over the whole view and `irradiance`.
+fn prepare_tables(world: &World, opts: &FrameOptions, prof: &Profiler, bvh: &Bvh, bands: &[(u32, u32)]) -> Result<Prepared> {
+    let (vpls, vpl_report) = prof.stage("vpls", world.lights.len(), || {
+        let r = stages::vpls::run(world, bvh);
+        let n = r.0.len();
+        (r, n)
+    });
+    check(opts.validate, "vpls", vpls.validate())?;
+    interrupted()?;
+
+    // Culling needs the translucent points of the whole view (never of one window, so that
+    // windows merge into the same image), gathered band by band.
+    let mut visible = VisiblePoints::default();
+    let mut counts = Counts::default();
+    for &(first, count) in bands {
+        let t = prof.stage("shading", count as usize, || {
+            let t = stages::shading::run(world, bvh, first, count);
+            let n = t.len();
+            (t, n)
+        });
+        check(opts.validate, "shading", t.validate())?;
+        interrupted()?;
+        count_shading(&t, &mut counts);
+        visible.add(&t);
+    }
+    let (irr, irr_report) = prof.stage("irradiance", visible.len(), || {
+        let r = stages::irradiance::run(world, &visible);
+        let n = r.0.len();
+        (r, n)
+    });
+    drop(visible);
+    check(opts.validate, "irradiance", irr.validate())?;
+    interrupted()?;
+    Ok(Prepared {
+        vpls,
+        vpl_report,
+        irradiance: irr,
+        irradiance_report: irr_report,
+        shading: counts,
+        e: None,
+    })
+}
+
+/// E_i at every irradiance point: per-point light cuts over the light trees (stages `trees`,
+/// `lightcut`) or the exact gather over every VPL (stage `gather`). Returns E_i, the shadow
+/// rays and the light cuts' report.
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn exact_irradiance(
+    world: &World,
+    opts: &FrameOptions,
+    prof: &Profiler,
+    bvh: &Bvh,
+    vpls: &crate::tables::vpl::VplTable,
+    irr: &crate::tables::irradiance::IrradianceTable,
+    lightcut: Option<&stages::lightcut::LightcutSettings>,
+    tick: &(dyn Fn(u64) + Sync),
+) -> Result<(Vec<[f64; 3]>, u64, Option<stages::lightcut::LightcutReport>)> {
+    let r = if let Some(settings) = lightcut {
+        let lights = prof.stage("trees", vpls.len(), || {
+            let t = crate::tables::tree::build_light_trees(vpls);
+            let n = t.nodes.len();
+            (t, n)
+        });
+        check(opts.validate, "light trees", lights.validate())?;
+        let (e, rays, report) = prof.stage("lightcut", irr.len(), || {
+            let r = stages::lightcut::run(world, bvh, &lights, irr, settings, tick);
+            let n = r.0.len();
+            (r, n)
+        });
+        (e, rays, Some(report))
+    } else {
+        let (e, rays) = prof.stage("gather", irr.len(), || {
+            let r = stages::gather::run(world, bvh, vpls, irr, tick);
+            let n = r.0.len();
+            (r, n)
+        });
+        (e, rays, None)
+    };
+    interrupted()?;
+    Ok(r)
 }
 
 /// Tiles: bands of whole rows with about `tile_pixels` pixels, as `(first pixel, count)`.
@@ -518,8 +652,8 @@ fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &FrameOption
 /// ray of the exact gather with its G and F_t, ~0.3 µs; one `R_d` term of the reference's
 /// shading sum (blocked, vectorised), ~5 ns; one triplet sample with its share of the
 /// refinement and of the rays at the hit rates of a full render, ~0.75 µs.
-const CORE_S_PER_RAY: f64 = 0.3e-6;
-const CORE_S_PER_RD: f64 = 5e-9;
+pub const CORE_S_PER_RAY: f64 = 0.3e-6;
+pub const CORE_S_PER_RD: f64 = 5e-9;
 const CORE_S_PER_SAMPLE: f64 = 0.75e-6;
 
 /// Estimated core-seconds of the two methods `auto` chooses from, for the whole frame.

@@ -3,7 +3,7 @@
 //! Scattering", IEEE TVCG 2022. See docs/design.md for the physics, the algorithm and the stages.
 //!
 //! Layers import only downward: `physics`, `rng`, `error` → `tables`, `kernels` → `scene`
-//! → `stages` → `frame` → `eval` → the CLI in `main.rs`.
+//! → `stages` → `frame` → `eval` → `farm` → the CLI in `main.rs`.
 
 // `!(x > 0.0)` is how this crate says "not a positive number, NaN included"; the lint's
 // suggested `partial_cmp` form hides that intent.
@@ -16,6 +16,7 @@ pub mod budget;
 pub mod build_info;
 pub mod error;
 pub mod eval;
+pub mod farm;
 pub mod frame;
 pub mod interrupt;
 pub mod kernels;

@@ -1,4 +1,5 @@
-//! The `tricut` command line: `render`, `info`, `compare`, `bench`. Only argument handling
+//! The `tricut` command line: `render`, `info`, `compare`, `bench`, `export`, and the farm
+//! commands `plan`, `prepare`, `merge` (docs/farm.md). Only argument handling
 //! lives here; the work is in the library.
 
 use std::path::{Path, PathBuf};
@@ -50,6 +51,75 @@ enum Command {
         #[arg(short = 'o', long)]
         output: PathBuf,
     },
+    /// Print the windows of a frame for N workers (`x0,y0,x1,y1` lines, balanced by estimated
+    /// cost) and optionally write Slurm job-array scripts for them (docs/farm.md).
+    Plan(PlanArgs),
+    /// Compute once what every window of a frame shares (VPLs, irradiance points, and E_i for
+    /// reference and jensen-buhler) into a file for `render --prepared`.
+    Prepare(PrepareArgs),
+    /// Join window EXRs (`render --crop`) into the full image, every layer included, and
+    /// their `--stats` files into one.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+struct PlanArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// Number of windows (bands of whole rows).
+    #[arg(long)]
+    windows: u32,
+    /// Also write prepare.sbatch, render.sbatch (a job array, one task per window),
+    /// merge.sbatch, submit.sh and windows.txt into this directory.
+    #[arg(long, help_heading = "Slurm")]
+    slurm: Option<PathBuf>,
+    /// The tricut binary the jobs run when TRICUT is not set in their environment.
+    #[arg(long, default_value = "tricut", help_heading = "Slurm")]
+    tricut: String,
+    /// CPUs per task (--cpus-per-task and tricut's --threads).
+    #[arg(long, default_value_t = 1, help_heading = "Slurm")]
+    cpus_per_task: u32,
+    /// Keep the scene and directory paths as given (relative to the submission directory)
+    /// instead of making them absolute.
+    #[arg(long, help_heading = "Slurm")]
+    relative: bool,
+    #[command(flatten)]
+    overrides: OverrideArgs,
+}
+
+#[derive(Args)]
+struct PrepareArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// The prepared file to write.
+    #[arg(short = 'o', long)]
+    output: PathBuf,
+    /// Write counts and per-stage times as JSON here (`merge` adds them to the windows').
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// No progress report.
+    #[arg(short, long)]
+    quiet: bool,
+    #[command(flatten)]
+    overrides: OverrideArgs,
+    #[command(flatten)]
+    limits: LimitArgs,
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// The merged EXR.
+    #[arg(short = 'o', long)]
+    output: PathBuf,
+    /// Merge the parts' stats (the .json inputs) into this file.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Merge even if the windows leave pixels uncovered: they stay 0 and a `hole` layer marks them.
+    #[arg(long)]
+    allow_holes: bool,
+    /// The windows' EXRs, and with --stats their .json stats files.
+    #[arg(required = true)]
+    parts: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -254,6 +324,10 @@ struct RenderArgs {
     /// Render only the window X0,Y0,X1,Y1 (pixels, half-open); the rest of the image stays 0.
     #[arg(long, value_parser = parse_crop, help_heading = "Image")]
     crop: Option<tricut::tables::film::Window>,
+    /// Read the VPLs, irradiance points and E_i from this file of `tricut prepare` instead of
+    /// computing them (it is checked against the scene and settings).
+    #[arg(long, help_heading = "Image")]
+    prepared: Option<PathBuf>,
     #[command(flatten)]
     overrides: OverrideArgs,
     #[command(flatten)]
@@ -368,15 +442,7 @@ struct InfoArgs {
 }
 
 fn parse_crop(s: &str) -> std::result::Result<tricut::tables::film::Window, String> {
-    let v: Vec<u32> = s
-        .split(',')
-        .map(|t| t.trim().parse::<u32>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|e| format!("{s:?}: {e}; expected X0,Y0,X1,Y1"))?;
-    match v[..] {
-        [x0, y0, x1, y1] => Ok(tricut::tables::film::Window { x0, y0, x1, y1 }),
-        _ => Err(format!("{s:?}: expected four numbers X0,Y0,X1,Y1")),
-    }
+    tricut::farm::parse_window(s)
 }
 
 fn default_output(scene: &Path) -> PathBuf {
@@ -510,6 +576,14 @@ fn render(args: &RenderArgs) -> Result<()> {
     for w in &world.warnings {
         eprintln!("warning: {w}");
     }
+    let prepared = match &args.prepared {
+        Some(p) => Some(std::sync::Arc::new(tricut::farm::prepare::read(p, &world)?)),
+        None => None,
+    };
+    let window = args
+        .crop
+        .unwrap_or(tricut::tables::film::Window::full(world.render.width, world.render.height));
+    let mut header_part = tricut::farm::part_header(&world, &triplet, &window)?;
     let frame = frame::render(
         &world,
         &FrameOptions {
@@ -518,6 +592,7 @@ fn render(args: &RenderArgs) -> Result<()> {
             crop: args.crop,
             triplet,
             memory_limit: Some(memory_limit),
+            prepared,
         },
     )?;
     // A Ctrl-C at the very end of the render: nothing is staged yet.
@@ -526,10 +601,12 @@ fn render(args: &RenderArgs) -> Result<()> {
     if format == ImageFormat::Png {
         png.insert(0, output.clone());
     }
+    let mut header = exr_header(&world, &frame.stats);
+    header.append(&mut header_part);
     let film_outputs = FilmOutputs {
         exr: (format == ImageFormat::Exr).then(|| output.clone()),
         png,
-        header: exr_header(&world, &frame.stats),
+        header,
         exposure: args.exposure,
     };
     // Every output is staged first and all are renamed together: a failure on any of them
@@ -541,6 +618,8 @@ fn render(args: &RenderArgs) -> Result<()> {
         let mut v = serde_json::to_value(&frame.stats).map_err(|e| Error::io(p, e))?;
         if let Some(o) = v.as_object_mut() {
             o.insert("tricut_commit".into(), tricut::build_info::commit().into());
+            // What `tricut merge` checks and weighs stats by.
+            tricut::farm::stats_fields(o, &world, &args.triplet.settings()?, &window, args.prepared.as_deref())?;
         }
         let text = serde_json::to_string_pretty(&v).map_err(|e| Error::io(p, e))?;
         staged.stage(p, |tmp| {
@@ -718,6 +797,74 @@ fn bench(args: &BenchArgs) -> Result<()> {
     with_threads(args.threads, || bench::run(&args.scenes, &opts)).map(|_| ())
 }
 
+/// The override flags as command-line words, for the scripts `plan` writes.
+fn override_words(o: &OverrideArgs) -> Vec<String> {
+    let i = &o.image;
+    let mut words = Vec::new();
+    for (flag, v) in [
+        ("--width", i.width.map(|v| v.to_string())),
+        ("--height", i.height.map(|v| v.to_string())),
+        ("--spp", i.spp.map(|v| v.to_string())),
+        ("--seed", i.seed.map(|v| v.to_string())),
+        ("--method", o.method.clone()),
+        ("--epsilon", o.epsilon.map(|v| v.to_string())),
+        ("--alpha", o.alpha.map(|v| v.to_string())),
+        ("--max-error", o.max_error.map(|v| v.to_string())),
+        ("--jb-irradiance", o.jb_irradiance.clone()),
+        ("--lightcut-error", o.lightcut_error.map(|v| v.to_string())),
+        ("--vpls", o.vpls.map(|v| v.to_string())),
+        ("--irradiance-points", o.irradiance_points.map(|v| v.to_string())),
+        ("--max-cut", o.max_cut.map(|v| v.to_string())),
+    ] {
+        if let Some(v) = v {
+            words.extend([flag.to_string(), v]);
+        }
+    }
+    words
+}
+
+fn plan(args: &PlanArgs) -> Result<()> {
+    let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
+    let slurm = args.slurm.as_ref().map(|dir| tricut::farm::plan::SlurmOptions {
+        dir: dir.clone(),
+        scene: args.scene.clone(),
+        tricut: args.tricut.clone(),
+        args: override_words(&args.overrides),
+        cpus: args.cpus_per_task,
+        output: default_output(&args.scene).display().to_string(),
+    });
+    tricut::farm::plan::run(&world, args.windows, slurm, !args.relative)
+}
+
+fn prepare(args: &PrepareArgs) -> Result<()> {
+    tricut::interrupt::install()?;
+    let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
+    check_output_path(&args.output, "--output")?;
+    if let Some(p) = &args.stats {
+        check_output_path(p, "--stats")?;
+    }
+    let memory_limit = tricut::budget::memory_limit(args.limits.memory_limit.as_deref())?;
+    tricut::farm::prepare::run(
+        &world,
+        &args.output,
+        args.stats.as_deref(),
+        &FrameOptions {
+            progress: !args.quiet,
+            validate: cfg!(debug_assertions),
+            memory_limit: Some(memory_limit),
+            ..FrameOptions::default()
+        },
+    )
+}
+
+fn merge(args: &MergeArgs) -> Result<()> {
+    check_output_path(&args.output, "--output")?;
+    if let Some(p) = &args.stats {
+        check_output_path(p, "--stats")?;
+    }
+    tricut::farm::merge::run_cli(&args.parts, &args.output, args.stats.as_deref(), args.allow_holes)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
@@ -726,6 +873,9 @@ fn main() -> ExitCode {
         Command::Compare(a) => compare(a),
         Command::Bench(a) => bench(a),
         Command::Export { scene, output, .. } => tricut::scene::mitsuba::export(scene, output),
+        Command::Plan(a) => plan(a),
+        Command::Prepare(a) => with_threads(a.limits.threads, || prepare(a)),
+        Command::Merge(a) => merge(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

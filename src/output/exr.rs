@@ -163,6 +163,15 @@ pub fn write_exr_with_header(
 /// Naming `path`: a missing or unreadable file, a file that is not a valid EXR, no `R` or `Y`
 /// channel, a subsampled channel, or a non-finite value (named by channel and pixel).
 pub fn read_exr(path: &Path) -> Result<ExrImage> {
+    read_exr_with_header(path).map(|(image, _)| image)
+}
+
+/// As [`read_exr`], with the layer's other header attributes (those [`write_exr_with_header`]
+/// writes): text, f64, f32 (as f64) and i32 values; attributes of other types are left out.
+///
+/// # Errors
+/// As [`read_exr`].
+pub fn read_exr_with_header(path: &Path) -> Result<(ExrImage, Vec<(String, HeaderValue)>)> {
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -172,6 +181,22 @@ pub fn read_exr(path: &Path) -> Result<ExrImage> {
         .from_file(path)
         .map_err(|e| exr_error(path, e))?;
     let layer = image.layer_data;
+    let mut header: Vec<(String, HeaderValue)> = layer
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(name, value)| {
+            let v = match value {
+                AttributeValue::Text(t) => HeaderValue::Text(t.to_string()),
+                AttributeValue::F64(v) => HeaderValue::F64(*v),
+                AttributeValue::F32(v) => HeaderValue::F64(f64::from(*v)),
+                AttributeValue::I32(v) => HeaderValue::I32(*v),
+                _ => return None,
+            };
+            Some((name.to_string(), v))
+        })
+        .collect();
+    header.sort_by(|a, b| a.0.cmp(&b.0));
     let (width, height) = (layer.size.width(), layer.size.height());
     let n = pixel_count(path, width, height)?;
 
@@ -220,12 +245,15 @@ pub fn read_exr(path: &Path) -> Result<ExrImage> {
         (None, Some(b)) => (0..n).map(|i| [r[i], r[i], b[i]]).collect(),
         (None, None) => r.iter().map(|&v| [v; 3]).collect(),
     };
-    Ok(ExrImage {
-        width,
-        height,
-        rgb,
-        channels,
-    })
+    Ok((
+        ExrImage {
+            width,
+            height,
+            rgb,
+            channels,
+        },
+        header,
+    ))
 }
 
 /// Maps an error of the `exr` crate on `path` to ours: the operating system's refusals are I/O

@@ -21,7 +21,7 @@ use std::collections::HashMap;
 
 use glam::Vec3;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::rng::{Rng, domain};
 use crate::scene::{MaterialKind, World};
@@ -34,7 +34,7 @@ pub const TAIL_FRACTION: f64 = 1e-3;
 
 /// An object's point spacing against its material's diffusion lengths, for `--stats` and
 /// `tricut info`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ObjectSpacing {
     pub object: String,
     /// `auto`, `k zr`, `units` or `count` (`--irradiance-points`).
@@ -90,7 +90,7 @@ pub fn spacing_report(world: &World) -> Vec<ObjectSpacing> {
 }
 
 /// Per-object culling figures for `--stats`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ObjectCulling {
     pub object: String,
     /// Tail radius R, scene units.
@@ -105,7 +105,7 @@ pub struct ObjectCulling {
 }
 
 /// What the stage did.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct IrradianceReport {
     pub generated: usize,
     pub kept: usize,

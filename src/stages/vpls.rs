@@ -14,7 +14,7 @@
 
 use glam::Vec3;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::physics::luminance;
 use crate::rng::{Rng, domain};
@@ -26,7 +26,7 @@ use crate::tables::bvh::{Bvh, EPSILON_REL};
 use crate::tables::vpl::{VplKind, VplTable};
 
 /// What the stage made, for `--stats`.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct VplReport {
     pub direct: usize,
     pub indirect: usize,
