@@ -161,20 +161,31 @@ fn check_parts(parts: &[Part]) -> Result<()> {
     Ok(())
 }
 
-/// The first of the readable settings attributes two parts disagree on, as "; NAME: a vs b".
+/// The first of the settings recorded as readable header attributes that two parts disagree
+/// on, as "; NAME: a against b" (empty when only the hash tells them apart).
 fn settings_detail(a: &Part, b: &Part) -> String {
-    for (name, va) in &a.header {
-        if !name.starts_with("tricut.") || name == super::ATTR_WINDOW {
-            continue;
-        }
-        let skip = ["tricut.threads", "tricut.shadowRays", super::ATTR_SETTINGS];
-        if skip.contains(&name.as_str()) {
-            continue;
-        }
-        if let Some((_, vb)) = b.header.iter().find(|(n, _)| n == name)
-            && vb != va
+    const READABLE: [&str; 9] = [
+        "tricut.method",
+        "tricut.epsilon",
+        "tricut.alpha",
+        "tricut.maxError",
+        "tricut.seed",
+        "tricut.width",
+        "tricut.height",
+        "tricut.spp",
+        "tricut.vpls",
+    ];
+    for name in READABLE {
+        let get = |p: &Part| p.header.iter().find(|(n, _)| n == name).map(|(_, v)| v.clone());
+        if let (Some(va), Some(vb)) = (get(a), get(b))
+            && va != vb
         {
-            return format!("; {name}: {va:?} against {vb:?}");
+            let show = |v: &HeaderValue| match v {
+                HeaderValue::Text(t) => t.clone(),
+                HeaderValue::F64(x) => x.to_string(),
+                HeaderValue::I32(x) => x.to_string(),
+            };
+            return format!("; {name}: {} against {}", show(&va), show(&vb));
         }
     }
     String::new()

@@ -65,8 +65,8 @@ pub fn row_costs(world: &World) -> Vec<f64> {
         .collect()
 }
 
-/// Cuts `costs.len()` rows into `n` bands of whole rows, each at least one row, where the
-/// cumulative cost reaches k/n of the total (by rows when every cost is 0).
+/// Cuts `costs.len()` rows into `n` bands of whole rows, each at least one row, at the row
+/// boundaries whose cumulative cost is nearest k/n of the total (by rows when every cost is 0).
 ///
 /// # Errors
 /// `n` = 0 or more than the rows.
@@ -82,17 +82,21 @@ pub fn split_rows(costs: &[f64], width: u32, n: u32) -> Result<Vec<Window>> {
     let mut prefix = Vec::with_capacity(costs.len() + 1);
     let mut acc = 0.0;
     prefix.push(0.0);
-    for (y, c) in costs.iter().enumerate() {
+    for c in costs {
         acc += if uniform { 1.0 } else { *c };
         prefix.push(acc);
-        let _ = y;
     }
     let total = acc;
     let mut cuts = vec![0u32];
     for k in 1..n {
         let target = total * f64::from(k) / f64::from(n);
-        // The first row boundary whose prefix reaches the target.
-        let mut r = prefix.partition_point(|&p| p < target) as u32;
+        // The row boundary whose prefix is nearest the target.
+        let mut r = prefix.partition_point(|&p| p < target);
+        // Or the boundary just before, when its prefix is nearer the target.
+        if r > 0 && r < prefix.len() && target - prefix[r - 1] < prefix[r] - target {
+            r -= 1;
+        }
+        let mut r = r as u32;
         let lo = cuts[k as usize - 1] + 1;
         let hi = h - (n - k);
         r = r.clamp(lo, hi);
