@@ -243,7 +243,8 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             let (e, rays): (&[[f64; 3]], u64) = match pre.irradiance_for(lightcut.as_ref()) {
                 Some(e) => (e, 0),
                 None => {
-                    let (e, rays, report) = exact_irradiance(world, opts, &prof, &bvh, vpls, irr, lightcut.as_ref(), &tick)?;
+                    let (e, rays, report) =
+                        exact_irradiance(world, opts, &prof, &bvh, vpls, irr, lightcut.as_ref(), &tick)?;
                     lightcut_report = report;
                     made_e = e;
                     (&made_e, rays)
@@ -417,8 +418,16 @@ pub fn prepare(world: &World, opts: &FrameOptions) -> Result<(Prepared, Profiler
     if let Some(lightcut) = irradiance_rule(world) {
         let bar = progress_bar(opts.progress, pre.irradiance.len() as u64, "prepare");
         let tick = |n: u64| bar.inc(n);
-        let (e, rays, _) =
-            exact_irradiance(world, opts, &prof, &bvh, &pre.vpls, &pre.irradiance, lightcut.as_ref(), &tick)?;
+        let (e, rays, _) = exact_irradiance(
+            world,
+            opts,
+            &prof,
+            &bvh,
+            &pre.vpls,
+            &pre.irradiance,
+            lightcut.as_ref(),
+            &tick,
+        )?;
         bar.finish_and_clear();
         pre.e = Some(PreparedIrradiance { lightcut, e, rays });
     }
@@ -426,7 +435,13 @@ pub fn prepare(world: &World, opts: &FrameOptions) -> Result<(Prepared, Profiler
 }
 
 /// Stages `vpls`, the culling pass of `shading` over the whole view and `irradiance`.
-fn prepare_tables(world: &World, opts: &FrameOptions, prof: &Profiler, bvh: &Bvh, bands: &[(u32, u32)]) -> Result<Prepared> {
+fn prepare_tables(
+    world: &World,
+    opts: &FrameOptions,
+    prof: &Profiler,
+    bvh: &Bvh,
+    bands: &[(u32, u32)],
+) -> Result<Prepared> {
     let (vpls, vpl_report) = prof.stage("vpls", world.lights.len(), || {
         let r = stages::vpls::run(world, bvh);
         let n = r.0.len();

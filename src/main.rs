@@ -138,6 +138,10 @@ struct CompareArgs {
     /// Write a false-colour PNG of the relative luminance error (log scale, with a colour bar).
     #[arg(long)]
     heatmap: Option<PathBuf>,
+    /// Only check that every bit of the beauty and of every layer is equal (exit 1 if not),
+    /// e.g. a merge of windows against one render.
+    #[arg(long, conflicts_with_all = ["heatmap", "json", "epsilon"])]
+    bits: bool,
 }
 
 #[derive(Args)]
@@ -580,9 +584,10 @@ fn render(args: &RenderArgs) -> Result<()> {
         Some(p) => Some(std::sync::Arc::new(tricut::farm::prepare::read(p, &world)?)),
         None => None,
     };
-    let window = args
-        .crop
-        .unwrap_or(tricut::tables::film::Window::full(world.render.width, world.render.height));
+    let window = args.crop.unwrap_or(tricut::tables::film::Window::full(
+        world.render.width,
+        world.render.height,
+    ));
     let mut header_part = tricut::farm::part_header(&world, &triplet, &window)?;
     let frame = frame::render(
         &world,
@@ -686,6 +691,9 @@ fn info(args: &InfoArgs) -> Result<()> {
 
 fn compare(args: &CompareArgs) -> Result<()> {
     use tricut::eval::{heatmap, metrics};
+    if args.bits {
+        return tricut::farm::merge::same_bits(&args.image, &args.reference);
+    }
     let epsilons = if args.epsilon.is_empty() {
         vec![0.05]
     } else {

@@ -7,7 +7,7 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::{SMALL_ARGS, TempDir, run_tricut, scene_path, stderr_of, stdout_of};
-use tricut::output::exr::{HeaderValue, read_exr, read_exr_with_header, write_exr_with_header, Aov};
+use tricut::output::exr::{Aov, HeaderValue, read_exr, read_exr_with_header, write_exr_with_header};
 use tricut::tables::film::Window;
 
 /// The small settings with `method` instead of the reference.
@@ -131,12 +131,25 @@ fn merge_two(dir: &TempDir, first: (&str, Window, &[&str]), second: (&str, Windo
         parts[0].as_os_str(),
         parts[1].as_os_str(),
     ]);
-    assert!(!merged.exists() || o.status.success(), "a refused merge left its output");
+    assert!(
+        !merged.exists() || o.status.success(),
+        "a refused merge left its output"
+    );
     o
 }
 
-const TOP: Window = Window { x0: 0, y0: 0, x1: 24, y1: 12 };
-const BOTTOM: Window = Window { x0: 0, y0: 12, x1: 24, y1: 24 };
+const TOP: Window = Window {
+    x0: 0,
+    y0: 0,
+    x1: 24,
+    y1: 12,
+};
+const BOTTOM: Window = Window {
+    x0: 0,
+    y0: 12,
+    x1: 24,
+    y1: 24,
+};
 
 #[test]
 fn merge_overlapping_windows_is_refused_naming_both_parts() {
@@ -145,7 +158,10 @@ fn merge_overlapping_windows_is_refused_naming_both_parts() {
     let o = merge_two(&dir, ("cornell", TOP, &[]), ("cornell", lower, &[]));
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("overlaps") && e.contains("part0.exr") && e.contains("part1.exr"), "{e}");
+    assert!(
+        e.contains("overlaps") && e.contains("part0.exr") && e.contains("part1.exr"),
+        "{e}"
+    );
     assert!(e.contains("0,10,24,12"), "the message names the overlap: {e}");
 }
 
@@ -185,7 +201,10 @@ fn merge_parts_of_different_scenes_are_refused() {
     let o = merge_two(&dir, ("cornell", TOP, &[]), ("bunny", BOTTOM, &[]));
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("tricut.sceneHash") && e.contains("different scenes") && e.contains("part0.exr"), "{e}");
+    assert!(
+        e.contains("tricut.sceneHash") && e.contains("different scenes") && e.contains("part0.exr"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -222,7 +241,10 @@ fn merge_parts_of_different_commits_are_refused() {
     ]);
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("tricut.commit") && e.contains("0123456789ab") && e.contains("different tricut commits"), "{e}");
+    assert!(
+        e.contains("tricut.commit") && e.contains("0123456789ab") && e.contains("different tricut commits"),
+        "{e}"
+    );
     assert!(!merged.exists());
 }
 
@@ -235,7 +257,12 @@ fn merge_stats_add_shadow_rays_and_stage_times_and_keep_frame_counts() {
     let mut stats = Vec::new();
     for (k, w) in [TOP, BOTTOM].iter().enumerate() {
         let (p, s) = (dir.join(&format!("p{k}.exr")), dir.join(&format!("p{k}.json")));
-        render(&scene, &a, &p, &["--crop", &crop(w), "--stats", &s.display().to_string()]);
+        render(
+            &scene,
+            &a,
+            &p,
+            &["--crop", &crop(w), "--stats", &s.display().to_string()],
+        );
         parts.push(p);
         stats.push(s);
     }
@@ -252,13 +279,22 @@ fn merge_stats_add_shadow_rays_and_stage_times_and_keep_frame_counts() {
         stats[1].as_os_str(),
     ]);
     assert!(o.status.success(), "{}", stderr_of(&o));
-    let read = |p: &PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let read =
+        |p: &PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let (s0, s1, m) = (read(&stats[0]), read(&stats[1]), read(&out_stats));
     let rays = |v: &serde_json::Value| v["counts"]["shadow_rays"].as_u64().unwrap();
     assert_eq!(rays(&m), rays(&s0) + rays(&s1));
-    assert_eq!(m["counts"]["vpls"], s0["counts"]["vpls"], "a frame-wide count is kept, not doubled");
+    assert_eq!(
+        m["counts"]["vpls"], s0["counts"]["vpls"],
+        "a frame-wide count is kept, not doubled"
+    );
     let stage = |v: &serde_json::Value, name: &str| {
-        v["stages"].as_array().unwrap().iter().find(|r| r["name"] == name).unwrap()["seconds"]
+        v["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == name)
+            .unwrap()["seconds"]
             .as_f64()
             .unwrap()
     };
@@ -293,12 +329,21 @@ fn refused_by(dir: &TempDir, prep: &Path, method: &str, extra: &[&str]) -> Strin
     let mut a: Vec<String> = vec!["render".into(), scene_path("cornell").display().to_string()];
     a.extend(args(method));
     a.extend(extra.iter().map(|s| (*s).to_string()));
-    a.extend(["-q".into(), "--prepared".into(), prep.display().to_string(), "-o".into(), out.display().to_string()]);
+    a.extend([
+        "-q".into(),
+        "--prepared".into(),
+        prep.display().to_string(),
+        "-o".into(),
+        out.display().to_string(),
+    ]);
     let o = run_tricut(&a);
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(!e.contains("panicked"), "{e}");
-    assert!(e.contains(&prep.display().to_string()), "the message names the file: {e}");
+    assert!(
+        e.contains(&prep.display().to_string()),
+        "the message names the file: {e}"
+    );
     assert!(!out.exists());
     e
 }
@@ -313,7 +358,10 @@ fn prepared_file_truncated_is_refused_at_every_length() {
     for len in [0, 7, 60, 112, 112 + 44 * 3 + 5, bytes.len() - 1] {
         std::fs::write(&cut, &bytes[..len]).unwrap();
         let e = refused(&dir, &cut, &[]);
-        assert!(e.contains("truncated") || e.contains("not a tricut prepared file"), "length {len}: {e}");
+        assert!(
+            e.contains("truncated") || e.contains("not a tricut prepared file"),
+            "length {len}: {e}"
+        );
     }
 }
 
@@ -363,14 +411,20 @@ fn prepared_file_for_exact_irradiance_is_refused_by_lightcut_jensen_buhler() {
 fn assert_tiles(windows: &[Window], w: u32, h: u32) {
     let mut count = vec![0u32; (w * h) as usize];
     for win in windows {
-        assert!(win.x0 < win.x1 && win.y0 < win.y1 && win.x1 <= w && win.y1 <= h, "{win:?}");
+        assert!(
+            win.x0 < win.x1 && win.y0 < win.y1 && win.x1 <= w && win.y1 <= h,
+            "{win:?}"
+        );
         for y in win.y0..win.y1 {
             for x in win.x0..win.x1 {
                 count[(y * w + x) as usize] += 1;
             }
         }
     }
-    assert!(count.iter().all(|c| *c == 1), "windows {windows:?} do not tile {w}x{h} exactly");
+    assert!(
+        count.iter().all(|c| *c == 1),
+        "windows {windows:?} do not tile {w}x{h} exactly"
+    );
 }
 
 #[test]
@@ -389,10 +443,18 @@ fn plan_windows_tile_the_image_exactly() {
             assert_eq!(windows.len(), n as usize);
             assert_tiles(&windows, w, h);
         }
-        assert!(tricut::farm::plan::windows(&world, h + 1).is_err(), "more windows than rows");
+        assert!(
+            tricut::farm::plan::windows(&world, h + 1).is_err(),
+            "more windows than rows"
+        );
     }
     // The binary prints the same windows as lines.
-    let mut a: Vec<String> = vec!["plan".into(), scene_path("cornell").display().to_string(), "--windows".into(), "5".into()];
+    let mut a: Vec<String> = vec![
+        "plan".into(),
+        scene_path("cornell").display().to_string(),
+        "--windows".into(),
+        "5".into(),
+    ];
     a.extend(args("reference"));
     let o = run_tricut(&a);
     assert!(o.status.success(), "{}", stderr_of(&o));
@@ -429,9 +491,19 @@ fn slurm_scripts_run_by_hand_merge_into_the_single_render() {
     let full = dir.join("full.exr");
     render(&scene, &a, &full, &[]);
     let jobs = dir.join("jobs");
-    let mut p: Vec<String> = vec!["plan".into(), scene.display().to_string(), "--windows".into(), "4".into()];
+    let mut p: Vec<String> = vec![
+        "plan".into(),
+        scene.display().to_string(),
+        "--windows".into(),
+        "4".into(),
+    ];
     p.extend(a.iter().cloned());
-    p.extend(["--slurm".into(), jobs.display().to_string(), "--tricut".into(), env!("CARGO_BIN_EXE_tricut").into()]);
+    p.extend([
+        "--slurm".into(),
+        jobs.display().to_string(),
+        "--tricut".into(),
+        env!("CARGO_BIN_EXE_tricut").into(),
+    ]);
     let o = run_tricut(&p);
     assert!(o.status.success(), "{}", stderr_of(&o));
     let bash = |script: &str, task: Option<u32>| {
@@ -441,7 +513,11 @@ fn slurm_scripts_run_by_hand_merge_into_the_single_render() {
             c.env("SLURM_ARRAY_TASK_ID", t.to_string());
         }
         let o = c.output().expect("run bash");
-        assert!(o.status.success(), "{script} {task:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{script} {task:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     };
     bash("prepare.sbatch", None);
     for t in 0..4 {

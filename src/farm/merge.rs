@@ -51,7 +51,11 @@ struct Part {
 fn text_attr(path: &Path, header: &[(String, HeaderValue)], name: &str) -> Result<String> {
     match header.iter().find(|(n, _)| n == name) {
         Some((_, HeaderValue::Text(t))) => Ok(t.clone()),
-        Some((_, other)) => Err(Error::input(path, format!("header attribute {name}"), format!("{other:?}: expected text"))),
+        Some((_, other)) => Err(Error::input(
+            path,
+            format!("header attribute {name}"),
+            format!("{other:?}: expected text"),
+        )),
         None => Err(Error::input(
             path,
             format!("header attribute {name}"),
@@ -63,8 +67,8 @@ fn text_attr(path: &Path, header: &[(String, HeaderValue)], name: &str) -> Resul
 fn read_part(path: &Path) -> Result<Part> {
     let (image, header) = read_exr_with_header(path)?;
     let text = text_attr(path, &header, super::ATTR_WINDOW)?;
-    let window =
-        super::parse_window(&text).map_err(|e| Error::input(path, format!("header attribute {}", super::ATTR_WINDOW), e))?;
+    let window = super::parse_window(&text)
+        .map_err(|e| Error::input(path, format!("header attribute {}", super::ATTR_WINDOW), e))?;
     let (w, h) = (image.width as u32, image.height as u32);
     if window.x0 >= window.x1 || window.y0 >= window.y1 || window.x1 > w || window.y1 > h {
         return Err(Error::input(
@@ -114,7 +118,10 @@ fn check_parts(parts: &[Part]) -> Result<()> {
             (super::ATTR_SETTINGS, "different settings"),
             (super::ATTR_COMMIT, "different tricut commits"),
         ] {
-            let (a, b) = (text_attr(&first.path, &first.header, attr)?, text_attr(&p.path, &p.header, attr)?);
+            let (a, b) = (
+                text_attr(&first.path, &first.header, attr)?,
+                text_attr(&p.path, &p.header, attr)?,
+            );
             if a != b {
                 let detail = if attr == super::ATTR_SETTINGS {
                     settings_detail(first, p)
@@ -241,7 +248,11 @@ pub fn run(opts: &MergeOptions) -> Result<MergeReport> {
         ));
     }
     if names.iter().any(|n| n == HOLE_LAYER) {
-        return Err(Error::input(&parts[0].path, "layers", format!("already has a {HOLE_LAYER:?} layer")));
+        return Err(Error::input(
+            &parts[0].path,
+            "layers",
+            format!("already has a {HOLE_LAYER:?} layer"),
+        ));
     }
     let hole_layer: Vec<f32> = covered.iter().map(|c| if *c { 0.0 } else { 1.0 }).collect();
     let mut aovs: Vec<Aov> = names
@@ -261,10 +272,14 @@ pub fn run(opts: &MergeOptions) -> Result<MergeReport> {
         None => None,
     };
     let mut staged = crate::output::Staged::new();
-    staged.stage(&opts.output, |tmp| write_exr_with_header(tmp, w, h, &rgb, &aovs, &header))?;
+    staged.stage(&opts.output, |tmp| {
+        write_exr_with_header(tmp, w, h, &rgb, &aovs, &header)
+    })?;
     if let (Some(path), Some(v)) = (&opts.stats, stats) {
         let text = serde_json::to_string_pretty(&v).map_err(|e| Error::io(path, e))?;
-        staged.stage(path, |tmp| std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(path, e)))?;
+        staged.stage(path, |tmp| {
+            std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(path, e))
+        })?;
     }
     staged.commit()?;
     Ok(MergeReport {
@@ -425,7 +440,9 @@ pub fn merge_stats(files: &[PathBuf]) -> Result<Value> {
                         return Err(Error::input(
                             &files[di],
                             format!("stats field counts.{k}"),
-                            format!("{v}, but an earlier part has {old} (a count of the whole frame, the same in every part)"),
+                            format!(
+                                "{v}, but an earlier part has {old} (a count of the whole frame, the same in every part)"
+                            ),
                         ));
                     }
                     Some(_) => {}
@@ -495,7 +512,11 @@ pub fn merge_stats(files: &[PathBuf]) -> Result<Value> {
         t.insert("cache_hit_rate".into(), Value::from(hits / (hits + misses).max(1.0)));
         t.insert(
             "mean_cut".into(),
-            Value::from(if cut_pixels > 0.0 { cut_weighted / cut_pixels } else { 0.0 }),
+            Value::from(if cut_pixels > 0.0 {
+                cut_weighted / cut_pixels
+            } else {
+                0.0
+            }),
         );
         out.insert("triplet".into(), Value::Object(t));
     }
@@ -551,6 +572,78 @@ pub fn run_cli(inputs: &[PathBuf], output: &Path, stats: Option<&Path>, allow_ho
         } else {
             String::new()
         }
+    );
+    Ok(())
+}
+
+/// `tricut compare --bits`: every bit of the beauty and of every layer of two EXRs is equal.
+///
+/// # Errors
+/// Naming `image`: another size or other layers, or the number of pixels (and the first)
+/// where a channel differs; the read errors of either file.
+pub fn same_bits(image: &Path, reference: &Path) -> Result<()> {
+    let (a, b) = (
+        crate::output::exr::read_exr(image)?,
+        crate::output::exr::read_exr(reference)?,
+    );
+    if (a.width, a.height) != (b.width, b.height) {
+        return Err(Error::input(
+            image,
+            "image size",
+            format!(
+                "{}x{}, but {} is {}x{}",
+                a.width,
+                a.height,
+                reference.display(),
+                b.width,
+                b.height
+            ),
+        ));
+    }
+    let names = |i: &ExrImage| i.channels.iter().map(|c| c.0.clone()).collect::<Vec<_>>();
+    if names(&a) != names(&b) {
+        return Err(Error::input(
+            image,
+            "layers",
+            format!("{:?}, but {} has {:?}", names(&a), reference.display(), names(&b)),
+        ));
+    }
+    let mut lists: Vec<(String, Vec<u32>, Vec<u32>)> = (0..3)
+        .map(|c| {
+            let bits = |i: &ExrImage| i.rgb.iter().map(|p| p[c].to_bits()).collect::<Vec<_>>();
+            (["R", "G", "B"][c].to_string(), bits(&a), bits(&b))
+        })
+        .collect();
+    for ((n, u), (_, v)) in a.channels.iter().zip(&b.channels) {
+        lists.push((
+            n.clone(),
+            u.iter().map(|x| x.to_bits()).collect(),
+            v.iter().map(|x| x.to_bits()).collect(),
+        ));
+    }
+    for (name, u, v) in lists {
+        let differ = u.iter().zip(&v).filter(|(p, q)| p != q).count();
+        if differ > 0 {
+            let first = u.iter().zip(&v).position(|(p, q)| p != q).unwrap_or(0);
+            return Err(Error::input(
+                image,
+                format!("channel {name}"),
+                format!(
+                    "{differ} pixels differ from {}, the first at ({}, {})",
+                    reference.display(),
+                    first % a.width,
+                    first / a.width
+                ),
+            ));
+        }
+    }
+    println!(
+        "{} and {}: every bit of {}x{} pixels and {} layers is equal",
+        image.display(),
+        reference.display(),
+        a.width,
+        a.height,
+        a.channels.len() + 3
     );
     Ok(())
 }

@@ -179,7 +179,10 @@ pub fn prepare_stats(
             let mut v = serde_json::to_value(&stats).unwrap_or_default();
             if let Some(o) = v.as_object_mut() {
                 o.insert("name".into(), name.into());
-                o.insert("mean_seconds".into(), (stats.seconds / stats.calls.max(1) as f64).into());
+                o.insert(
+                    "mean_seconds".into(),
+                    (stats.seconds / stats.calls.max(1) as f64).into(),
+                );
                 o.insert(
                     "share".into(),
                     (if seconds > 0.0 { stats.seconds / seconds } else { 0.0 }).into(),

@@ -194,11 +194,7 @@ pub fn slurm_files(windows: &[Window], o: &SlurmOptions) -> Vec<(String, String,
          window=\"$(sed -n \"$((task + 1))p\" {plan})\"\n\
          if [ -z \"$window\" ]; then\n  echo \"render.sbatch: task $task has no line in {plan}\" >&2\n  exit 1\nfi\n\
          \"$TRICUT\" render {scene}{args} --threads \"$threads\" --prepared {prep} --crop \"$window\" -q \\\n  -o {parts}/window-\"$task\".exr --stats {parts}/window-\"$task\".json\n",
-        head(
-            "render",
-            "render-%A_%a.out",
-            &format!("#SBATCH --array=0-{}\n", n - 1)
-        ),
+        head("render", "render-%A_%a.out", &format!("#SBATCH --array=0-{}\n", n - 1)),
         plan = d("windows.txt"),
         prep = d("prepare.bin"),
         parts = path_word(&o.dir.join("parts")),
@@ -211,7 +207,11 @@ pub fn slurm_files(windows: &[Window], o: &SlurmOptions) -> Vec<(String, String,
             path_word(&o.dir.join("parts").join(format!("window-{k}.exr")))
         );
     }
-    let _ = write!(inputs, " \\\n  {}", path_word(&o.dir.join("parts").join("prepare.json")));
+    let _ = write!(
+        inputs,
+        " \\\n  {}",
+        path_word(&o.dir.join("parts").join("prepare.json"))
+    );
     for k in 0..n {
         let _ = write!(
             inputs,

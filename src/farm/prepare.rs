@@ -237,7 +237,10 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
     if bytes.len() < HEADER_BYTES {
         return Err(bad(
             "header",
-            format!("truncated: {} bytes, shorter than the {HEADER_BYTES}-byte header", bytes.len()),
+            format!(
+                "truncated: {} bytes, shorter than the {HEADER_BYTES}-byte header",
+                bytes.len()
+            ),
         ));
     }
     let h: FileHeader = bytemuck::pod_read_unaligned(&bytes[..HEADER_BYTES]);
@@ -250,7 +253,10 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
     if h.version != VERSION {
         return Err(bad(
             "version",
-            format!("{}: this tricut reads version {VERSION}; run tricut prepare again", h.version),
+            format!(
+                "{}: this tricut reads version {VERSION}; run tricut prepare again",
+                h.version
+            ),
         ));
     }
     let sizes = [
@@ -283,7 +289,11 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
     if (bytes.len() as u64) > expected {
         return Err(bad(
             "rows",
-            format!("{} bytes, {} more than the header describes", bytes.len(), bytes.len() as u64 - expected),
+            format!(
+                "{} bytes, {} more than the header describes",
+                bytes.len(),
+                bytes.len() as u64 - expected
+            ),
         ));
     }
     let body = &bytes[HEADER_BYTES..];
@@ -325,7 +335,9 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
         let (theirs, mine) = first_difference(&tail.settings, &ours);
         return Err(bad(
             "settings",
-            format!("prepared with `{theirs}`, this render has `{mine}` (the image, VPL and irradiance settings must match)"),
+            format!(
+                "prepared with `{theirs}`, this render has `{mine}` (the image, VPL and irradiance settings must match)"
+            ),
         ));
     }
     // E_i: computed the way this render's method computes it, or absent.
@@ -412,7 +424,10 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
         Some(lightcut) => {
             let e: Vec<[f64; 3]> = erows.iter().map(|r| r.e).collect();
             if let Some(i) = e.iter().position(|v| v.iter().any(|c| !c.is_finite() || *c < 0.0)) {
-                return Err(bad(&format!("E_i of point {i}"), format!("{:?}: not finite and >= 0", e[i])));
+                return Err(bad(
+                    &format!("E_i of point {i}"),
+                    format!("{:?}: not finite and >= 0", e[i]),
+                ));
             }
             Some(PreparedIrradiance {
                 lightcut,
@@ -452,11 +467,15 @@ pub fn run(world: &World, output: &Path, stats: Option<&Path>, opts: &crate::fra
     crate::interrupt::check()?;
     let bytes = encode(world, &pre)?;
     let mut staged = crate::output::Staged::new();
-    staged.stage(output, |tmp| std::fs::write(tmp, &bytes).map_err(|e| Error::io(output, e)))?;
+    staged.stage(output, |tmp| {
+        std::fs::write(tmp, &bytes).map_err(|e| Error::io(output, e))
+    })?;
     if let Some(p) = stats {
         let v = super::prepare_stats(world, &pre, &prof)?;
         let text = serde_json::to_string_pretty(&v).map_err(|e| Error::io(p, e))?;
-        staged.stage(p, |tmp| std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e)))?;
+        staged.stage(p, |tmp| {
+            std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(p, e))
+        })?;
     }
     crate::interrupt::check()?;
     staged.commit()?;
