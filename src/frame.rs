@@ -208,7 +208,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let mut auto = None;
     let method = match world.method.method {
         Method::Auto => {
-            let ts = prepare_triplet(world, opts, &prof, &vpls, &irr, &vpl_report)?;
+            let ts = prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?;
             let probe = prof.stage("probe", PROBE_PIXELS, || {
                 let p = probe_triplet(world, &bvh, &ts, opts);
                 let n = p.as_ref().map_or(0, |p| p.pixels);
@@ -254,7 +254,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             interrupted()?;
             if method == Method::JensenBuhler {
                 let trees = prof.stage("trees", irr.len(), || {
-                    let t = crate::tables::tree::build_irradiance_trees(&irr);
+                    let t = crate::tables::tree::build_irradiance_trees(irr);
                     let n = t.nodes.len();
                     (t, n)
                 });
@@ -281,7 +281,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         Method::Triplet | Method::Auto => {
             let ts = match setup {
                 Some(ts) => ts,
-                None => prepare_triplet(world, opts, &prof, &vpls, &irr, &vpl_report)?,
+                None => prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?,
             };
             let report = render_triplet(
                 world,

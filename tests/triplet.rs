@@ -108,6 +108,7 @@ fn render_with(world: &World, triplet: TripletSettings) -> Frame {
             crop: None,
             memory_limit: None,
             triplet,
+            prepared: None,
         },
     )
     .unwrap_or_else(|e| panic!("render {}: {e}", world.source.display()))
@@ -778,6 +779,7 @@ fn triplet_with_zero_samples_is_rejected_or_still_converges() {
                 samples: 0,
                 ..TripletSettings::default()
             },
+            prepared: None,
         },
     );
     if let Ok(f) = result {

@@ -95,7 +95,7 @@ fn overlap(a: &Window, b: &Window) -> Option<Window> {
     (w.x0 < w.x1 && w.y0 < w.y1).then_some(w)
 }
 
-/// Checks that the parts belong to one frame; returns their windows' coverage (parts per pixel).
+/// Checks that the parts belong to one frame and that their windows do not overlap.
 fn check_parts(parts: &[Part]) -> Result<()> {
     let first = &parts[0];
     for p in &parts[1..] {
@@ -208,7 +208,7 @@ pub fn run(opts: &MergeOptions) -> Result<MergeReport> {
     if opts.parts.is_empty() {
         return Err(Error::usage("merge: no part EXR given"));
     }
-    if opts.stats.is_some() != !opts.stats_parts.is_empty() {
+    if opts.stats.is_some() == opts.stats_parts.is_empty() {
         return Err(Error::usage(
             "merge: --stats OUT.json needs the parts' .json stats files among the inputs, and .json inputs need --stats",
         ));
