@@ -860,7 +860,7 @@ fn docs_errors_names_only_tests_that_exist() {
             continue;
         }
         let file = match module {
-            "cli_errors" | "limits" | "fuzz" | "first_hour" | "bench" | "jensen_buhler" | "mitsuba" => {
+            "cli_errors" | "limits" | "fuzz" | "first_hour" | "bench" | "jensen_buhler" | "mitsuba" | "farm" => {
                 root.join("tests").join(format!("{module}.rs"))
             }
             m => {
