@@ -108,6 +108,7 @@ fn render_with(world: &World, triplet: TripletSettings) -> Frame {
             crop: None,
             memory_limit: None,
             triplet,
+            prepared: None,
         },
     )
     .unwrap_or_else(|e| panic!("render {}: {e}", world.source.display()))
@@ -619,6 +620,7 @@ fn triplet_crop_windows_with_warm_start_match_full_render_bit_for_bit() {
                     crop: Some(win),
                     memory_limit: None,
                     triplet: settings.clone(),
+                    prepared: None,
                 },
             )
             .expect("render a window");
@@ -883,6 +885,7 @@ fn triplet_with_zero_samples_is_rejected_or_still_converges() {
                 samples: 0,
                 ..TripletSettings::default()
             },
+            prepared: None,
         },
     );
     if let Ok(f) = result {
