@@ -187,6 +187,43 @@ fn slab_marble_centre_pixel_matches_dipole_closed_form() {
     check_slab("marble");
 }
 
+#[test]
+fn slab_shipped_at_own_settings_every_pixel_within_one_percent_of_closed_form() {
+    // scenes/slab.toml exactly as shipped: auto spacing (1 × blue's z_r), no override. Every
+    // pixel sees the slab's top within 5 mm of its centre, 95 mm from its edges (more than the
+    // red tail radius, 76 mm), so each one must show the closed form.
+    let world = load_shipped("slab", &Overrides::default());
+    let spacing = tricut::stages::irradiance::spacing_report(&world);
+    assert_eq!(spacing.len(), 1);
+    let worst_ratio = spacing[0].spacing_over_z_r.iter().copied().fold(0.0, f64::max);
+    // The goal of the placement: at least z_r (1e-6: the spacing is sqrt(A/⌈A/z_r²⌉)).
+    assert!(worst_ratio >= 1.0 - 1e-6 && !spacing[0].capped, "{spacing:?}");
+    let preset = find_preset("skimmilk").unwrap();
+    let ft = fresnel_transmittance_f64(preset.eta, 1.0);
+    let rd_total = rd_total_closed_form(preset.sigma_s_prime, preset.sigma_a, preset.eta);
+    let want: [f64; 3] = std::array::from_fn(|c| ft * ft * rd_total[c] / PI);
+    let frame = render_world(&world);
+    assert_eq!(frame.stats.method, "reference");
+    let mut worst = [0.0f64; 3];
+    for p in &frame.film.rgb {
+        for c in 0..3 {
+            worst[c] = worst[c].max((p[c] / want[c] - 1.0).abs());
+        }
+    }
+    eprintln!("shipped slab: worst relative error per channel over 1024 pixels {worst:?}");
+    // 1%: the goal. Budget: the culling tail (≤ 0.1%, culled surface and beyond the
+    // box), f32 kernels (2e-5) and the discretisation at 1 z_r (measured: 0.24% in blue at the
+    // worst of the 1024 pixels, seed 1, with the row placement of src/stages/placement.rs; the
+    // square lattice mapped onto the quad's two triangles gave up to 3.6%).
+    for c in 0..3 {
+        assert!(
+            worst[c] <= 0.01,
+            "channel {c}: worst pixel {:.3}% off",
+            100.0 * worst[c]
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Determinism and invariances.
 

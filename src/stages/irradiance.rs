@@ -7,11 +7,13 @@
 //!
 //! Placement: each translucent object gets the points its plan gives it
 //! (`scene::irradiance`: a spacing from its material's z_r, a spacing in scene units, or a
-//! total shared by area); within an object, triangles get their share by systematic sampling of the area CDF (one
-//! jitter per object, so every triangle gets its expected count to within one) and the points
-//! of one triangle form a randomly shifted rank-1 lattice mapped area-uniformly onto it. Each
-//! point is marginally uniform over the object's surface, so `A_i = A_o / N_o` makes
-//! `Σ A_i f(x_i)` unbiased for `∫ f dA`, and the areas sum to the surface area.
+//! total shared by area); `stages::placement` lays them out: planar patches (triangles, and
+//! pairs of triangles that form a parallelogram, such as a quad or a box face) get their share
+//! by systematic sampling of the area CDF (one jitter per object, so every patch gets its
+//! expected count to within one), and on each patch the points form rows of nearly square
+//! cells in the surface's own metric, with no seam along a quad's diagonal. Each point is
+//! marginally uniform over the object's surface, so `A_i = A_o / N_o` makes `Σ A_i f(x_i)`
+//! unbiased for `∫ f dA`, and the areas sum to the surface area.
 //!
 //! Culling: a point is kept only if it lies within the tail radius R of some visible shading
 //! point of its object, where R is the smallest radius whose dipole tail is ≤ 10⁻³ of the total
@@ -25,7 +27,7 @@ use serde::Serialize;
 
 use crate::rng::{Rng, domain};
 use crate::scene::{MaterialKind, World};
-use crate::stages::sampling::{build_cdf, triangle_barycentric};
+use crate::stages::placement;
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::VisiblePoints;
 
@@ -114,41 +116,6 @@ pub struct IrradianceReport {
     pub spacing: Vec<ObjectSpacing>,
 }
 
-/// Generates the points of one object (before culling).
-fn generate_object(world: &World, o: usize, n: usize, out: &mut Vec<(Vec3, Vec3)>) {
-    let obj = &world.objects[o];
-    let tris = obj.first_tri as usize..(obj.first_tri + obj.tri_count) as usize;
-    let Some(cdf) = build_cdf(tris.clone().map(|t| f64::from(world.tris.area[t]))) else {
-        return;
-    };
-    let mut rng = Rng::new(world.render.seed, domain::IRRADIANCE, o as u64);
-    let xi = rng.next_f64();
-    // Systematic sampling: point j falls in triangle k with cdf[k] ≤ (j + ξ)/n < cdf[k+1].
-    let mut j = 0usize;
-    for (k, t) in tris.enumerate() {
-        let start = j;
-        while j < n && (j as f64 + xi) / (n as f64) < cdf[k + 1] {
-            j += 1;
-        }
-        let m = j - start;
-        if m == 0 {
-            continue;
-        }
-        let (s0, t0) = (rng.next_f64(), rng.next_f64());
-        for q in 0..m {
-            // Rank-1 lattice (golden-ratio generator) with a random shift, in f64: in f32,
-            // q·φ for q in the millions keeps two fractional bits and the points collapse
-            // onto a few lines (measured: the dense slab's centre pixel grew with the count).
-            let s = ((q as f64 + s0) / m as f64).fract();
-            let v = (q as f64 * 0.618_033_988_749_894_9 + t0).fract();
-            let (bu, bv) = triangle_barycentric(s as f32, v as f32);
-            out.push((world.tris.point(t, bu, bv), world.tris.shading_normal(t, bu, bv)));
-        }
-    }
-    // Rounding of (j + ξ)/n against the last CDF entry (exactly 1) can leave none behind.
-    debug_assert_eq!(j, n);
-}
-
 /// The visible shading points of one object, reduced to the centres of occupied cells of
 /// size `h` and bucketed by coarse cells of size `radius`.
 struct VisibleCells {
@@ -227,7 +194,6 @@ pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, Irradian
     }
     let counts = world.irradiance_per_object();
     report.spacing = spacing_report(world);
-    report.spacing = spacing_report(world);
 
     for &o in &translucent {
         let obj = &world.objects[o];
@@ -241,7 +207,8 @@ pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, Irradian
         let mut generated = 0;
         if let Some(points) = visible.by_object.get(&(o as u32)).filter(|_| n > 0 && radius > 0.0) {
             let mut pts = Vec::with_capacity(n);
-            generate_object(world, o, n, &mut pts);
+            let mut rng = Rng::new(world.render.seed, domain::IRRADIANCE, o as u64);
+            placement::generate_object(world, o, n, &mut rng, &mut pts);
             generated = pts.len();
             let cells = VisibleCells::new(radius as f32, points);
             let keep: Vec<bool> = pts.par_iter().map(|(p, _)| cells.near(*p)).collect();

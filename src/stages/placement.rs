@@ -1,0 +1,338 @@
+//! Where an object's irradiance points go: its surface is cut into planar patches (single
+//! triangles, or two coplanar triangles that form a parallelogram, as every quad and box face
+//! is), the object's N points are shared among the patches by systematic sampling of their
+//! area, and on each patch they are laid out in rows about one spacing apart, with about one
+//! spacing between neighbours along a row, in the patch's own metric.
+//!
+//! Why rows in the surface's metric: a lattice in a unit square mapped onto a triangle (the
+//! square-root map) keeps its density but not its shape. Its cells are stretched up to several
+//! times the spacing in one direction, so the sum `Σ A_i R_d` at a shading point is as
+//! uneven as a sum over points that far apart (measured on the slab at 1 z_r: up to 3.6% in
+//! blue at the centre, 2.8% off the quad's diagonal). And a quad made of two
+//! independently filled triangles has a seam along its diagonal where the two lattices meet
+//! with a gap of anywhere between 0 and 2 spacings. Rows across the whole parallelogram
+//! remove the seam; rows of nearly square cells remove the stretching.
+//!
+//! Unbiasedness. Point j of a patch with m points and n rows lies at area fraction
+//! `c_j = (j + ξ)/m` (ξ uniform, shared), which picks its row r (rows are strips of the patch
+//! bounded by lines parallel to its row edge, row r holding the fractions [F_r, F_{r+1})).
+//! Within its row it lies on the line at area fraction `F_r + t (F_{r+1} − F_r)` (t uniform,
+//! shared by the row) and at `x = (k + s_r)/m_r` along that line (k its index within the row,
+//! m_r the row's count, `s_r = frac(s + r φ)` with s uniform). Over ξ the row is r with
+//! probability `F_{r+1} − F_r`; given the row, t makes the line's position follow the
+//! strip's area density and s makes x uniform along it. So every point is marginally uniform
+//! over the patch, and, with the patches chosen the same way over the object, over the object:
+//! `Σ (A_o/N) f(x_i)` is unbiased for `∫ f dA`, as before.
+
+use glam::{DVec3, Vec3};
+
+use crate::rng::Rng;
+use crate::scene::World;
+use crate::stages::sampling::build_cdf;
+
+/// Golden-ratio shift between consecutive rows, so that neighbouring rows do not line up
+/// (a rank-1 lattice in row units).
+const ROW_SHIFT: f64 = 0.618_033_988_749_894_9;
+
+/// A planar patch: points `o + η w + x (1 − τ η) u` for `x, η ∈ [0, 1)`, with τ = 0 (a
+/// parallelogram) or 1 (a triangle with its base `u`).
+#[derive(Debug, Clone, Copy)]
+struct Patch {
+    o: DVec3,
+    u: DVec3,
+    w: DVec3,
+    triangle: bool,
+    /// The triangle table rows: `[t, t]` for a triangle; for a parallelogram `t` holds the
+    /// half `x + η ≤ 1`, the second one the rest.
+    tris: [usize; 2],
+    area: f64,
+}
+
+impl Patch {
+    fn point(&self, x: f64, eta: f64) -> DVec3 {
+        let tau = if self.triangle { 1.0 } else { 0.0 };
+        self.o + eta * self.w + (x * (1.0 - tau * eta)) * self.u
+    }
+
+    /// Fraction of the patch's area below height η.
+    fn cdf(&self, eta: f64) -> f64 {
+        if self.triangle {
+            1.0 - (1.0 - eta) * (1.0 - eta)
+        } else {
+            eta
+        }
+    }
+
+    fn inverse_cdf(&self, f: f64) -> f64 {
+        let f = f.clamp(0.0, 1.0);
+        if self.triangle { 1.0 - (1.0 - f).sqrt() } else { f }
+    }
+
+    /// The patch's extent across its rows, `|u × w| / |u|`.
+    fn height(&self) -> f64 {
+        let l = self.u.length();
+        if l > 0.0 {
+            self.u.cross(self.w).length() / l
+        } else {
+            0.0
+        }
+    }
+
+    fn tri_of(&self, x: f64, eta: f64) -> usize {
+        if self.triangle || x + eta <= 1.0 {
+            self.tris[0]
+        } else {
+            self.tris[1]
+        }
+    }
+}
+
+fn dvec(v: Vec3) -> DVec3 {
+    DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
+}
+
+/// A triangle as a patch, its longest edge as the base (ties to the first).
+fn triangle_patch(world: &World, t: usize) -> Patch {
+    let p = [world.tris.v0[t], world.tris.v1[t], world.tris.v2[t]].map(dvec);
+    let mut best = 0;
+    let mut len = -1.0;
+    for i in 0..3 {
+        let l = (p[(i + 1) % 3] - p[i]).length_squared();
+        if l > len {
+            len = l;
+            best = i;
+        }
+    }
+    let (b0, b1, apex) = (p[best], p[(best + 1) % 3], p[(best + 2) % 3]);
+    Patch {
+        o: b0,
+        u: b1 - b0,
+        w: apex - b0,
+        triangle: true,
+        tris: [t, t],
+        area: f64::from(world.tris.area[t]),
+    }
+}
+
+/// Triangles `a` and `b` as one parallelogram, if they share an edge (bit-identical
+/// vertices, as the quad and box primitives and indexed meshes give), face the same way and
+/// their two other corners complete a parallelogram (to f32 rounding).
+fn parallelogram(world: &World, a: usize, b: usize) -> Option<Patch> {
+    let tris = &world.tris;
+    let (ta, tb) = (
+        [tris.v0[a], tris.v1[a], tris.v2[a]],
+        [tris.v0[b], tris.v1[b], tris.v2[b]],
+    );
+    if !(tris.area[a] > 0.0 && tris.area[b] > 0.0) || tris.normal[a].dot(tris.normal[b]) < 1.0 - 1e-6 {
+        return None;
+    }
+    let shared: Vec<Vec3> = ta.iter().copied().filter(|v| tb.contains(v)).collect();
+    if shared.len() != 2 {
+        return None;
+    }
+    let lone_a = dvec(*ta.iter().find(|v| !shared.contains(v))?);
+    let lone_b = dvec(*tb.iter().find(|v| !shared.contains(v))?);
+    let (s0, s1) = (dvec(shared[0]), dvec(shared[1]));
+    let scale = (s0 - s1).length().max((lone_a - lone_b).length());
+    // f32 vertices of a parallelogram built in f64 are each within 6e-8 relative of the
+    // scene's extent; 1e-5 of the patch's own diagonal allows for that on patches down to
+    // about 1% of the scene.
+    if (lone_a + lone_b - s0 - s1).length() > 1e-5 * scale {
+        return None;
+    }
+    let (mut u, mut w) = (s0 - lone_a, s1 - lone_a);
+    if w.length_squared() > u.length_squared() {
+        std::mem::swap(&mut u, &mut w);
+    }
+    Some(Patch {
+        o: lone_a,
+        u,
+        w,
+        triangle: false,
+        tris: [a, b],
+        area: f64::from(tris.area[a]) + f64::from(tris.area[b]),
+    })
+}
+
+/// The object's patches in triangle order: consecutive triangles that form a parallelogram
+/// are one patch.
+fn patches(world: &World, o: usize) -> Vec<Patch> {
+    let obj = &world.objects[o];
+    let (first, end) = (obj.first_tri as usize, (obj.first_tri + obj.tri_count) as usize);
+    let mut out = Vec::new();
+    let mut t = first;
+    while t < end {
+        if t + 1 < end
+            && let Some(p) = parallelogram(world, t, t + 1)
+        {
+            out.push(p);
+            t += 2;
+        } else {
+            out.push(triangle_patch(world, t));
+            t += 1;
+        }
+    }
+    out
+}
+
+/// Lays `m` points on `patch` in rows (module doc), appending position and shading normal.
+fn fill_patch(world: &World, patch: &Patch, m: usize, rng: &mut Rng, out: &mut Vec<(Vec3, Vec3)>) {
+    let (xi, t, s) = (rng.next_f64(), rng.next_f64(), rng.next_f64());
+    let spacing = (patch.area / m as f64).sqrt();
+    let rows = if spacing > 0.0 {
+        ((patch.height() / spacing).round() as usize).clamp(1, m)
+    } else {
+        1
+    };
+    let bound = |r: usize| patch.cdf(r as f64 / rows as f64);
+    let mut j = 0usize;
+    for r in 0..rows {
+        let (lo, hi) = (bound(r), if r + 1 == rows { 1.0 } else { bound(r + 1) });
+        let start = j;
+        while j < m && (r + 1 == rows || (j as f64 + xi) / (m as f64) < hi) {
+            j += 1;
+        }
+        let count = j - start;
+        if count == 0 {
+            continue;
+        }
+        let eta = patch.inverse_cdf(lo + t * (hi - lo));
+        let shift = (s + r as f64 * ROW_SHIFT).fract();
+        for k in 0..count {
+            let x = (k as f64 + shift) / count as f64;
+            let p = patch.point(x, eta);
+            let p = Vec3::new(p.x as f32, p.y as f32, p.z as f32);
+            let n = world.tris.shading_normal_at(patch.tri_of(x, eta), p);
+            out.push((p, n));
+        }
+    }
+    debug_assert_eq!(j, m);
+}
+
+/// Generates the `n` points of object `o` (before culling): patches by systematic sampling
+/// of their area (one ξ per object, so each gets its expected count to within one), then
+/// rows on each. Random numbers come from `rng` in patch order, so the result does not depend
+/// on threads.
+pub(crate) fn generate_object(world: &World, o: usize, n: usize, rng: &mut Rng, out: &mut Vec<(Vec3, Vec3)>) {
+    let patches = patches(world, o);
+    let Some(cdf) = build_cdf(patches.iter().map(|p| p.area)) else {
+        return;
+    };
+    let xi = rng.next_f64();
+    let mut j = 0usize;
+    for (k, patch) in patches.iter().enumerate() {
+        let start = j;
+        while j < n && (j as f64 + xi) / (n as f64) < cdf[k + 1] {
+            j += 1;
+        }
+        if j > start {
+            fill_patch(world, patch, j - start, rng, out);
+        }
+    }
+    // Rounding of (j + ξ)/n against the last CDF entry (exactly 1) can leave none behind.
+    debug_assert_eq!(j, n);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Overrides, load_scene_str};
+
+    fn world(shape: &str, seed: u64) -> World {
+        let text = format!(
+            "[render]\nwidth = 4\nheight = 4\nseed = {seed}\n[camera]\neye = [0, 0, 30]\ntarget = [0, 0, 0]\n\
+             [[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\n\
+             [[shapes]]\n{shape}\nmaterial = \"m\"\n"
+        );
+        load_scene_str(&text, std::path::Path::new("placement.toml"), &Overrides::default()).expect("scene")
+    }
+
+    #[test]
+    fn patches_of_a_box_are_its_six_faces_as_parallelograms() {
+        let w = world("box = { min = [-5, -1, -3], max = [5, 1, 3] }", 1);
+        let p = patches(&w, 0);
+        assert_eq!(p.len(), 6, "12 triangles pair into 6 faces");
+        for q in &p {
+            assert!(!q.triangle);
+            // A face's area is its two triangles' (f32 areas summed): 1e-6 relative.
+            let side = q.u.cross(q.w).length();
+            assert!((side - q.area).abs() <= 1e-6 * q.area, "{side} vs {}", q.area);
+        }
+    }
+
+    #[test]
+    fn points_on_a_quad_are_exact_in_count_inside_and_evenly_spaced() {
+        for seed in 1..=4 {
+            let w = world("quad = { normal = [0, 0, 1], size = [10, 10] }", seed);
+            // 397 points: not a square number, so the rows hold 19 or 20 points.
+            let n = 397;
+            let mut rng = Rng::new(seed, 0, 0);
+            let mut out = Vec::new();
+            generate_object(&w, 0, n, &mut rng, &mut out);
+            assert_eq!(out.len(), n);
+            let h = (100.0f32 / n as f32).sqrt();
+            let (mut min_nn, mut max_nn) = (f32::INFINITY, 0.0f32);
+            for (i, (p, nrm)) in out.iter().enumerate() {
+                // Inside the square (re-centred at the origin) to f32 rounding, on its plane.
+                assert!(
+                    p.x.abs() <= 5.0 + 1e-5 && p.y.abs() <= 5.0 + 1e-5 && p.z.abs() <= 1e-5,
+                    "{p}"
+                );
+                assert!((nrm.z - 1.0).abs() < 1e-6);
+                let nn = out
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != i)
+                    .map(|(_, (q, _))| q.distance(*p))
+                    .fold(f32::INFINITY, f32::min);
+                min_nn = min_nn.min(nn);
+                max_nn = max_nn.max(nn);
+            }
+            // Rows h apart, h/(19..20)·20 along a row, neighbouring rows shifted by 0.618 of
+            // that: every point's nearest neighbour is between 0.9 h and 1.1 h away. The square
+            // lattice mapped onto the two triangles (the placement this replaced) has pairs
+            // closer than 0.3 h and holes wider than 2 h, and so does any random placement.
+            assert!(
+                min_nn >= 0.9 * h && max_nn <= 1.1 * h,
+                "seed {seed}: {min_nn} .. {max_nn}, h = {h}"
+            );
+        }
+    }
+
+    #[test]
+    fn points_on_a_triangle_are_inside_it_and_centred_on_its_centroid() {
+        // The icosphere: no two triangles form a parallelogram, so every patch is a triangle.
+        let w = world("sphere = { radius = 2 }", 3);
+        let p = patches(&w, 0);
+        assert_eq!(p.len() as u32, w.objects[0].tri_count);
+        assert!(p.iter().all(|q| q.triangle));
+        let tri = p[0];
+        let t = tri.tris[0];
+        let (a, b, c) = (dvec(w.tris.v0[t]), dvec(w.tris.v1[t]), dvec(w.tris.v2[t]));
+        let centroid = (a + b + c) / 3.0;
+        let scale = (b - a).length().max((c - a).length());
+        // Marginal uniformity: the mean of many fills of 3 points is the centroid. A fill's mean
+        // lies within the longest edge of it, so over 4,000 independent fills the standard
+        // error is at most scale/sqrt(4000) ≈ 0.016 scale (in fact about a quarter of that:
+        // points spread ~scale/4); 0.04 scale is 2.5 of the crude bound, ~10 of the actual.
+        let fills = 4000;
+        let mut sum = DVec3::ZERO;
+        let mut rng = Rng::new(5, 0, 0);
+        for _ in 0..fills {
+            let mut one = Vec::new();
+            fill_patch(&w, &tri, 3, &mut rng, &mut one);
+            assert_eq!(one.len(), 3);
+            for (q, _) in one {
+                let q = dvec(q);
+                // Inside: the three sub-triangle areas add up to the triangle's (to rounding).
+                let whole = (b - a).cross(c - a).length();
+                let parts =
+                    (b - q).cross(c - q).length() + (c - q).cross(a - q).length() + (a - q).cross(b - q).length();
+                assert!(parts <= whole * (1.0 + 1e-4), "{q} outside: {parts} > {whole}");
+                sum += q;
+            }
+        }
+        let mean = sum / f64::from(3 * fills);
+        assert!((mean - centroid).length() <= 0.04 * scale, "{mean} vs {centroid}");
+    }
+}
