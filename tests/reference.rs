@@ -215,12 +215,8 @@ fn slab_shipped_at_own_settings_every_pixel_within_one_percent_of_closed_form() 
     // box), f32 kernels (2e-5) and the discretisation at 1 z_r (measured: 0.24% in blue at the
     // worst of the 1024 pixels, seed 1, with the row placement of src/stages/placement.rs; the
     // square lattice mapped onto the quad's two triangles gave up to 3.6%).
-    for c in 0..3 {
-        assert!(
-            worst[c] <= 0.01,
-            "channel {c}: worst pixel {:.3}% off",
-            100.0 * worst[c]
-        );
+    for (c, w) in worst.iter().enumerate() {
+        assert!(*w <= 0.01, "channel {c}: worst pixel {:.3}% off", 100.0 * w);
     }
 }
 
