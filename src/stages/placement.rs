@@ -91,18 +91,14 @@ fn dvec(v: Vec3) -> DVec3 {
     DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
 }
 
-/// A triangle as a patch, its longest edge as the base (ties to the first).
+/// A triangle as a patch, its longest edge as the base: the first edge within 1e-3 of the
+/// longest, so that f32 rounding (1e-7) of a scaled or moved copy of the scene never picks
+/// another base for a nearly equilateral triangle (the images must not depend on the scale).
 fn triangle_patch(world: &World, t: usize) -> Patch {
     let p = [world.tris.v0[t], world.tris.v1[t], world.tris.v2[t]].map(dvec);
-    let mut best = 0;
-    let mut len = -1.0;
-    for i in 0..3 {
-        let l = (p[(i + 1) % 3] - p[i]).length_squared();
-        if l > len {
-            len = l;
-            best = i;
-        }
-    }
+    let len = |i: usize| (p[(i + 1) % 3] - p[i]).length_squared();
+    let longest = len(0).max(len(1)).max(len(2));
+    let best = (0..3).find(|&i| len(i) >= (1.0 - 1e-3) * longest).unwrap_or(0);
     let (b0, b1, apex) = (p[best], p[(best + 1) % 3], p[(best + 2) % 3]);
     Patch {
         o: b0,
