@@ -785,7 +785,8 @@ pub struct MethodCosts {
     pub probe: Probe,
     /// Jensen–Buhler with per-point light cuts: its shadow rays (the probed light cuts'
     /// rays per point times the points, plus the exact gather of the diffuse points) and
-    /// core-seconds.
+    /// their core-seconds — a lower bound: the hierarchical R_d gather per translucent
+    /// shading point is not modelled (it was 0.4–9× the rest in tests/info_costs.rs).
     pub jensen_buhler_rays: f64,
     pub jensen_buhler_core_seconds: f64,
     /// CPU seconds of what every method does first (BVH, VPLs, the culling pass, the

@@ -230,7 +230,7 @@ pub fn describe(world: &World) -> String {
                 "jensen-buhler",
                 m.core_seconds(Method::JensenBuhler),
                 format!(
-                    "{:.3e} shadow rays (light cuts and the diffuse gather)",
+                    "{:.3e} shadow rays (light cuts and the diffuse gather; a lower bound: its hierarchical gather is not in the model)",
                     m.jensen_buhler_rays
                 ),
             );
