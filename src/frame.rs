@@ -692,11 +692,16 @@ fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &FrameOption
 
 /// Core-seconds per unit of work, measured on the 2-core Xeon VM (2026-12-16, release build,
 /// medians over the bench scenes, with other processes running, so upper figures): a shadow
-/// ray of the exact gather with its G and F_t, ~0.3 µs; one `R_d` term of the reference's
-/// shading sum (blocked, vectorised), ~5 ns; one triplet sample with its share of the
-/// refinement and of the rays at the hit rates of a full render, ~0.75 µs.
+/// ray of the exact gather with its G and F_t, ~0.3 µs; one triplet sample with its share of
+/// the refinement and of the rays at the hit rates of a full render, ~0.75 µs (0.88 µs at
+/// bunny-skimmilk-large 128², ε = 0.02, under load). One `R_d` term of the reference's shading
+/// sum with the near-field kernel, ~38 ns: re-measured on the quiet machine (2026-12-16
+/// 20:46, one thread, `render scenes/bunny.toml --width 64 --height 64 --method reference
+/// --threads 1 --stats`): the gather stage's 3.24e7 rays took 9.65 s (0.30 µs each), and the
+/// reference stage 7.99 s for 4.33e6 diffuse rays and 1.776e8 R_d terms, 37.6 ns per term
+/// once the rays are taken out. (The 5 ns used before predates the near-field kernel.)
 pub const CORE_S_PER_RAY: f64 = 0.3e-6;
-pub const CORE_S_PER_RD: f64 = 5e-9;
+pub const CORE_S_PER_RD: f64 = 38e-9;
 const CORE_S_PER_SAMPLE: f64 = 0.75e-6;
 
 /// Estimated core-seconds of the two methods `auto` chooses from, for the whole frame.
