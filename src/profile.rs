@@ -406,10 +406,11 @@ mod tests {
 
     #[test]
     fn process_cpu_seconds_grows_with_work_on_linux() {
-        let Some(a) = process_cpu_seconds() else {
-            assert!(!cfg!(target_os = "linux"), "/proc/self/stat must parse on Linux");
-            return;
-        };
+        let parsed = process_cpu_seconds();
+        if cfg!(not(target_os = "linux")) && parsed.is_none() {
+            return; // no /proc/self/stat to read
+        }
+        let a = parsed.expect("/proc/self/stat must parse on Linux");
         // Spin for 0.3 s of CPU by the wall clock; at a 1/100 s tick the count must move.
         let t = std::time::Instant::now();
         let mut x = 0u64;
