@@ -224,7 +224,12 @@ impl PairCache {
     }
 
     fn shard(&self, key: &BlockKey) -> std::sync::MutexGuard<'_, Shard> {
-        let s = (key.hash() >> 58) as usize % SHARDS;
+        // Bits 32.. of the hash: hashbrown takes a slot from the low bits and its 7-bit tag
+        // from the top 7, so a shard chosen by the top bits left every key of a shard with
+        // nearly the same tag (1 bit of 7 free), and each probe compared about half of a
+        // group's keys, one cache miss each (9.7% of a triplet render in `Generation::get`,
+        // bunny-skimmilk-large 32², 2026-12-16 profile).
+        let s = (key.hash() >> 32) as usize % SHARDS;
         self.shards[s].lock().unwrap_or_else(|e| e.into_inner())
     }
 
