@@ -18,6 +18,14 @@ pub const LANES: usize = 16;
 
 /// `Σ_i w_c[i] K_c(|p_i − xs|², area[i])` per channel `c` ([`Dipole::rd_point`]), f64
 /// accumulation block by block in index order (so the result does not depend on threads).
+///
+/// Compiled also for AVX-512 and AVX2 (the AVX-512 and AVX2 feature sets) and picked at run time by the CPU
+/// (`multiversion`): the lanes become 16 or 8 wide instead of SSE's 4. Rust never fuses a
+/// multiply and an add by itself, so every version computes the same bits.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2+avx+fma+sse4.2+sse4.1+ssse3+sse3",
+    "x86_64+avx2+avx+fma+sse4.2+sse4.1+ssse3+sse3"
+))]
 #[must_use]
 pub fn rd_weighted_sum(
     dipole: &Dipole,
