@@ -5,7 +5,7 @@ use glam::Vec3;
 
 use crate::kernels::geometry::geometry_term;
 use crate::physics::fresnel_transmittance;
-use crate::tables::bvh::Bvh;
+use crate::tables::bvh::{Bvh, NO_HINT};
 use crate::tables::vpl::{VplKind, VplTable};
 
 /// The shadow ray from receiver `x` (normal `n`) toward VPL `k` of `kind` at `y` (normal
@@ -27,6 +27,8 @@ pub fn shadow_ray(bvh: &Bvh, kind: VplKind, y: Vec3, n_k: Vec3, x: Vec3, n: Vec3
 pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>, c2: f32) -> ([f64; 3], u64) {
     let mut acc = [0.0f64; 3];
     let mut rays = 0u64;
+    // The last ray's occluder, tried first on the next (Bvh::unoccluded_hinted).
+    let mut hint = NO_HINT;
     for k in 0..vpls.len() {
         let kind = vpls.kind[k];
         let y = vpls.position(k);
@@ -40,7 +42,7 @@ pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>,
         }
         let (o, d, tmax) = shadow_ray(bvh, kind, y, vpls.normal(k), x, n, w);
         rays += 1;
-        if bvh.unoccluded(o, d, tmax) {
+        if bvh.unoccluded_hinted(o, d, tmax, &mut hint) {
             let f = f64::from(g * ft);
             let phi = vpls.phi[k];
             for c in 0..3 {

@@ -165,6 +165,8 @@ struct Point<'a> {
     n: glam::Vec3,
     eta: f32,
     c2: f32,
+    /// The last shadow ray's occluder, tried first on the next (`Bvh::unoccluded_hinted`).
+    hint: std::cell::Cell<u32>,
 }
 
 impl Point<'_> {
@@ -184,11 +186,10 @@ impl Point<'_> {
         }
         let (o, d, tmax) = shadow_ray(self.bvh, kind, y, v.normal(k), self.x, self.n, w);
         *rays += 1;
-        if self.bvh.unoccluded(o, d, tmax) {
-            f64::from(g * ft)
-        } else {
-            0.0
-        }
+        let mut hint = self.hint.get();
+        let visible = self.bvh.unoccluded_hinted(o, d, tmax, &mut hint);
+        self.hint.set(hint);
+        if visible { f64::from(g * ft) } else { 0.0 }
     }
 
     /// `U_C` of `node`: `I_C · G^u · F_t^u` (0 drops the cluster).
@@ -313,6 +314,7 @@ pub fn run(
                 n: irr.normal(i),
                 eta,
                 c2,
+                hint: std::cell::Cell::new(crate::tables::bvh::NO_HINT),
             };
             let r = p.cut(s, settings);
             tick(1);

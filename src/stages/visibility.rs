@@ -13,6 +13,7 @@
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
 use crate::physics::{fresnel_transmittance, per_unit_luminance};
+use crate::tables::bvh::NO_HINT;
 use crate::tables::cache::{PairCache, SampleValue};
 use crate::tables::round::{NO_RAY, RoundContext, RoundTable};
 use crate::tables::tree::sample_in_range;
@@ -70,10 +71,12 @@ pub fn run(ctx: &RoundContext<'_>, cache: &PairCache, round: &mut RoundTable, sc
     }
     let rays = &round.rays;
     round.visible.clear();
+    // Consecutive rays share a block's (L, I) clusters: the last occluder is tried first.
+    let mut hint = NO_HINT;
     round.visible.extend((0..rays.len()).map(|r| {
         let o = glam::Vec3::new(rays.ox[r], rays.oy[r], rays.oz[r]);
         let d = glam::Vec3::new(rays.dx[r], rays.dy[r], rays.dz[r]);
-        u8::from(ctx.bvh.unoccluded(o, d, rays.tmax[r]))
+        u8::from(ctx.bvh.unoccluded_hinted(o, d, rays.tmax[r], &mut hint))
     }));
     round.rays_traced += rays.len() as u64;
     let mut next = scratch.prepared.iter();

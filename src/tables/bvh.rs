@@ -75,6 +75,14 @@ pub struct Hit {
     pub t: f32,
 }
 
+/// No occluder hint for [`Bvh::unoccluded_hinted`].
+pub const NO_HINT: u32 = u32::MAX;
+
+/// Nearest hit (in obvhs's scaled units) a hinted triangle may report: obvhs's traversal
+/// clamps a box's entry distance to 1e-4 (`cwbvh::node::EPSILON`, private to obvhs), so it
+/// cannot see a hit closer than that, and the hint must not either.
+const HINT_T_MIN: f32 = 1e-4;
+
 /// Smallest scene diagonal handed to obvhs, in its own units (see [`Bvh::scale`]).
 const MIN_TRACED_DIAGONAL: f64 = 1024.0;
 
@@ -190,6 +198,48 @@ impl Bvh {
         bvh.ray_traverse_miss(ray, |r, id| self.ordered[id].intersect(r))
     }
 
+    /// [`Self::unoccluded`], testing first the triangle that blocked the caller's previous
+    /// ray (`hint`, [`NO_HINT`] for none; updated to this ray's blocker when traversal finds
+    /// one). Shadow rays from one point to many lights, or of one block of samples, are
+    /// often blocked by the same triangle, and a blocked ray then costs one triangle test
+    /// instead of a traversal. The answer is the traversal's: a hinted triangle counts only
+    /// where the traversal would find it too (hit at `t ≥` [`HINT_T_MIN`], inside the
+    /// segment), and every other ray is traversed.
+    #[inline]
+    #[must_use]
+    pub fn unoccluded_hinted(&self, origin: Vec3, dir: Vec3, tmax: f32, hint: &mut u32) -> bool {
+        let Some(bvh) = self.cwbvh.as_ref() else {
+            return true;
+        };
+        if !(tmax > 0.0) {
+            return true;
+        }
+        let ray = Ray::new(
+            Vec3A::from(origin * self.scale),
+            Vec3A::from(dir),
+            0.0,
+            tmax * self.scale,
+        );
+        if let Some(tri) = self.ordered.get(*hint as usize) {
+            let t = tri.intersect(&ray);
+            if t >= HINT_T_MIN && t < ray.tmax {
+                return false;
+            }
+        }
+        let mut blocker = NO_HINT;
+        let miss = bvh.ray_traverse_miss(ray, |r, id| {
+            let t = self.ordered[id].intersect(r);
+            if t < r.tmax {
+                blocker = id as u32;
+            }
+            t
+        });
+        if blocker != NO_HINT {
+            *hint = blocker;
+        }
+        miss
+    }
+
     /// Occlusion of a batch: writes 1 (visible) or 0 (blocked) per ray into `visible`.
     /// Runs in parallel chunks; the result does not depend on the thread count.
     pub fn visibility_batch(&self, rays: &ShadowRays, visible: &mut [u8]) {
@@ -259,6 +309,41 @@ mod tests {
         t.push(a, c, b, 0);
         t.push(a, d, c, 0);
         t
+    }
+
+    #[test]
+    fn bvh_hinted_occlusion_matches_traversal_for_any_hint() {
+        // A soup of random triangles (small and large) at three scales, segments between
+        // random points; the hint is carried from ray to ray as the stages do, or random.
+        for scale in [1.0f32, 1e-5, 1e4] {
+            let mut r = crate::rng::Rng::new(9, 0, 0);
+            let mut p = |r: &mut crate::rng::Rng| Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * scale;
+            let mut t = TriangleTable::default();
+            for k in 0..300 {
+                let a = p(&mut r);
+                let size = if k % 10 == 0 { 0.5 } else { 0.05 };
+                let (b, c) = (
+                    a + (p(&mut r) - 0.5 * scale) * size,
+                    a + (p(&mut r) - 0.5 * scale) * size,
+                );
+                t.push(a, b, c, 0);
+            }
+            let bvh = Bvh::build(&t, scale * 3f32.sqrt());
+            let mut carried = NO_HINT;
+            let (mut blocked, mut n) = (0, 0);
+            for _ in 0..4000 {
+                let (x, y) = (p(&mut r), p(&mut r));
+                let (o, d, tmax) = bvh.segment(x, Vec3::Z, y, Vec3::ZERO);
+                let want = bvh.unoccluded(o, d, tmax);
+                let mut random = (r.next_f32() * 300.0) as u32;
+                assert_eq!(bvh.unoccluded_hinted(o, d, tmax, &mut carried), want);
+                assert_eq!(bvh.unoccluded_hinted(o, d, tmax, &mut random), want);
+                blocked += usize::from(!want);
+                n += 1;
+            }
+            // Both outcomes are exercised: the soup blocks some segments, not all.
+            assert!(blocked > n / 20 && blocked < n - n / 20, "{blocked} of {n} blocked");
+        }
     }
 
     #[test]
