@@ -122,6 +122,55 @@ fn err(e: impl std::fmt::Debug) -> String {
     format!("cannot draw the plot: {e:?}")
 }
 
+/// A log-log chart on `area` over `x` × `y`, with its caption, axis names and 12 labelled
+/// ticks a side ([`tick_label`]), its mesh drawn.
+fn log_log_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_labels(12)
+        .y_labels(12)
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| tick_label(*v))
+        .y_label_formatter(&|v| tick_label(*v))
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
+/// One row of a legend drawn beside a chart: a short line (dashed or solid) at height `y`
+/// and its label right of it.
+fn legend_row<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    y: i32,
+    (c, width, dashed): (RGBColor, u32, bool),
+    label: String,
+    font_size: u32,
+) -> Result<(), String> {
+    let line = vec![(8, y), (36, y)];
+    if dashed {
+        area.draw(&DashedPathElement::new(line, 5, 3, c.stroke_width(width)))
+            .map_err(err)?;
+    } else {
+        area.draw(&PathElement::new(line, c.stroke_width(width))).map_err(err)?;
+    }
+    area.draw(&Text::new(label, (44, y - 6), ("sans-serif", font_size)))
+        .map_err(err)
+}
+
 /// The SVG text of `time_vs_relmse.svg`.
 ///
 /// # Errors
@@ -153,23 +202,13 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
         } else {
             format!("Run time against relMSE (clipped at {RELMSE_FLOOR:e}: hollow markers)")
         };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(caption, ("sans-serif", 20))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_labels(12)
-            .y_labels(12)
-            .x_desc("relMSE (docs/design.md §6)")
-            .y_desc("median wall time (s)")
-            .x_label_formatter(&|v| tick_label(*v))
-            .y_label_formatter(&|v| tick_label(*v))
-            .draw()
-            .map_err(err)?;
+        let mut chart = log_log_chart(
+            &root,
+            &caption,
+            (x0, x1),
+            (y0, y1),
+            ("relMSE (docs/design.md §6)", "median wall time (s)"),
+        )?;
         // One hue per method, one shade and marker per scene; the reference a dashed line in
         // the scene's shade of grey. Legend rows: (label, colour, line width, dashed).
         let mut legend: Vec<(String, RGBColor, u32, bool)> = Vec::new();
@@ -225,19 +264,7 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
         }
         for (row, (label, c, width, dashed)) in legend.iter().enumerate() {
             let y = 60 + 18 * row as i32;
-            let line = vec![(8, y), (36, y)];
-            if *dashed {
-                legend_area
-                    .draw(&DashedPathElement::new(line, 5, 3, c.stroke_width(*width)))
-                    .map_err(err)?;
-            } else {
-                legend_area
-                    .draw(&PathElement::new(line, c.stroke_width(*width)))
-                    .map_err(err)?;
-            }
-            legend_area
-                .draw(&Text::new(label.clone(), (44, y - 6), ("sans-serif", 12)))
-                .map_err(err)?;
+            legend_row(&legend_area, y, (*c, *width, *dashed), label.clone(), 12)?;
         }
         whole.present().map_err(err)?;
     }
@@ -398,23 +425,7 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
                 false,
             ),
         ] {
-            let mut chart = ChartBuilder::on(area)
-                .caption(caption, ("sans-serif", 20))
-                .margin(15)
-                .x_label_area_size(45)
-                .y_label_area_size(70)
-                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-                .map_err(err)?;
-            chart
-                .configure_mesh()
-                .x_labels(12)
-                .y_labels(12)
-                .x_desc("pixels (width × height)")
-                .y_desc(y_desc)
-                .x_label_formatter(&|v| tick_label(*v))
-                .y_label_formatter(&|v| tick_label(*v))
-                .draw()
-                .map_err(err)?;
+            let mut chart = log_log_chart(area, caption, (x0, x1), (y0, y1), ("pixels (width × height)", y_desc))?;
             for &(k, method, knob) in &series {
                 let c = shade(method_hue(method), knob_index(method, knob));
                 let mut pts: Vec<(f64, f64)> = entries
@@ -456,16 +467,6 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
         for (row, &(k, method, knob)) in series.iter().enumerate() {
             let c = shade(method_hue(method), knob_index(method, knob));
             let y = 60 + 16 * row as i32;
-            let line = vec![(8, y), (36, y)];
-            if method == "reference" {
-                legend_area
-                    .draw(&DashedPathElement::new(line, 5, 3, c.stroke_width(2)))
-                    .map_err(err)?;
-            } else {
-                legend_area
-                    .draw(&PathElement::new(line, c.stroke_width(2)))
-                    .map_err(err)?;
-            }
             let name = files[k]
                 .rsplit('/')
                 .next()
@@ -478,13 +479,13 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
                     format!(" {v}")
                 }
             });
-            legend_area
-                .draw(&Text::new(
-                    format!("{name}: {method}{knob}"),
-                    (44, y - 6),
-                    ("sans-serif", 11),
-                ))
-                .map_err(err)?;
+            legend_row(
+                &legend_area,
+                y,
+                (c, 2, method == "reference"),
+                format!("{name}: {method}{knob}"),
+                11,
+            )?;
         }
         whole.present().map_err(err)?;
     }
