@@ -73,26 +73,10 @@ fn cache_key_changes_with_scene_text_mesh_bytes_and_overrides() {
 
 const TINY: [&str; 6] = ["--width", "8", "--height", "8", "--irradiance-points", "2048"];
 
+/// [`common::bench_args`] with two values per sweep at the [`TINY`] size, then `extra`.
 fn bench_args(scene: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut v: Vec<String> = vec!["bench".into(), scene.display().to_string(), "--out".into()];
-    v.push(out.display().to_string());
-    for a in [
-        "--reps",
-        "1",
-        "--epsilons",
-        "0.02,0.05",
-        "--max-errors",
-        "0.05,0.2",
-        "--threads",
-        "2",
-    ]
-    .iter()
-    .chain(&TINY)
-    .chain(extra)
-    {
-        v.push((*a).to_string());
-    }
-    v
+    let rest: Vec<&str> = TINY.iter().chain(extra).copied().collect();
+    common::bench_args(scene, out, ("0.02,0.05", "0.05,0.2"), &rest)
 }
 
 #[test]
@@ -344,24 +328,12 @@ fn bench_sizes_sweep_renders_each_size_with_per_pixel_columns() {
     let text = scene_text("slab").replace("height = 32", "height = 16");
     let scene = dir.write("slab.toml", &text);
     let out = dir.join("out");
-    let mut args = vec!["bench".to_string(), scene.display().to_string(), "--out".into()];
-    args.push(out.display().to_string());
-    for a in [
-        "--reps",
-        "1",
-        "--epsilons",
-        "0.05",
-        "--max-errors",
-        "0.2",
-        "--threads",
-        "2",
-        "--irradiance-points",
-        "2048",
-        "--sizes",
-        "6,12",
-    ] {
-        args.push(a.to_string());
-    }
+    let args = common::bench_args(
+        &scene,
+        &out,
+        ("0.05", "0.2"),
+        &["--irradiance-points", "2048", "--sizes", "6,12"],
+    );
     let run = run_tricut(&args);
     assert!(run.status.success(), "{}", stderr_of(&run));
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();

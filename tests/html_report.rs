@@ -70,28 +70,22 @@ fn bench_html_report_is_self_contained_and_loads_in_chromium() {
     let out = dir.join("out");
     let page = dir.join("pages/report.html");
     std::fs::create_dir_all(dir.join("pages")).unwrap();
-    let run = run_tricut([
-        "bench",
-        &scene.display().to_string(),
-        "--out",
-        &out.display().to_string(),
-        "--html",
-        &page.display().to_string(),
-        "--reps",
-        "1",
-        "--epsilons",
-        "0.05",
-        "--max-errors",
-        "0.2",
-        "--threads",
-        "2",
-        "--width",
-        "12",
-        "--height",
-        "12",
-        "--irradiance-points",
-        "2048",
-    ]);
+    let page_arg = page.display().to_string();
+    let run = run_tricut(common::bench_args(
+        &scene,
+        &out,
+        ("0.05", "0.2"),
+        &[
+            "--html",
+            &page_arg,
+            "--width",
+            "12",
+            "--height",
+            "12",
+            "--irradiance-points",
+            "2048",
+        ],
+    ));
     assert!(run.status.success(), "{}", stderr_of(&run));
     let html = std::fs::read_to_string(&page).unwrap();
     // No temporary file left beside it.

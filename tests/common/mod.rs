@@ -150,6 +150,27 @@ where
     run_tricut_env(args, &[])
 }
 
+/// The words of a quick `tricut bench SCENE --out OUT` run: one run per setting on two
+/// threads, the triplet's ε sweep and jensen-buhler's `max_error` sweep as given
+/// (comma-separated), then `extra`.
+#[must_use]
+pub fn bench_args(scene: &Path, out: &Path, (epsilons, max_errors): (&str, &str), extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = vec!["bench".into(), scene.display().to_string(), "--out".into()];
+    v.push(out.display().to_string());
+    let sweeps = [
+        "--reps",
+        "1",
+        "--epsilons",
+        epsilons,
+        "--max-errors",
+        max_errors,
+        "--threads",
+        "2",
+    ];
+    v.extend(sweeps.iter().chain(extra).map(|a| (*a).to_string()));
+    v
+}
+
 /// Like [`run_tricut`], with extra environment variables.
 #[must_use]
 pub fn run_tricut_env<I, S>(args: I, env: &[(&str, &str)]) -> Output
