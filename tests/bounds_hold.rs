@@ -2,7 +2,7 @@
 //! (light node, irradiance node, shading node) triples drawn from the trees of the shipped
 //! scenes, checked against every point combination (or 10³ random ones) inside them.
 //!
-//! The trees are built through the library exactly as `frame.rs` does (BVH, VPLs, shading
+//! The trees are built through the library exactly as `src/frame/` does (BVH, VPLs, shading
 //! points of the whole view, culled irradiance points, frame trees, one tile's shading trees),
 //! at a small size: 20×20 pixels, 4 spp (so shading nodes hold up to 4 points), 128 VPLs and
 //! 2048 irradiance points before culling.

@@ -685,7 +685,7 @@ fn dark_sphere() -> World {
     .world()
 }
 
-/// Found by this file and fixed in src/frame.rs (`brightest_reflectance`). The dark-pixel
+/// Found by this file and fixed in src/frame/triplet.rs (`brightest_reflectance`). The dark-pixel
 /// floor of the stopping test is `ε · dark_floor · scale`; `scale` was the lights' power over
 /// the bounding sphere seen on a *white* diffuse surface. A scene whose surfaces are all far
 /// darker than white (here α' ≈ 10⁻⁴) had every pixel below that floor: measured, the floor
