@@ -194,15 +194,8 @@ struct BenchArgs {
     /// Confidence level α (triplet).
     #[arg(long, help_heading = "Method")]
     alpha: Option<f64>,
-    /// VPLs in total.
-    #[arg(long, help_heading = "Method")]
-    vpls: Option<u32>,
-    /// Irradiance points before culling.
-    #[arg(long, help_heading = "Method")]
-    irradiance_points: Option<u32>,
-    /// Maximum cut size per pixel (triplet).
-    #[arg(long, help_heading = "Limits")]
-    max_cut: Option<u32>,
+    #[command(flatten)]
+    counts: CountArgs,
     /// Relative error of jensen-buhler's per-point light cuts [scene default: 0.02].
     #[arg(long, help_heading = "Method")]
     lightcut_error: Option<f64>,
@@ -252,6 +245,14 @@ struct OverrideArgs {
     /// Relative error of jensen-buhler's per-point light cuts [scene default: 0.02].
     #[arg(long, help_heading = "Method")]
     lightcut_error: Option<f64>,
+    #[command(flatten)]
+    counts: CountArgs,
+}
+
+/// How many VPLs and irradiance points a frame has, and how large a pixel's cut may grow:
+/// the override flags `render` and `bench` share.
+#[derive(Args, Clone, Default)]
+struct CountArgs {
     /// VPLs in total.
     #[arg(long, help_heading = "Method")]
     vpls: Option<u32>,
@@ -261,6 +262,18 @@ struct OverrideArgs {
     /// Maximum cut size per pixel (triplet).
     #[arg(long, help_heading = "Limits")]
     max_cut: Option<u32>,
+}
+
+impl ImageArgs {
+    /// The flags given, as `(flag, value)` for [`flag_words`].
+    fn flags(&self) -> [(&'static str, Option<String>); 4] {
+        [
+            ("--width", self.width.map(|v| v.to_string())),
+            ("--height", self.height.map(|v| v.to_string())),
+            ("--spp", self.spp.map(|v| v.to_string())),
+            ("--seed", self.seed.map(|v| v.to_string())),
+        ]
+    }
 }
 
 impl OverrideArgs {
@@ -275,9 +288,9 @@ impl OverrideArgs {
             epsilon: self.epsilon,
             alpha: self.alpha,
             max_error: self.max_error,
-            vpls: self.vpls,
-            irradiance_points: self.irradiance_points,
-            max_cut: self.max_cut,
+            vpls: self.counts.vpls,
+            irradiance_points: self.counts.irradiance_points,
+            max_cut: self.counts.max_cut,
             jb_irradiance: self.jb_irradiance.clone(),
             lightcut_error: self.lightcut_error,
         }
@@ -285,24 +298,18 @@ impl OverrideArgs {
 }
 
 impl BenchArgs {
+    /// The overrides of every render of the run: the method and its knobs are the sweep's
+    /// (the exact and light-cut variants of jensen-buhler are both rows; the cut's error is a
+    /// knob).
     fn overrides(&self) -> Overrides {
-        let i = &self.image;
-        Overrides {
-            width: i.width,
-            height: i.height,
-            spp: i.spp,
-            seed: i.seed,
-            method: None,
-            epsilon: None,
+        OverrideArgs {
+            image: self.image.clone(),
             alpha: self.alpha,
-            max_error: None,
-            vpls: self.vpls,
-            irradiance_points: self.irradiance_points,
-            max_cut: self.max_cut,
-            // The exact and light-cut variants are both bench rows; the cut's error is a knob.
-            jb_irradiance: None,
             lightcut_error: self.lightcut_error,
+            counts: self.counts.clone(),
+            ..OverrideArgs::default()
         }
+        .overrides()
     }
 }
 
@@ -351,6 +358,15 @@ struct RenderArgs {
     /// computing them (it is checked against the scene and settings).
     #[arg(long, help_heading = "Image")]
     prepared: Option<PathBuf>,
+    #[command(flatten)]
+    frame: FrameArgs,
+}
+
+/// What `render` and `info` both take after their own flags: the overrides of the scene, the
+/// triplet's tuning and the resource limits (for `info`, the limit the memory estimate is
+/// compared with and the threads of the probe render).
+#[derive(Args, Clone)]
+struct FrameArgs {
     #[command(flatten)]
     overrides: OverrideArgs,
     #[command(flatten)]
@@ -460,13 +476,7 @@ struct InfoArgs {
     /// The scene file (TOML).
     scene: PathBuf,
     #[command(flatten)]
-    overrides: OverrideArgs,
-    #[command(flatten)]
-    triplet: TripletArgs,
-    /// As for `render`: the limit the memory estimate is compared with, and the threads of
-    /// the probe render.
-    #[command(flatten)]
-    limits: LimitArgs,
+    frame: FrameArgs,
 }
 
 fn parse_crop(s: &str) -> std::result::Result<tricut::tables::film::Window, String> {
@@ -575,7 +585,7 @@ fn render(args: &RenderArgs) -> Result<()> {
     // Only `render` catches Ctrl-C (it has outputs to protect); `info` writes nothing and
     // keeps the default action, so Ctrl-C ends it at once.
     tricut::interrupt::install()?;
-    let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
+    let world = scene::load_scene(&args.scene, &args.frame.overrides.overrides())?;
     let output = args.output.clone().unwrap_or_else(|| default_output(&args.scene));
     check_output_path(&output, "--output")?;
     let format = output_format(&output)?;
@@ -599,8 +609,8 @@ fn render(args: &RenderArgs) -> Result<()> {
     {
         return Err(Error::usage(format!("--exposure {e}: must be a positive number")));
     }
-    let memory_limit = tricut::budget::memory_limit(args.limits.memory_limit.as_deref())?;
-    let triplet = args.triplet.settings()?;
+    let memory_limit = tricut::budget::memory_limit(args.frame.limits.memory_limit.as_deref())?;
+    let triplet = args.frame.triplet.settings()?;
     for w in &world.warnings {
         eprintln!("warning: {w}");
     }
@@ -648,7 +658,13 @@ fn render(args: &RenderArgs) -> Result<()> {
         if let Some(o) = v.as_object_mut() {
             o.insert("tricut_commit".into(), tricut::build_info::commit().into());
             // What `tricut merge` checks and weighs stats by.
-            tricut::farm::stats_fields(o, &world, &args.triplet.settings()?, &window, args.prepared.as_deref())?;
+            tricut::farm::stats_fields(
+                o,
+                &world,
+                &args.frame.triplet.settings()?,
+                &window,
+                args.prepared.as_deref(),
+            )?;
         }
         let text = serde_json::to_string_pretty(&v).map_err(|e| Error::io(p, e))?;
         staged.stage(p, |tmp| {
@@ -695,9 +711,9 @@ fn render(args: &RenderArgs) -> Result<()> {
 }
 
 fn info(args: &InfoArgs) -> Result<()> {
-    let world = scene::load_scene(&args.scene, &args.overrides.overrides())?;
-    let settings = args.triplet.settings()?;
-    let limit = tricut::budget::memory_limit(args.limits.memory_limit.as_deref())?;
+    let world = scene::load_scene(&args.scene, &args.frame.overrides.overrides())?;
+    let settings = args.frame.triplet.settings()?;
+    let limit = tricut::budget::memory_limit(args.frame.limits.memory_limit.as_deref())?;
     print!("{}", tricut::eval::info::describe(&world));
     let estimate = tricut::budget::estimate(&world, &settings);
     println!(
@@ -813,22 +829,14 @@ fn bench(args: &BenchArgs) -> Result<()> {
             args.discretisation_seeds.to_string(),
         ]);
     }
-    let i = &args.image;
-    for (flag, v) in [
-        ("--width", i.width.map(|v| v.to_string())),
-        ("--height", i.height.map(|v| v.to_string())),
-        ("--spp", i.spp.map(|v| v.to_string())),
-        ("--seed", i.seed.map(|v| v.to_string())),
+    let c = &args.counts;
+    words.extend(flag_words(args.image.flags().into_iter().chain([
         ("--alpha", args.alpha.map(|v| v.to_string())),
-        ("--max-cut", args.max_cut.map(|v| v.to_string())),
+        ("--max-cut", c.max_cut.map(|v| v.to_string())),
         ("--lightcut-error", args.lightcut_error.map(|v| v.to_string())),
-        ("--vpls", args.vpls.map(|v| v.to_string())),
-        ("--irradiance-points", args.irradiance_points.map(|v| v.to_string())),
-    ] {
-        if let Some(v) = v {
-            words.extend([flag.to_string(), v]);
-        }
-    }
+        ("--vpls", c.vpls.map(|v| v.to_string())),
+        ("--irradiance-points", c.irradiance_points.map(|v| v.to_string())),
+    ])));
     let opts = BenchOptions {
         out: args.out.clone(),
         reps: args.reps,
@@ -847,30 +855,29 @@ fn bench(args: &BenchArgs) -> Result<()> {
     with_threads(args.threads, || bench::run(&args.scenes, &opts)).map(|_| ())
 }
 
+/// `(flag, value)` pairs as command-line words, `--flag value` for each flag with a value.
+fn flag_words<'a>(flags: impl IntoIterator<Item = (&'a str, Option<String>)>) -> Vec<String> {
+    flags
+        .into_iter()
+        .filter_map(|(flag, v)| Some([flag.to_string(), v?]))
+        .flatten()
+        .collect()
+}
+
 /// The override flags as command-line words, for the scripts `plan` writes.
 fn override_words(o: &OverrideArgs) -> Vec<String> {
-    let i = &o.image;
-    let mut words = Vec::new();
-    for (flag, v) in [
-        ("--width", i.width.map(|v| v.to_string())),
-        ("--height", i.height.map(|v| v.to_string())),
-        ("--spp", i.spp.map(|v| v.to_string())),
-        ("--seed", i.seed.map(|v| v.to_string())),
+    let c = &o.counts;
+    flag_words(o.image.flags().into_iter().chain([
         ("--method", o.method.clone()),
         ("--epsilon", o.epsilon.map(|v| v.to_string())),
         ("--alpha", o.alpha.map(|v| v.to_string())),
         ("--max-error", o.max_error.map(|v| v.to_string())),
         ("--jb-irradiance", o.jb_irradiance.clone()),
         ("--lightcut-error", o.lightcut_error.map(|v| v.to_string())),
-        ("--vpls", o.vpls.map(|v| v.to_string())),
-        ("--irradiance-points", o.irradiance_points.map(|v| v.to_string())),
-        ("--max-cut", o.max_cut.map(|v| v.to_string())),
-    ] {
-        if let Some(v) = v {
-            words.extend([flag.to_string(), v]);
-        }
-    }
-    words
+        ("--vpls", c.vpls.map(|v| v.to_string())),
+        ("--irradiance-points", c.irradiance_points.map(|v| v.to_string())),
+        ("--max-cut", c.max_cut.map(|v| v.to_string())),
+    ]))
 }
 
 fn plan(args: &PlanArgs) -> Result<()> {
@@ -918,8 +925,8 @@ fn merge(args: &MergeArgs) -> Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Render(a) => with_threads(a.limits.threads, || render(a)),
-        Command::Info(a) => with_threads(a.limits.threads, || info(a)),
+        Command::Render(a) => with_threads(a.frame.limits.threads, || render(a)),
+        Command::Info(a) => with_threads(a.frame.limits.threads, || info(a)),
         Command::Compare(a) => compare(a),
         Command::Bench(a) => bench(a),
         Command::Export { scene, output, .. } => tricut::scene::mitsuba::export(scene, output),
