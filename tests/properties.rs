@@ -34,7 +34,7 @@ use tricut::physics::{
 use tricut::rng::Rng;
 use tricut::tables::irradiance::IrradianceTable;
 use tricut::tables::shading::{ShadingKind, ShadingTable};
-use tricut::tables::tree::{NONE, NodeTable, build_irradiance_trees, build_light_trees, build_shading_trees};
+use tricut::tables::tree::{NodeId, NodeTable, build_irradiance_trees, build_light_trees, build_shading_trees};
 use tricut::tables::vpl::{VplKind, VplTable};
 
 /// Cases per property: 256 runs the whole file in a few seconds in release.
@@ -217,8 +217,8 @@ fn one_node(c: &Cluster, weight: f64) -> NodeTable {
         rgb: vec![[weight; 3]],
         begin: vec![0],
         end: vec![1],
-        left: vec![NONE],
-        right: vec![NONE],
+        left: vec![NodeId::NONE],
+        right: vec![NodeId::NONE],
     }
 }
 

@@ -86,7 +86,8 @@ struct Node {
     point_area: f32,
     begin: u32,
     end: u32,
-    /// Right child (`tree::NONE` for a leaf); the left child is the next node (pre-order).
+    /// Right child (`u32::MAX` for a leaf: the bits of `tree::NodeId::NONE`); the left child
+    /// is the next node (pre-order).
     right: u32,
 }
 
@@ -154,7 +155,7 @@ impl<'a> Hierarchy<'a> {
                     point_area: (nodes.weight[n] / f64::from((nodes.end[n] - nodes.begin[n]).max(1))) as f32,
                     begin: nodes.begin[n],
                     end: nodes.end[n],
-                    right: nodes.right[n],
+                    right: nodes.right[n].to_bits(),
                 }
             })
             .collect();

@@ -14,7 +14,7 @@ use crate::physics::Dipole;
 use crate::tables::bvh::{Bvh, ShadowRays};
 use crate::tables::cache::{BlockKey, SampleValue};
 use crate::tables::tree::{IrradianceTrees, LightTrees};
-use crate::tables::tree::{NONE, ShadingTrees};
+use crate::tables::tree::{NodeId, ShadingTrees};
 use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable};
 use crate::tables::vpl::VplKind;
 
@@ -196,10 +196,11 @@ pub fn tree_shape(trees: &ShadingTrees, b: u32, e: u32, out: &mut Vec<u32>) {
         out.push(root.object);
         let mut stack = vec![root.node];
         while let Some(n) = stack.pop() {
-            let rel = |c: u32| if c == NONE { NONE } else { c.wrapping_sub(root.node) };
+            // A child as its id relative to the root; none stays u32::MAX.
+            let rel = |c: NodeId| c.get().map_or(u32::MAX, |c| c.wrapping_sub(root.node));
             let (l, rt) = (nodes.left[n as usize], nodes.right[n as usize]);
             out.extend([rel(l), rel(rt), nodes.count(n)]);
-            if l != NONE {
+            if let Some((l, rt)) = nodes.children(n) {
                 stack.push(rt);
                 stack.push(l);
             }

@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::{IrradianceTrees, LightTrees, NONE, NodeTable, ShadingRoot, ShadingTrees};
+use super::{IrradianceTrees, LightTrees, NodeId, NodeTable, ShadingRoot, ShadingTrees};
 use crate::physics::luminance_f64;
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::{ShadingKind, ShadingTable};
@@ -25,8 +25,8 @@ struct NodeRec {
     cos_half: f32,
     begin: u32,
     end: u32,
-    left: u32,
-    right: u32,
+    left: NodeId,
+    right: NodeId,
 }
 
 const EMPTY_REC: NodeRec = NodeRec {
@@ -36,8 +36,8 @@ const EMPTY_REC: NodeRec = NodeRec {
     cos_half: -1.0,
     begin: 0,
     end: 0,
-    left: NONE,
-    right: NONE,
+    left: NodeId::NONE,
+    right: NodeId::NONE,
 };
 
 /// How a node is split.
@@ -126,8 +126,8 @@ fn build_rec(cols: &Cols<'_>, split: Split, perm: &mut [u32], pos: u32, nodes: &
         cos_half,
         begin: pos,
         end: pos + m as u32,
-        left: NONE,
-        right: NONE,
+        left: NodeId::NONE,
+        right: NodeId::NONE,
     };
     let (me, rest) = nodes.split_first_mut().expect("a node slot per subtree");
     if m > 1 {
@@ -141,17 +141,18 @@ fn build_rec(cols: &Cols<'_>, split: Split, perm: &mut [u32], pos: u32, nodes: &
         });
         let (pl, pr) = perm.split_at_mut(mid);
         let (nl, nr) = rest.split_at_mut(2 * mid - 1);
-        rec.left = id + 1;
-        rec.right = id + 2 * mid as u32;
+        let (left, right) = (id + 1, id + 2 * mid as u32);
+        rec.left = NodeId::new(left);
+        rec.right = NodeId::new(right);
         let (lp, rp) = (pos, pos + mid as u32);
         if m >= PAR_THRESHOLD {
             rayon::join(
-                || build_rec(cols, split, pl, lp, nl, rec.left),
-                || build_rec(cols, split, pr, rp, nr, rec.right),
+                || build_rec(cols, split, pl, lp, nl, left),
+                || build_rec(cols, split, pr, rp, nr, right),
             );
         } else {
-            build_rec(cols, split, pl, lp, nl, rec.left);
-            build_rec(cols, split, pr, rp, nr, rec.right);
+            build_rec(cols, split, pl, lp, nl, left);
+            build_rec(cols, split, pr, rp, nr, right);
         }
     }
     *me = rec;
@@ -251,11 +252,11 @@ fn into_table(recs: Vec<NodeRec>, prefix: &[f64], leaf_rgb: Option<&dyn Fn(usize
     if let Some(f) = leaf_rgb {
         for i in (0..n).rev() {
             let r = &recs[i];
-            t.rgb[i] = if r.left == NONE {
-                f(r.begin as usize)
-            } else {
-                let (a, b) = (t.rgb[r.left as usize], t.rgb[r.right as usize]);
+            t.rgb[i] = if let Some(left) = r.left.get() {
+                let (a, b) = (t.rgb[left as usize], t.rgb[r.right.to_bits() as usize]);
                 [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+            } else {
+                f(r.begin as usize)
             };
         }
     }
@@ -410,7 +411,7 @@ pub fn build_shading_trees(shading: &ShadingTable, weight: &[f64]) -> ShadingTre
             roots.push(ShadingRoot {
                 pixel: p as u32,
                 object: run[0].0,
-                node: NONE,
+                node: u32::MAX, // set once the forest is built, below
             });
         }
         pixel_roots.push((first_root, roots.len() as u32));

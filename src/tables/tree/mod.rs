@@ -42,13 +42,50 @@ use super::vpl::VplTable;
 pub use self::build::{build_irradiance_trees, build_light_trees, build_shading_trees};
 pub use self::sample::{point_probability, sample_in_range};
 
-/// The "no node" id: `left`/`right` of a leaf. Node ids are plain `u32` indices into the
-/// columns of a [`NodeTable`].
-pub const NONE: u32 = u32::MAX;
+/// A child link of a [`NodeTable`]: the id of a node, or [`NodeId::NONE`] (the children of a
+/// leaf). Node ids are `u32` indices into the table's columns; a link stores the index itself,
+/// with `u32::MAX` for none, so a column of links is laid out as a column of `u32`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(transparent)]
+pub struct NodeId(u32);
+
+impl NodeId {
+    /// No node: `left` and `right` of a leaf.
+    pub const NONE: Self = Self(u32::MAX);
+
+    /// A link to node `index` (never `u32::MAX`, which is [`NodeId::NONE`]).
+    #[inline]
+    #[must_use]
+    pub const fn new(index: u32) -> Self {
+        debug_assert!(index != u32::MAX, "u32::MAX is NodeId::NONE");
+        Self(index)
+    }
+
+    /// The node's index, `None` for [`NodeId::NONE`].
+    #[inline]
+    #[must_use]
+    pub const fn get(self) -> Option<u32> {
+        if self.0 == u32::MAX { None } else { Some(self.0) }
+    }
+
+    #[inline]
+    #[must_use]
+    pub const fn is_none(self) -> bool {
+        self.0 == u32::MAX
+    }
+
+    /// The stored `u32`: the index, or `u32::MAX` for none (for a code that keeps the
+    /// sentinel, as [`crate::tables::round::tree_shape`] does).
+    #[inline]
+    #[must_use]
+    pub const fn to_bits(self) -> u32 {
+        self.0
+    }
+}
 
 /// Binary tree nodes as columns. Every node covers the contiguous range `[begin, end)` of
 /// its point table (which the builder has permuted into tree order); leaves hold exactly one
-/// point (`end − begin == 1`) and have `left == right == NONE`.
+/// point (`end − begin == 1`) and have `left == right == NodeId::NONE`.
 ///
 /// The normal cone is `(axis, cos_half)`: every normal `n` in the node has
 /// `axis · n ≥ cos_half` (computed in f32). `cos_half = −1` is the full sphere (then `axis`
@@ -74,8 +111,8 @@ pub struct NodeTable {
     pub rgb: Vec<[f64; 3]>,
     pub begin: Vec<u32>,
     pub end: Vec<u32>,
-    pub left: Vec<u32>,
-    pub right: Vec<u32>,
+    pub left: Vec<NodeId>,
+    pub right: Vec<NodeId>,
 }
 
 /// The points a [`NodeTable`] was built over, in tree (permuted) order, for
@@ -109,7 +146,7 @@ impl NodeTable {
     #[inline]
     #[must_use]
     pub fn is_leaf(&self, n: u32) -> bool {
-        self.left[n as usize] == NONE
+        self.left[n as usize].is_none()
     }
 
     /// Number of points under node `n`.
@@ -123,8 +160,10 @@ impl NodeTable {
     #[inline]
     #[must_use]
     pub fn children(&self, n: u32) -> Option<(u32, u32)> {
-        let l = self.left[n as usize];
-        (l != NONE).then(|| (l, self.right[n as usize]))
+        // An inner node has both children (`validate`), so `right` is read as it is stored.
+        self.left[n as usize]
+            .get()
+            .map(|l| (l, self.right[n as usize].to_bits()))
     }
 
     #[inline]

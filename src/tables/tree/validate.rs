@@ -1,6 +1,6 @@
 //! The invariants of every tree, checked against the points it was built over.
 
-use super::{IrradianceTrees, LightTrees, NONE, NodeTable, ShadingTrees, TreePoints};
+use super::{IrradianceTrees, LightTrees, NodeTable, ShadingTrees, TreePoints};
 use crate::physics::luminance_f64;
 use crate::tables::shading::{ShadingKind, ShadingTable};
 use crate::tables::vpl::VplKind;
@@ -78,14 +78,13 @@ impl NodeTable {
             if b >= e || e as usize > np {
                 return Err(format!("node {n}: range {b}..{e} is empty or outside {np} points"));
             }
-            let (l, r) = (self.left[n], self.right[n]);
-            match (l == NONE, r == NONE) {
-                (true, true) => {
+            match (self.left[n].get(), self.right[n].get()) {
+                (None, None) => {
                     if e - b != 1 {
                         return Err(format!("leaf {n} holds {} points, expected 1", e - b));
                     }
                 }
-                (false, false) => {
+                (Some(l), Some(r)) => {
                     let (lu, ru) = (l as usize, r as usize);
                     if lu >= len || ru >= len || lu <= n || ru <= n {
                         return Err(format!("node {n}: children {l}, {r} are not later nodes of {len}"));
