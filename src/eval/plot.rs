@@ -122,6 +122,9 @@ fn err(e: impl std::fmt::Debug) -> String {
     format!("cannot draw the plot: {e:?}")
 }
 
+/// The coordinates of a log-log chart.
+type LogLog = Cartesian2d<LogCoord<f64>, LogCoord<f64>>;
+
 /// A log-log chart on `area` over `x` × `y`, with its caption, axis names and 12 labelled
 /// ticks a side ([`tick_label`]), its mesh drawn.
 fn log_log_chart<'a, DB: DrawingBackend>(
@@ -130,7 +133,7 @@ fn log_log_chart<'a, DB: DrawingBackend>(
     (x0, x1): (f64, f64),
     (y0, y1): (f64, f64),
     (x_desc, y_desc): (&str, &str),
-) -> Result<ChartContext<'a, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>, String> {
+) -> Result<ChartContext<'a, DB, LogLog>, String> {
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 20))
         .margin(15)
