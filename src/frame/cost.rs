@@ -101,8 +101,12 @@ pub(super) fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &
 /// --threads 1 --stats`): the gather stage's 3.24e7 rays took 9.65 s (0.30 µs each), and the
 /// reference stage 7.99 s for 4.33e6 diffuse rays and 1.776e8 R_d terms, 37.6 ns per term
 /// once the rays are taken out. (The 5 ns used before predates the near-field kernel.)
-pub const CORE_S_PER_RAY: f64 = 0.3e-6;
-pub const CORE_S_PER_RD: f64 = 38e-9;
+/// Then scaled by two changes measured as ratios in one run each (2026-12-16 evening, machine
+/// loaded by builds): the AVX-512/AVX2 subsurface kernel took the bunny reference stage at
+/// 16² from 1.71 s to 0.56 s (×0.33: 12 ns per term), and the occluder hint took the
+/// gather-bound bunny reference to 0.909× its CPU time (0.27 µs per candidate ray).
+pub const CORE_S_PER_RAY: f64 = 0.27e-6;
+pub const CORE_S_PER_RD: f64 = 12e-9;
 const CORE_S_PER_SAMPLE: f64 = 0.75e-6;
 
 /// Estimated core-seconds of the two methods `auto` chooses from, for the whole frame.
