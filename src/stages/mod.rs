@@ -17,6 +17,7 @@ pub mod trees;
 pub mod visibility;
 pub mod vpls;
 
+pub(crate) mod blue_noise;
 pub(crate) mod placement;
 pub(crate) mod sampling;
 pub(crate) mod shade;
