@@ -17,7 +17,6 @@ pub mod trees;
 pub mod visibility;
 pub mod vpls;
 
-pub(crate) mod blue_noise;
 pub(crate) mod placement;
 pub(crate) mod sampling;
 pub(crate) mod shade;

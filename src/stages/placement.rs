@@ -25,11 +25,9 @@
 //! `Σ (A_o/N) f(x_i)` is unbiased for `∫ f dA`, as before.
 
 use glam::{DVec3, Vec3};
-use rayon::prelude::*;
 
 use crate::rng::Rng;
 use crate::scene::World;
-use crate::stages::blue_noise;
 use crate::stages::sampling::build_cdf;
 
 /// Golden-ratio shift between consecutive rows, so that neighbouring rows do not line up
@@ -207,218 +205,28 @@ fn fill_patch(world: &World, patch: &Patch, m: usize, rng: &mut Rng, out: &mut V
     debug_assert_eq!(j, m);
 }
 
-/// Patches expected to hold fewer points than this are not filled by rows: their points come
-/// from one blue-noise set over all of them ([`fill_blue_noise`]). Rows leave a seam along every
-/// patch edge (the rows of two patches meet with a gap between 0 and 2 spacings); along a
-/// patch's perimeter that seam touches about `4/sqrt(m)` of a square patch's `m` points, so
-/// a patch of 256 points has a quarter of them beside a seam, and one of a few points (a mesh
-/// triangle at its object's spacing) has nothing but seams.
-pub(crate) const ROW_MIN_POINTS: f64 = 256.0;
-
-/// Candidates drawn per blue-noise point before elimination (Yuksel 2015 finds the sets'
-/// quality levels off from about 4–5).
-pub(crate) const CANDIDATES_PER_POINT: usize = 5;
-
 /// Generates the `n` points of object `o` (before culling): patches by systematic sampling
 /// of their area (one ξ per object, so each gets its expected count to within one), then
-/// rows on each patch expected to hold at least [`ROW_MIN_POINTS`], and one blue-noise set over
-/// the rest. Random numbers come from `rng` in patch order, then for the blue-noise set, so the
-/// result does not depend on threads.
+/// rows on each. Random numbers come from `rng` in patch order, so the result does not depend
+/// on threads.
 pub(crate) fn generate_object(world: &World, o: usize, n: usize, rng: &mut Rng, out: &mut Vec<(Vec3, Vec3)>) {
-    generate(world, o, n, rng, out, ROW_MIN_POINTS, LLOYD_STEPS);
-}
-
-/// [`generate_object`] with its two choices open (the tests compare them).
-fn generate(world: &World, o: usize, n: usize, rng: &mut Rng, out: &mut Vec<(Vec3, Vec3)>, row_min: f64, lloyd: usize) {
     let patches = patches(world, o);
     let Some(cdf) = build_cdf(patches.iter().map(|p| p.area)) else {
         return;
     };
-    let total: f64 = patches.iter().map(|p| p.area).sum();
     let xi = rng.next_f64();
-    let first = out.len();
-    let mut blue = Vec::new();
-    let mut blue_count = 0usize;
     let mut j = 0usize;
     for (k, patch) in patches.iter().enumerate() {
         let start = j;
         while j < n && (j as f64 + xi) / (n as f64) < cdf[k + 1] {
             j += 1;
         }
-        if n as f64 * patch.area / total < row_min {
-            blue.push(k);
-            blue_count += j - start;
-        } else if j > start {
+        if j > start {
             fill_patch(world, patch, j - start, rng, out);
         }
     }
     // Rounding of (j + ξ)/n against the last CDF entry (exactly 1) can leave none behind.
     debug_assert_eq!(j, n);
-    if blue_count > 0 {
-        let tris: Vec<usize> = blue
-            .iter()
-            .flat_map(|&k| {
-                let t = patches[k].tris;
-                if patches[k].triangle {
-                    vec![t[0]]
-                } else {
-                    vec![t[0], t[1]]
-                }
-            })
-            .collect();
-        fill_blue_noise(world, &tris, blue_count, rng, first, out, lloyd);
-    }
-    debug_assert_eq!(out.len() - first, n);
-}
-
-/// Lays `m` points over the triangles `tris` as one blue-noise set ([`blue_noise::eliminate`]):
-/// [`CANDIDATES_PER_POINT`]` · m` area-uniform candidates (shared among the triangles by
-/// systematic sampling of their area), thinned to exactly `m`, then `lloyd` relaxation steps
-/// ([`relax`]). The points `out[fixed..]` already placed on the object's other patches take
-/// part in the elimination as fixed neighbours.
-fn fill_blue_noise(
-    world: &World,
-    tris: &[usize],
-    m: usize,
-    rng: &mut Rng,
-    fixed: usize,
-    out: &mut Vec<(Vec3, Vec3)>,
-    lloyd: usize,
-) {
-    let t = &world.tris;
-    let Some(cdf) = build_cdf(tris.iter().map(|&k| f64::from(t.area[k]))) else {
-        return;
-    };
-    let area: f64 = tris.iter().map(|&k| f64::from(t.area[k])).sum();
-    let (mut pos, mut tri_of) = area_uniform(world, tris, &cdf, CANDIDATES_PER_POINT * m, rng);
-    let free = pos.len();
-    let mut facing: Vec<Vec3> = tri_of.iter().map(|&k| t.normal[k]).collect();
-    for (p, nrm) in &out[fixed..] {
-        pos.push(*p);
-        facing.push(*nrm);
-    }
-    let kept = blue_noise::eliminate(&pos, &facing, free, m.min(free), area);
-    let mut pts: Vec<(Vec3, usize)> = kept.into_iter().map(|i| (pos[i], tri_of[i])).collect();
-    tri_of.clear();
-    for _ in 0..lloyd {
-        relax(world, tris, &cdf, area, &mut pts, rng);
-    }
-    out.extend(pts.into_iter().map(|(p, k)| (p, t.shading_normal_at(k, p))));
-}
-
-/// `count` area-uniform points over `tris` (shared by systematic sampling of `cdf`), with
-/// their triangles.
-fn area_uniform(world: &World, tris: &[usize], cdf: &[f64], count: usize, rng: &mut Rng) -> (Vec<Vec3>, Vec<usize>) {
-    let t = &world.tris;
-    let xi = rng.next_f64();
-    let mut pos = Vec::with_capacity(count);
-    let mut tri_of = Vec::with_capacity(count);
-    let mut j = 0usize;
-    for (k, &tri) in tris.iter().enumerate() {
-        let (a, b, c) = (dvec(t.v0[tri]), dvec(t.v1[tri]), dvec(t.v2[tri]));
-        while j < count && (j as f64 + xi) / (count as f64) < cdf[k + 1] {
-            // Area-uniform barycentrics (the square-root map, Shirley and Chiu 1997).
-            let r = rng.next_f64().sqrt();
-            let v = rng.next_f64();
-            let (u, v) = (r * (1.0 - v), r * v);
-            let p = a + u * (b - a) + v * (c - a);
-            pos.push(Vec3::new(p.x as f32, p.y as f32, p.z as f32));
-            tri_of.push(tri);
-            j += 1;
-        }
-    }
-    (pos, tri_of)
-}
-
-/// Fresh samples per point for one relaxation step.
-const LLOYD_SAMPLES: usize = 8;
-/// Relaxation steps after elimination.
-pub(crate) const LLOYD_STEPS: usize = 2;
-
-/// One Lloyd step on the surface (Lloyd 1982, with the cells' centroids estimated from
-/// [`LLOYD_SAMPLES`] fresh area-uniform samples per point): every point moves to the mean of
-/// the samples nearer to it than to any other point (3-D distance, same-facing only), then
-/// back onto the triangle of the sample nearest that mean.
-fn relax(world: &World, tris: &[usize], cdf: &[f64], area: f64, pts: &mut [(Vec3, usize)], rng: &mut Rng) {
-    let t = &world.tris;
-    let m = pts.len();
-    if m == 0 {
-        return;
-    }
-    let (samples, sample_tri) = area_uniform(world, tris, cdf, LLOYD_SAMPLES * m, rng);
-    let reach = (2.0 * blue_noise::r_max(area, m)) as f32;
-    if !(reach.is_finite() && reach > 0.0) {
-        return;
-    }
-    let mut all: Vec<Vec3> = pts.iter().map(|p| p.0).collect();
-    all.extend(samples.iter().copied());
-    let grid = blue_noise::Grid::new(&all, reach);
-    let nearest: Vec<u32> = (0..samples.len())
-        .into_par_iter()
-        .map(|s| {
-            let (q, nq) = (samples[s], t.normal[sample_tri[s]]);
-            let mut best = (f32::INFINITY, u32::MAX);
-            grid.around(m + s, |j| {
-                if j < m {
-                    let d = all[j].distance_squared(q);
-                    if (d, j as u32) < best && t.normal[pts[j].1].dot(nq) > 0.0 {
-                        best = (d, j as u32);
-                    }
-                }
-            });
-            best.1
-        })
-        .collect();
-    let mut sum = vec![DVec3::ZERO; m];
-    let mut count = vec![0u32; m];
-    for (s, &i) in nearest.iter().enumerate() {
-        if i != u32::MAX {
-            sum[i as usize] += dvec(samples[s]);
-            count[i as usize] += 1;
-        }
-    }
-    let mut anchor = vec![(f64::INFINITY, usize::MAX); m];
-    let mean: Vec<DVec3> = (0..m).map(|i| sum[i] / f64::from(count[i].max(1))).collect();
-    for (s, &i) in nearest.iter().enumerate() {
-        if i != u32::MAX {
-            let i = i as usize;
-            let d = dvec(samples[s]).distance_squared(mean[i]);
-            if d < anchor[i].0 {
-                anchor[i] = (d, sample_tri[s]);
-            }
-        }
-    }
-    for i in 0..m {
-        if count[i] > 0 && anchor[i].1 != usize::MAX {
-            let k = anchor[i].1;
-            pts[i] = (onto_triangle(world, k, mean[i]), k);
-        }
-    }
-}
-
-/// `p` projected onto triangle `k`'s plane and clamped into it (barycentrics clamped to ≥ 0 and
-/// scaled back to sum ≤ 1), so the result is inside the triangle.
-fn onto_triangle(world: &World, k: usize, p: DVec3) -> Vec3 {
-    let t = &world.tris;
-    let (a, b, c) = (dvec(t.v0[k]), dvec(t.v1[k]), dvec(t.v2[k]));
-    let (e1, e2, d) = (b - a, c - a, p - a);
-    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
-    let (d1p, d2p) = (e1.dot(d), e2.dot(d));
-    let den = d11 * d22 - d12 * d12;
-    let (mut u, mut v) = if den > 0.0 && den.is_finite() {
-        ((d22 * d1p - d12 * d2p) / den, (d11 * d2p - d12 * d1p) / den)
-    } else {
-        (1.0 / 3.0, 1.0 / 3.0)
-    };
-    u = u.max(0.0);
-    v = v.max(0.0);
-    if u + v > 1.0 {
-        let s = u + v;
-        u /= s;
-        v /= s;
-    }
-    let q = a + u * e1 + v * e2;
-    Vec3::new(q.x as f32, q.y as f32, q.z as f32)
 }
 
 #[cfg(test)]
@@ -522,61 +330,5 @@ mod tests {
         }
         let mean = sum / f64::from(3 * fills);
         assert!((mean - centroid).length() <= 0.04 * scale, "{mean} vs {centroid}");
-    }
-
-    /// Σ A_i rd_point at shading points on a 40 mm marble icosphere (triangles of ~2.5 mm
-    /// sides, ~25 points each at 1 z_r) against the closed form (R_d over the sphere at chord
-    /// distance is exactly the plane integral out to r = 2R: R_d,total to 1e-9 here). Returns
-    /// the worst and mean relative error per channel.
-    fn sphere_sum(row_min: f64, lloyd: usize, seed: u64) -> ([f64; 3], [f64; 3]) {
-        let text = format!(
-            "[render]\nwidth = 4\nheight = 4\nseed = {seed}\n[camera]\neye = [0, 0, 300]\ntarget = [0, 0, 0]\n\
-             [[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\nmm_per_unit = 1.0\n\
-             [[shapes]]\nsphere = {{ radius = 40 }}\nmaterial = \"m\"\n"
-        );
-        let w = load_scene_str(&text, std::path::Path::new("placement.toml"), &Overrides::default()).expect("scene");
-        let crate::scene::MaterialKind::Translucent { dipole, .. } = &w.materials[0].kind else {
-            panic!("translucent")
-        };
-        let zr = dipole.z_r_f64.iter().copied().fold(f64::INFINITY, f64::min);
-        let n = (w.objects[0].area / (zr * zr)).ceil() as usize;
-        let mut rng = Rng::new(seed, 0, 0);
-        let mut out = Vec::new();
-        let t0 = std::time::Instant::now();
-        generate(&w, 0, n, &mut rng, &mut out, row_min, lloyd);
-        let secs = t0.elapsed().as_secs_f64();
-        assert_eq!(out.len(), n);
-        let a = (w.objects[0].area / n as f64) as f32;
-        let want = dipole.total_reflectance();
-        let (mut worst, mut mean) = ([0.0f64; 3], [0.0f64; 3]);
-        let shading = 40;
-        for k in 0..shading {
-            let t = (k * 127) % w.tris.len();
-            let x = (w.tris.v0[t] + w.tris.v1[t] + w.tris.v2[t]) / 3.0;
-            let mut sum = [0.0f64; 3];
-            for (p, _) in &out {
-                let v = dipole.rd_point(p.distance_squared(x), a);
-                for c in 0..3 {
-                    sum[c] += f64::from(a) * f64::from(v[c]);
-                }
-            }
-            for c in 0..3 {
-                let e = sum[c] / want[c] - 1.0;
-                worst[c] = worst[c].max(e.abs());
-                mean[c] += e / f64::from(shading as u32);
-            }
-        }
-        eprintln!("row_min {row_min} lloyd {lloyd} seed {seed}: n {n}, {secs:.2} s, worst {worst:?}, mean {mean:?}");
-        (worst, mean)
-    }
-
-    #[test]
-    fn sphere_sum_variants() {
-        for seed in 1..=2 {
-            sphere_sum(0.0, 0, seed);
-            sphere_sum(f64::INFINITY, 0, seed);
-            sphere_sum(f64::INFINITY, 2, seed);
-            sphere_sum(f64::INFINITY, 6, seed);
-        }
     }
 }
