@@ -23,6 +23,17 @@
 //! strip's area density and s makes x uniform along it. So every point is marginally uniform
 //! over the patch, and, with the patches chosen the same way over the object, over the object:
 //! `Σ (A_o/N) f(x_i)` is unbiased for `∫ f dA`, as before.
+//!
+//! Curved meshes. A mesh triangle at its object's spacing holds a few points, so its rows are
+//! short and meet the neighbouring triangles' rows at seams. Unbiasedness still holds, but at
+//! one z_r the sum at a single shading point is noisy: on a 40 mm marble icosphere (level 4,
+//! ~25 points per triangle) `Σ A_i rd_point` is within 6% of R_d,total at every one of 40
+//! shading points, with a mean within 0.7% (the test below), against 0.24% on the slab's
+//! parallelograms. A blue-noise set across triangle edges (weighted sample elimination,
+//! Yuksel 2015, "Sample Elimination for Generating Poisson Disk Sample Sets", Computer
+//! Graphics Forum 34(2); with up to 6 Lloyd steps) was tried and measured worse: 7–10% worst on
+//! that sphere, and fewer pixels of the bunny within 2% of 16× the points (41% against 45.5%).
+//! It is in the branch history of this file's git log, not in the code.
 
 use glam::{DVec3, Vec3};
 
@@ -330,5 +341,76 @@ mod tests {
         }
         let mean = sum / f64::from(3 * fills);
         assert!((mean - centroid).length() <= 0.04 * scale, "{mean} vs {centroid}");
+    }
+
+    /// `Σ A_i rd_point` at 40 shading points (triangle centroids spread over the mesh) on a
+    /// 40 mm marble sphere at a spacing of 1 z_r (blue), relative to R_d,total: the worst and
+    /// the mean error per channel. R_d at chord distance summed over a sphere is exactly the
+    /// plane integral out to r = 2R = 80 mm, beyond marble's tail radius (34 mm), so R_d,total
+    /// is the expectation up to the 10⁻³ tail and the tessellation.
+    fn sphere_sum(seed: u64) -> ([f64; 3], [f64; 3]) {
+        let text = format!(
+            "[render]\nwidth = 4\nheight = 4\nseed = {seed}\n[camera]\neye = [0, 0, 300]\ntarget = [0, 0, 0]\n\
+             [[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\nmm_per_unit = 1.0\n\
+             [[shapes]]\nsphere = {{ radius = 40 }}\nmaterial = \"m\"\n"
+        );
+        let w = load_scene_str(&text, std::path::Path::new("placement.toml"), &Overrides::default()).expect("scene");
+        let crate::scene::MaterialKind::Translucent { dipole, .. } = &w.materials[0].kind else {
+            panic!("marble is translucent")
+        };
+        let zr = dipole.z_r_f64.iter().copied().fold(f64::INFINITY, f64::min);
+        let n = (w.objects[0].area / (zr * zr)).ceil() as usize;
+        let mut rng = Rng::new(seed, 0, 0);
+        let mut out = Vec::new();
+        generate_object(&w, 0, n, &mut rng, &mut out);
+        assert_eq!(out.len(), n);
+        let a = (w.objects[0].area / n as f64) as f32;
+        let want = dipole.total_reflectance();
+        let (mut worst, mut mean) = ([0.0f64; 3], [0.0f64; 3]);
+        let shading = 40;
+        for k in 0..shading {
+            let t = (k * 127) % w.tris.len();
+            let x = (w.tris.v0[t] + w.tris.v1[t] + w.tris.v2[t]) / 3.0;
+            let mut sum = [0.0f64; 3];
+            for (p, _) in &out {
+                let v = dipole.rd_point(p.distance_squared(x), a);
+                for c in 0..3 {
+                    sum[c] += f64::from(a) * f64::from(v[c]);
+                }
+            }
+            for c in 0..3 {
+                let e = sum[c] / want[c] - 1.0;
+                assert!(e.is_finite());
+                worst[c] = worst[c].max(e.abs());
+                mean[c] += e / f64::from(shading as u32);
+            }
+        }
+        (worst, mean)
+    }
+
+    #[test]
+    fn sum_on_a_large_tessellated_sphere_is_unbiased_and_within_its_measured_spread() {
+        for seed in 1..=2 {
+            let (worst, mean) = sphere_sum(seed);
+            eprintln!("seed {seed}: worst {worst:?}, mean {mean:?}");
+            for c in 0..3 {
+                // Mean over 40 roughly independent shading points: one point's error has a
+                // spread of ~2% (measured worst 5.9% ≈ 3σ), so the mean's σ is ~0.3%; 3σ plus the
+                // 0.1% tail and ~0.1% for the flat triangles is 1.25% (measured: -0.26%..+0.66%).
+                assert!(
+                    mean[c].abs() <= 0.0125,
+                    "seed {seed} channel {c}: mean {:.3}%",
+                    100.0 * mean[c]
+                );
+                // Worst point: measured 4.3–5.9% over both seeds and channels with these rows;
+                // 7.5% keeps some margin and is below what the blue-noise set tried gave
+                // (7.9–10.1%, module doc), so a placement that spreads worse fails here.
+                assert!(
+                    worst[c] <= 0.075,
+                    "seed {seed} channel {c}: worst {:.3}%",
+                    100.0 * worst[c]
+                );
+            }
+        }
     }
 }
