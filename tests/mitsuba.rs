@@ -301,3 +301,73 @@ fn mitsuba_side_file_sets_tricut_settings_and_refuses_other_tables() {
         assert!(e.message.contains("s.tricut.toml") && e.message.contains(part), "{e}");
     }
 }
+
+/// tricut's diffuse surfaces reflect on both sides, Mitsuba's `diffuse` only on its front: the
+/// exporter must wrap every diffuse BSDF in `twosided`, or a wall seen or lit from its back is
+/// black in Mitsuba (and the validation against it compares different scenes).
+#[test]
+fn mitsuba_export_diffuse_is_two_sided() {
+    let dir = TempDir::new("mitsuba-twosided");
+    let scene = dir.join("s.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\n\
+         [[materials]]\nname = \"wall\"\ntype = \"diffuse\"\nalbedo = [0.25, 0.5, 0.75]\n\
+         [[materials]]\nname = \"lamp\"\ntype = \"emitter\"\n\
+         [[shapes]]\nquad = { normal = [0.0, 0.0, -1.0] }\nmaterial = \"wall\"\n\
+         [[shapes]]\nquad = { center = [0.0, 1.0, 0.0], normal = [0.0, -1.0, 0.0] }\nmaterial = \"lamp\"\n",
+    )
+    .unwrap();
+    let (xml, _) = tricut::scene::mitsuba::export_to_string(&scene, dir.path()).unwrap();
+    let wall = "<bsdf type=\"twosided\"><bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"0.25, 0.5, 0.75\"/></bsdf></bsdf>";
+    assert!(xml.contains(wall), "the wall is not a two-sided diffuse:\n{xml}");
+    // Every diffuse BSDF is two-sided but the emitter's black one (it reflects nothing on
+    // either side).
+    let black = "<bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"0\"/></bsdf>";
+    assert_eq!(
+        xml.matches("<bsdf type=\"diffuse\"").count() - xml.matches(black).count(),
+        xml.matches("<bsdf type=\"twosided\"><bsdf type=\"diffuse\"").count(),
+        "a one-sided diffuse BSDF:\n{xml}"
+    );
+    // And tricut reads it back as the same diffuse material.
+    let out = dir.join("s.xml");
+    export(&scene, &out).unwrap();
+    let w = load_scene(&out, &Overrides::default()).unwrap();
+    assert!(
+        w.materials.iter().any(|m| matches!(m.kind, tricut::scene::MaterialKind::Diffuse { albedo } if albedo == [0.25, 0.5, 0.75])),
+        "the wall's albedo did not come back"
+    );
+}
+
+/// Mitsuba reads `rgb` values as reflectances and refuses a component above 1, so a medium
+/// whose σ_t exceeds 1 mm⁻¹ (marble: about 3) must be written with σ_t ≤ 1 and the factor moved
+/// into `scale`; σ_t · scale (the coefficient per scene unit) must stay what the scene says.
+#[test]
+fn mitsuba_export_sigma_t_above_one_moves_into_scale() {
+    let dir = TempDir::new("mitsuba-sigma-t");
+    let scene = dir.join("s.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\n\
+         [[materials]]\nname = \"m\"\ntype = \"translucent\"\npreset = \"marble\"\nmm_per_unit = 20.0\n\
+         [[shapes]]\nsphere = {}\nmaterial = \"m\"\n\
+         [[lights]]\ntype = \"environment\"\n",
+    )
+    .unwrap();
+    let (xml, _) = tricut::scene::mitsuba::export_to_string(&scene, dir.path()).unwrap();
+    let value = |name: &str| -> Vec<f64> {
+        let key = format!("name=\"{name}\" value=\"");
+        let at = xml.find(&key).unwrap_or_else(|| panic!("no {name} in\n{xml}")) + key.len();
+        let end = at + xml[at..].find('"').unwrap();
+        xml[at..end].split(',').map(|v| v.trim().parse().unwrap()).collect()
+    };
+    let (sigma_t, scale) = (value("sigma_t"), value("scale")[0]);
+    assert!(sigma_t.iter().all(|&s| s > 0.0 && s <= 1.0), "sigma_t {sigma_t:?} not in (0, 1]");
+    // Marble: σ_s' + σ_a per mm, times 20 mm per unit. The power-of-two split is exact, so
+    // the only rounding is the preset sum's own (one ulp).
+    let want = [2.19 + 0.0021, 2.62 + 0.0041, 3.00 + 0.0071].map(|s: f64| s * 20.0);
+    for (k, w) in want.iter().enumerate() {
+        let got = sigma_t[k] * scale;
+        assert!((got - w).abs() <= 1e-12 * w, "channel {k}: σ_t·scale = {got}, want {w}");
+    }
+}

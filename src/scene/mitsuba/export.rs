@@ -5,6 +5,7 @@
 //! isotropic phase function (g = 0, so σ_s' = σ_s), σ_t = σ_s' + σ_a and albedo σ_s/σ_t, in
 //! mm⁻¹, with `scale` = mm_per_unit; η = 1 becomes a `null` boundary. Primitives become
 //! Mitsuba's unit shapes with a `to_world` whose image is the same surface, facing the same way.
+//! A diffuse material becomes a `twosided` `diffuse`, as tricut's diffuse surfaces are two-sided.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -136,10 +137,12 @@ pub fn export_to_string(scene: &Path, out_dir: &Path) -> Result<(String, String)
         }
         match &material.kind {
             MaterialKind::Diffuse { albedo } => {
+                // tricut's diffuse surfaces reflect on both sides; Mitsuba's `diffuse` only on
+                // the side its normal faces, so it is wrapped in `twosided`.
                 let a = albedo.map(f64::from);
                 let _ = writeln!(
                     x,
-                    "        <bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"{}\"/></bsdf>",
+                    "        <bsdf type=\"twosided\"><bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"{}\"/></bsdf></bsdf>",
                     triple(a)
                 );
             }
@@ -172,10 +175,14 @@ pub fn export_to_string(scene: &Path, out_dir: &Path) -> Result<(String, String)
                 }
                 let sigma_t: [f64; 3] = [0, 1, 2].map(|k| sigma_s_prime_mm[k] + sigma_a_mm[k]);
                 let albedo: [f64; 3] = [0, 1, 2].map(|k| sigma_s_prime_mm[k] / sigma_t[k]);
+                // Mitsuba reads an `rgb` as a reflectance and refuses components above 1, so
+                // σ_t is divided and `scale` multiplied by the same power of two (exact in
+                // binary: σ_t · scale, the coefficient in scene units, is unchanged).
+                let (sigma_t, scale) = unit_sigma_t(sigma_t, *mm_per_unit);
                 let _ = writeln!(x, "        <medium type=\"homogeneous\" name=\"interior\">");
                 let _ = writeln!(x, "            <rgb name=\"sigma_t\" value=\"{}\"/>", triple(sigma_t));
                 let _ = writeln!(x, "            <rgb name=\"albedo\" value=\"{}\"/>", triple(albedo));
-                let _ = writeln!(x, "            <float name=\"scale\" value=\"{}\"/>", num(*mm_per_unit));
+                let _ = writeln!(x, "            <float name=\"scale\" value=\"{}\"/>", num(scale));
                 let _ = writeln!(x, "            <phase type=\"isotropic\"/>");
                 let _ = writeln!(x, "        </medium>");
             }
@@ -261,6 +268,17 @@ pub fn export_to_string(scene: &Path, out_dir: &Path) -> Result<(String, String)
         toml::to_string(&side).map_err(|e| Error::input(scene, "side file", e))?
     );
     Ok((x, side_text))
+}
+
+/// `sigma_t / 2^k` and `scale · 2^k` with the smallest k ≥ 0 that brings every component of
+/// `sigma_t` to at most 1.
+fn unit_sigma_t(sigma_t: [f64; 3], scale: f64) -> ([f64; 3], f64) {
+    let largest = sigma_t.iter().copied().fold(0.0, f64::max);
+    let mut f = 1.0;
+    while largest / f > 1.0 {
+        f *= 2.0;
+    }
+    (sigma_t.map(|s| s / f), scale * f)
 }
 
 fn xml_escape(s: &str) -> String {
