@@ -334,7 +334,9 @@ fn mitsuba_export_diffuse_is_two_sided() {
     export(&scene, &out).unwrap();
     let w = load_scene(&out, &Overrides::default()).unwrap();
     assert!(
-        w.materials.iter().any(|m| matches!(m.kind, tricut::scene::MaterialKind::Diffuse { albedo } if albedo == [0.25, 0.5, 0.75])),
+        w.materials
+            .iter()
+            .any(|m| matches!(m.kind, tricut::scene::MaterialKind::Diffuse { albedo } if albedo == [0.25, 0.5, 0.75])),
         "the wall's albedo did not come back"
     );
 }
@@ -362,7 +364,10 @@ fn mitsuba_export_sigma_t_above_one_moves_into_scale() {
         xml[at..end].split(',').map(|v| v.trim().parse().unwrap()).collect()
     };
     let (sigma_t, scale) = (value("sigma_t"), value("scale")[0]);
-    assert!(sigma_t.iter().all(|&s| s > 0.0 && s <= 1.0), "sigma_t {sigma_t:?} not in (0, 1]");
+    assert!(
+        sigma_t.iter().all(|&s| s > 0.0 && s <= 1.0),
+        "sigma_t {sigma_t:?} not in (0, 1]"
+    );
     // Marble: σ_s' + σ_a per mm, times 20 mm per unit. The power-of-two split is exact, so
     // the only rounding is the preset sum's own (one ulp).
     let want = [2.19 + 0.0021, 2.62 + 0.0041, 3.00 + 0.0071].map(|s: f64| s * 20.0);
