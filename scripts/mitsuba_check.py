@@ -328,15 +328,19 @@ def read_rgb(mi, np, path: Path, width: int, height: int) -> list:
     return rgb.reshape(-1).tolist()
 
 
-def mitsuba_batches(mi, np, xml: Path, spp: int, batches: int, out_prefix: Path):
-    """Renders `xml` `batches` times with seeds 0.. and spp/batches samples each; returns the
-    images as flat lists, their mean written as out_prefix.exr, and the seconds taken."""
+def mitsuba_batches(mi, np, xml: Path, spp: int, batches: int, out_prefix: Path, integrator: str):
+    """Renders `xml` `batches` times with seeds 0.. and spp/batches samples each, with the
+    XML's own integrator (`volpath`) or another one of unbounded depth; returns the images as
+    flat lists, their mean written as out_prefix.exr, and the seconds taken."""
     t0 = time.monotonic()
     scene = mi.load_file(str(xml))
+    integ = scene.integrator()
+    if integrator != "volpath":
+        integ = mi.load_dict({"type": integrator, "max_depth": -1})
     per = max(1, spp // batches)
     imgs = []
     for k in range(batches):
-        img = np.array(mi.render(scene, seed=k, spp=per), dtype=np.float64)
+        img = np.array(mi.render(scene, integrator=integ, seed=k, spp=per), dtype=np.float64)
         if not np.all(np.isfinite(img)):
             raise CheckError(f"{xml}: Mitsuba returned a non-finite pixel (batch {k})")
         imgs.append(img)
@@ -396,7 +400,9 @@ def check_one(args, mi, np, scene_path: Path, eta: float) -> dict:
         raise CheckError(f"{scene_path}: no pixel is fully covered by a translucent object at {width}x{height}")
 
     print(f"[{tag}] mitsuba {args.spp} spp in {args.batches} batches", file=sys.stderr)
-    m_imgs, m_secs = mitsuba_batches(mi, np, work / "scene.xml", args.spp, args.batches, work / "mitsuba")
+    m_imgs, m_secs = mitsuba_batches(
+        mi, np, work / "scene.xml", args.spp, args.batches, work / "mitsuba", args.integrator
+    )
     row = {
         "scene": scene_path.stem,
         "file": str(scene_path),
@@ -407,6 +413,7 @@ def check_one(args, mi, np, scene_path: Path, eta: float) -> dict:
         "tricut_seeds": args.tricut_seeds,
         "mitsuba_spp": (args.spp // args.batches) * args.batches,
         "mitsuba_batches": args.batches,
+        "mitsuba_integrator": args.integrator,
         "pixels": {"translucent": len(trans), "rest": len(rest), "excluded": len(other)},
         "translucent": region_stats(tricut_imgs, m_imgs, trans),
         "rest": region_stats(tricut_imgs, m_imgs, rest),
@@ -416,7 +423,9 @@ def check_one(args, mi, np, scene_path: Path, eta: float) -> dict:
         twin = write("black-twin.toml", black_twin_scene(base))
         run([tricut, "export", "--mitsuba", str(twin), "-o", str(work / "black-twin.xml")], "tricut export")
         print(f"[{tag}] mitsuba black twin", file=sys.stderr)
-        b_imgs, b_secs = mitsuba_batches(mi, np, work / "black-twin.xml", args.spp, args.batches, work / "black-twin")
+        b_imgs, b_secs = mitsuba_batches(
+            mi, np, work / "black-twin.xml", args.spp, args.batches, work / "black-twin", args.integrator
+        )
         row["rest_vs_black_twin"] = region_stats(tricut_imgs, b_imgs, rest)
         row["seconds"]["mitsuba_black_twin"] = round(b_secs, 1)
     return row
@@ -506,6 +515,10 @@ def parse_args(argv):
     p.add_argument("--spp", type=int, default=1024, help="Mitsuba samples per pixel in total [1024]")
     p.add_argument("--batches", type=int, default=8, help="independent Mitsuba renders the spp is split "
                    "into; their spread gives the standard error [8]")
+    p.add_argument("--integrator", choices=["volpath", "volpathmis"], default="volpath",
+                   help="Mitsuba's integrator: volpath (as exported) or volpathmis, whose spectral MIS "
+                   "avoids the fireflies volpath makes in media whose sigma_t differs much between "
+                   "channels [volpath]")
     p.add_argument("--width", type=int, help="image width (default: the scene's)")
     p.add_argument("--height", type=int, help="image height (default: the scene's)")
     p.add_argument("--tricut-spp", type=int, help="tricut's shading points per pixel (default: the scene's)")
