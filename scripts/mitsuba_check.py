@@ -266,12 +266,12 @@ def fmt_ratio(ch: dict) -> str:
 
 def markdown_table(rows: list) -> str:
     has_twin = any(r.get("rest_vs_black_twin") for r in rows)
-    head = ["scene", "η", "translucent px", "translucent R", "G", "B", "rest px", "rest R", "G", "B"]
+    head = ["scene", "η", "Mitsuba", "translucent px", "translucent R", "G", "B", "rest px", "rest R", "G", "B"]
     if has_twin:
         head += ["rest vs black twin R", "G", "B"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for r in rows:
-        cells = [r["scene"], f"{r['eta']:g}", str(r["pixels"]["translucent"])]
+        cells = [r["scene"], f"{r['eta']:g}", r.get("mitsuba_integrator", "volpath"), str(r["pixels"]["translucent"])]
         cells += [fmt_ratio(r["translucent"][c]) for c in CHANNELS]
         cells += [str(r["pixels"]["rest"])]
         cells += [fmt_ratio(r["rest"][c]) for c in CHANNELS]
@@ -496,7 +496,7 @@ def self_test() -> None:
         "rest": rest_stats,
     }
     table = markdown_table([row])
-    assert "| s | 1.3 | 2 | 2.000 ± 0." in table, table
+    assert "| s | 1.3 | volpath | 2 | 2.000 ± 0." in table, table
     json.dumps(row, allow_nan=False)
     print("mitsuba_check self-test: ok")
 
