@@ -225,6 +225,20 @@ def mean_and_stderr(values: list):
     return m, math.sqrt(var / n)
 
 
+def median_pixel_ratio(a: list, b: list, pixels: list) -> list:
+    """Per channel, the median over `pixels` of a / b pixel by pixel (pixels where b is 0 are
+    skipped; None when none is left). Insensitive to a few fireflies, unlike the mean."""
+    out = []
+    for c in range(3):
+        r = sorted(a[3 * i + c] / b[3 * i + c] for i in pixels if b[3 * i + c] > 0.0)
+        if not r:
+            out.append(None)
+        else:
+            n = len(r)
+            out.append(r[n // 2] if n % 2 else 0.5 * (r[n // 2 - 1] + r[n // 2]))
+    return out
+
+
 def ratio(num: float, den: float, den_se: float, num_se: float = 0.0):
     """num / den and its standard error to first order (independent errors)."""
     if den == 0.0 or math.isnan(den):
@@ -419,6 +433,8 @@ def check_one(args, mi, np, scene_path: Path, eta: float) -> dict:
         "rest": region_stats(tricut_imgs, m_imgs, rest),
         "seconds": {"tricut": round(tricut_secs, 1), "mitsuba": round(m_secs, 1)},
     }
+    m_mean = [sum(v) / len(v) for v in zip(*m_imgs)]
+    row["translucent_median_pixel_ratio"] = dict(zip(CHANNELS, median_pixel_ratio(tricut_imgs[0], m_mean, trans)))
     if args.black_twin:
         twin = write("black-twin.toml", black_twin_scene(base))
         run([tricut, "export", "--mitsuba", str(twin), "-o", str(work / "black-twin.xml")], "tricut export")
@@ -487,6 +503,11 @@ def self_test() -> None:
     rest_stats = region_stats([image(2.0, 4.0)], batches, rest)
     assert all(abs(rest_stats[k]["ratio"] - 1.0) < 1e-12 for k in CHANNELS)
     assert region_stats([image(2.0, 4.0)], batches, [])["R"]["ratio"] is None
+    # Medians: pixels 0 and 4 have ratios 2 and 4 (median 3); a zero denominator is skipped.
+    a, b = image(2.0, 4.0), image(1.0, 1.0)
+    b[12:15] = [0.5, 1.0, 1.5]
+    assert median_pixel_ratio(a, b, trans) == [3.0, 3.0, 3.0]
+    assert median_pixel_ratio(a, [0.0] * 24, trans) == [None, None, None]
 
     row = {
         "scene": "s",
