@@ -317,7 +317,7 @@ mod tests {
         // random points; the hint is carried from ray to ray as the stages do, or random.
         for scale in [1.0f32, 1e-5, 1e4] {
             let mut r = crate::rng::Rng::new(9, 0, 0);
-            let mut p = |r: &mut crate::rng::Rng| Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * scale;
+            let p = |r: &mut crate::rng::Rng| Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * scale;
             let mut t = TriangleTable::default();
             for k in 0..300 {
                 let a = p(&mut r);
