@@ -11,6 +11,10 @@
 // Colour channels are indexed `for c in 0..3` across several arrays at once; iterator
 // zips of three arrays read worse.
 #![allow(clippy::needless_range_loop)]
+// No unsafe code anywhere in the crate: what holds today, locked in. (The CPU-feature
+// dispatch that `multiversion` expands in `kernels::subsurface` is the macro crate's code, which
+// the lint does not count as this crate's.)
+#![forbid(unsafe_code)]
 
 pub mod budget;
 pub mod build_info;
