@@ -183,19 +183,9 @@ impl Bvh {
     #[inline]
     #[must_use]
     pub fn unoccluded(&self, origin: Vec3, dir: Vec3, tmax: f32) -> bool {
-        let Some(bvh) = self.cwbvh.as_ref() else {
-            return true;
-        };
-        if !(tmax > 0.0) {
-            return true;
-        }
-        let ray = Ray::new(
-            Vec3A::from(origin * self.scale),
-            Vec3A::from(dir),
-            0.0,
-            tmax * self.scale,
-        );
-        bvh.ray_traverse_miss(ray, |r, id| self.ordered[id].intersect(r))
+        // With no hint this is the plain traversal.
+        let mut none = NO_HINT;
+        self.unoccluded_hinted(origin, dir, tmax, &mut none)
     }
 
     /// [`Self::unoccluded`], testing first the triangle that blocked the caller's previous
