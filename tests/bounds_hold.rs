@@ -280,7 +280,7 @@ fn check_triples(name: &str, seed: u64) -> Summary {
             });
             let r2 = x.distance_squared(tile.shading.position(rowu));
             // What every method sums: R_d through the near-field kernel at the point's area.
-            let rd = dipole.rd_point(r2, irr.points.area[pu]);
+            let rd = dipole.rd_point(r2, irr.points.kernel_area[pu]);
             for (c, &rdc) in rd.iter().enumerate() {
                 sum.record(2, rdc, rdu, || {
                     format!("{}: R_d[{c}]({r2}) = {rdc} > R_d^u {rdu}", ctx())

@@ -378,10 +378,14 @@ fn prepared_file_of_another_version_is_refused() {
     let dir = TempDir::new("farm-prep-version");
     let prep = prepared(&dir, "cornell");
     let mut bytes = std::fs::read(&prep).unwrap();
-    bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let (ours, other) = (tricut::farm::prepare::VERSION, tricut::farm::prepare::VERSION + 1);
+    bytes[8..12].copy_from_slice(&other.to_le_bytes());
     std::fs::write(&prep, &bytes).unwrap();
     let e = refused(&dir, &prep, &[]);
-    assert!(e.contains("version: 2") && e.contains("reads version 1"), "{e}");
+    assert!(
+        e.contains(&format!("version: {other}")) && e.contains(&format!("reads version {ours}")),
+        "{e}"
+    );
 }
 
 #[test]

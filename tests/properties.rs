@@ -215,6 +215,8 @@ fn one_node(c: &Cluster, weight: f64) -> NodeTable {
         cos_half: vec![c.cos_half],
         weight: vec![weight],
         rgb: vec![[weight; 3]],
+        // A one-point node: its kernel disc is its weight.
+        kernel_area: vec![weight as f32],
         begin: vec![0],
         end: vec![1],
         left: vec![NodeId::NONE],
@@ -445,9 +447,9 @@ proptest! {
                 prop_assert!(cos_r <= pb.cos_recv, "{kind:?}: cos {cos_r} > cos^u {}", pb.cos_recv);
                 let ft = fresnel_transmittance(d.eta, cos_r);
                 prop_assert!(ft <= ftu, "{kind:?}: F_t {ft} > F_t^u {ftu}");
-                // What the methods sum: the near-field kernel, at the node's point area
-                // (every point of the one-node cluster stands for the same area).
-                let area = (irr_nodes.weight[0] / f64::from(irr_nodes.end[0] - irr_nodes.begin[0])) as f32;
+                // What the methods sum: the near-field kernel, at the node's kernel area
+                // (one per object, so every point of the cluster has it).
+                let area = irr_nodes.kernel_area[0];
                 let rd = d.rd_point(d2(x, shade.points[q]), area);
                 for (c, v) in rd.iter().enumerate() {
                     prop_assert!(*v <= rdu, "R_d[{c}] {v} > R_d^u {rdu}");
@@ -638,7 +640,7 @@ proptest! {
         for (o, &m) in counts.iter().enumerate() {
             let b = t.len() as u32;
             for (p, nrm) in point_set(&mut r, m, layout, scale) {
-                t.push(p, nrm, r.next_f32() + 1e-6, o as u32);
+                t.push_cell(p, nrm, r.next_f32() + 1e-6, 1.0, o as u32);
             }
             t.ranges.push((b, t.len() as u32));
         }

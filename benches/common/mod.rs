@@ -92,7 +92,7 @@ pub fn random_points(n: usize, stream: u64) -> IrradianceTable {
     let mut t = IrradianceTable::default();
     for _ in 0..n {
         let (p, nrm) = (in_box(&mut r), unit(&mut r));
-        t.push(p, nrm, 0.005 + 0.01 * r.next_f32(), 0);
+        t.push_cell(p, nrm, 0.005 + 0.01 * r.next_f32(), 0.01, 0);
     }
     t.ranges.push((0, n as u32));
     t

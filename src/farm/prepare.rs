@@ -27,7 +27,7 @@ use crate::tables::vpl::{VplKind, VplTable};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"TRICUTPR";
 /// The layout this tricut writes and reads.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Written as a `u32`: reads back as this only on a host of the writer's byte order.
 const BYTE_ORDER: u32 = 0x0102_0304;
 
@@ -75,6 +75,7 @@ pub struct IrrRow {
     pub p: [f32; 3],
     pub n: [f32; 3],
     pub area: f32,
+    pub kernel_area: f32,
     pub object: u32,
 }
 
@@ -147,6 +148,7 @@ pub fn encode(world: &World, pre: &Prepared) -> Result<Vec<u8>> {
             p: [t.x[i], t.y[i], t.z[i]],
             n: [t.nx[i], t.ny[i], t.nz[i]],
             area: t.area[i],
+            kernel_area: t.kernel_area[i],
             object: t.object[i],
         })
         .collect();
@@ -379,7 +381,7 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
     vpls.validate().map_err(|e| bad("VPLs", e))?;
     let mut irr = IrradianceTable::default();
     for r in &irows {
-        irr.push(r.p.into(), r.n.into(), r.area, r.object);
+        irr.push_cell(r.p.into(), r.n.into(), r.area, r.kernel_area, r.object);
     }
     irr.ranges = rrows.iter().map(|r| (r.begin, r.end)).collect();
     if irr.ranges.len() != world.objects.len() {

@@ -243,7 +243,13 @@ pub fn estimate_costs(world: &World, opts: &FrameOptions) -> Result<MethodCosts>
     let step = irr.len().div_ceil(LIGHTCUT_PROBE_POINTS).max(1);
     let mut sub = crate::tables::irradiance::IrradianceTable::default();
     for i in (0..irr.len()).step_by(step) {
-        sub.push(irr.position(i), irr.normal(i), irr.area[i], irr.object[i]);
+        sub.push_cell(
+            irr.position(i),
+            irr.normal(i),
+            irr.area[i],
+            irr.kernel_area[i],
+            irr.object[i],
+        );
     }
     let settings = stages::lightcut::LightcutSettings {
         error: world.method.lightcut_error,

@@ -167,13 +167,11 @@ pub fn rd_bound(dipole: &Dipole, irr: &NodeTable, i: u32, shade: &NodeTable, s: 
     near_field_bound(dipole, irr, i, shade, s).unwrap_or(far)
 }
 
-/// The point area of irradiance node `i`: `A_node / count`. The irradiance stage gives every
-/// point of an object one area (`A_o / N_o`) and a tree never mixes objects, so this is the
-/// area of each of the node's points.
+/// The near-field kernel's area of irradiance node `i`'s points: every point of an object has
+/// the same one (`A_o / N_o`, whatever its Voronoi weight) and a tree never mixes objects.
 #[inline]
 fn node_point_area(irr: &NodeTable, i: u32) -> f32 {
-    let i = i as usize;
-    (irr.weight[i] / f64::from((irr.end[i] - irr.begin[i]).max(1))) as f32
+    irr.kernel_area[i as usize]
 }
 
 /// `R_d^u` when the boxes are closer than the near-field reach of the node's points: the

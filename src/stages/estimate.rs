@@ -60,7 +60,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                         let r2 = xi.distance_squared(tile.shading.position(rows.s[r] as usize));
                         // The near-field kernel: R_d, integrated over the point's own area within
                         // two spacings of it (physics::dipole), as the reference sums it.
-                        let rd = d.rd_point(r2, pts.area[val.i as usize]);
+                        let rd = d.rd_point(r2, pts.kernel_area[val.i as usize]);
                         std::array::from_fn(|c| f64::from(rd[c]) * f64::from(val.h[c]))
                     }
                 }

@@ -11,9 +11,11 @@
 //! pairs of triangles that form a parallelogram, such as a quad or a box face) get their share
 //! by systematic sampling of the area CDF (one jitter per object, so every patch gets its
 //! expected count to within one), and on each patch the points form rows of nearly square
-//! cells in the surface's own metric, with no seam along a quad's diagonal. Each point is
-//! marginally uniform over the object's surface, so `A_i = A_o / N_o` makes `Σ A_i f(x_i)`
-//! unbiased for `∫ f dA`, and the areas sum to the surface area.
+//! cells in the surface's own metric, with no seam along a quad's diagonal. Each point stands
+//! for its Voronoi cell among the object's points (`placement::voronoi_areas`, computed before
+//! culling so that a kept point's cell is bounded by every neighbour): `Σ A_i f(x_i)` is then a
+//! quadrature of `∫ f dA` whose weights follow the points where the rows meet at a mesh's
+//! triangle edges.
 //!
 //! Culling: a point is kept only if it lies within the tail radius R of some visible shading
 //! point of its object, where R is the smallest radius whose dipole tail is ≤ 10⁻³ of the total
@@ -209,13 +211,15 @@ pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, Irradian
             let mut pts = Vec::with_capacity(n);
             let mut rng = Rng::new(world.render.seed, domain::IRRADIANCE, o as u64);
             placement::generate_object(world, o, n, &mut rng, &mut pts);
+            // Before culling: a kept point's cell is bounded by its culled neighbours too.
+            let areas = placement::voronoi_areas(world, o, &pts);
             generated = pts.len();
             let cells = VisibleCells::new(radius as f32, points);
             let keep: Vec<bool> = pts.par_iter().map(|(p, _)| cells.near(*p)).collect();
-            let area = (obj.area / n as f64) as f32;
-            for ((p, nrm), k) in pts.iter().zip(keep) {
+            let nominal = (obj.area / n as f64) as f32;
+            for (((p, nrm), k), &area) in pts.iter().zip(keep).zip(&areas) {
                 if k {
-                    table.push(*p, *nrm, area, o as u32);
+                    table.push_cell(*p, *nrm, area, nominal, o as u32);
                     kept += 1;
                 }
             }

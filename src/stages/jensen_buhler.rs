@@ -81,8 +81,8 @@ struct Node {
     rep: [f32; 3],
     /// `A_node / max_error`: the node is used when this is below `d²`.
     threshold: f32,
-    /// Mean point area `A_node / count`: the area the near-field kernel gives a used node
-    /// (which is never within its near field unless `max_error` is above 1/4).
+    /// The near-field kernel's area of the node's points (one per object): the area it gives a
+    /// used node (which is never within its near field unless `max_error` is above 1/4).
     point_area: f32,
     begin: u32,
     end: u32,
@@ -152,7 +152,7 @@ impl<'a> Hierarchy<'a> {
                     rep: std::array::from_fn(|k| ((p[k] / w) as f32).clamp(min[k], max[k])),
                     // f64 quotient, then f32: a tiny max_error gives +inf, which no d² exceeds.
                     threshold: (nodes.weight[n] / max_error) as f32,
-                    point_area: (nodes.weight[n] / f64::from((nodes.end[n] - nodes.begin[n]).max(1))) as f32,
+                    point_area: nodes.kernel_area[n],
                     begin: nodes.begin[n],
                     end: nodes.end[n],
                     right: nodes.right[n].to_bits(),
@@ -183,7 +183,15 @@ impl<'a> Hierarchy<'a> {
                 &self.point_ae[1][b..e],
                 &self.point_ae[2][b..e],
             ];
-            let s = rd_weighted_sum(dipole, xs, &pts.x[b..e], &pts.y[b..e], &pts.z[b..e], &pts.area[b..e], w);
+            let s = rd_weighted_sum(
+                dipole,
+                xs,
+                &pts.x[b..e],
+                &pts.y[b..e],
+                &pts.z[b..e],
+                &pts.kernel_area[b..e],
+                w,
+            );
             for c in 0..3 {
                 acc[c] += s[c];
             }

@@ -34,6 +34,19 @@
 //! Graphics Forum 34(2); with up to 6 Lloyd steps) was tried and measured worse: 7–10% worst on
 //! that sphere, and fewer pixels of the bunny within 2% of 16× the points (41% against 45.5%).
 //! It is in the branch history of this file's git log, not in the code.
+//!
+//! Weights. What a mesh needs is not a better spread but the right weight per point: with
+//! `A_o/N` for every point, a point that a seam left with a neighbour at 0.3 h counts as much as
+//! one that borders a gap of 2 h. [`voronoi_areas`] gives each point its Voronoi cell's area
+//! among the object's points, in its tangent plane, as its weight; the near-field kernel keeps
+//! the nominal `A_o/N` as its disc (one kernel per object, which the R_d bound needs). On the
+//! 40 mm icosphere the worst of 40 shading points fell from 4.3–5.9% to 0.6–1.0% (the test
+//! below), and on the shipped bunny at 1 z_r the pixels within 2% of 16× the points rose from
+//! 51% to 81% (median 1.9% → 0.9%).
+//! The sum is no longer exactly unbiased for the surface integral (the cells are measured in
+//! tangent planes and capped at [`MAX_CELL`] nominal areas), but it converges to it, and on
+//! the rows of a flat patch the cells are the rows' own cells, so flat faces keep their
+//! accuracy.
 
 use glam::{DVec3, Vec3};
 
@@ -240,6 +253,163 @@ pub(crate) fn generate_object(world: &World, o: usize, n: usize, rng: &mut Rng, 
     debug_assert_eq!(j, n);
 }
 
+/// The area each of object `o`'s points stands for: its Voronoi cell among the object's
+/// points, measured in its own tangent plane (module doc, "Weights"). The cell starts as a
+/// square of half-width `3 h` (h the nominal spacing), and is clipped by the bisector of every
+/// neighbour within `3 h` that faces the same way, and by every open edge of the mesh within
+/// that reach (an edge of one triangle only), so that a cell ends at the surface's boundary.
+pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) -> Vec<f32> {
+    use glam::{DVec2, IVec3};
+    use rayon::prelude::*;
+    use std::collections::HashMap;
+    let n = points.len();
+    let total = world.objects[o].area;
+    if n == 0 || !(total > 0.0) {
+        return vec![0.0; n];
+    }
+    let nominal = total / n as f64;
+    let reach = (3.0 * nominal.sqrt()) as f32;
+    let cap = MAX_CELL * nominal;
+    let cell = |p: Vec3| (p / reach).floor().as_ivec3();
+    let mut grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+    for (k, (p, _)) in points.iter().enumerate() {
+        grid.entry(cell(*p)).or_default().push(k as u32);
+    }
+    let edges = open_edges(world, o);
+    let mut edge_grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+    for (e, (a, b)) in edges.iter().enumerate() {
+        let (lo, hi) = (cell(a.min(*b)), cell(a.max(*b)));
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    edge_grid.entry(IVec3::new(x, y, z)).or_default().push(e as u32);
+                }
+            }
+        }
+    }
+    points
+        .par_iter()
+        .enumerate()
+        .map(|(k, &(p, nrm))| {
+            let nrm = nrm.normalize_or(Vec3::Z);
+            let (t1, t2) = nrm.any_orthonormal_pair();
+            let plane = |d: Vec3| DVec2::new(f64::from(d.dot(t1)), f64::from(d.dot(t2)));
+            // A neighbour bounds the cell only if it lies on the same sheet of surface: facing
+            // within 60° the same way, and within 45° of the tangent plane (a point across a
+            // fold or on the far side of a thin part is near in space, not along the surface).
+            let near_plane =
+                |d: Vec3, qn: Vec3| qn.dot(nrm) >= 0.5 * qn.length() && d.dot(nrm).abs() <= 0.7 * d.length();
+            let r = f64::from(reach);
+            let mut poly = vec![
+                DVec2::new(-r, -r),
+                DVec2::new(r, -r),
+                DVec2::new(r, r),
+                DVec2::new(-r, r),
+            ];
+            let mut scratch = Vec::with_capacity(16);
+            let c = cell(p);
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let at = c + IVec3::new(dx, dy, dz);
+                        for &q in grid.get(&at).map_or(&[][..], Vec::as_slice) {
+                            let (qp, qn) = points[q as usize];
+                            let d = qp - p;
+                            if q as usize == k || !near_plane(d, qn) || d.length_squared() >= reach * reach {
+                                continue;
+                            }
+                            let v = plane(d);
+                            // Keep x·v ≤ |v|²/2 (the side of the bisector this point is on).
+                            clip(&mut poly, &mut scratch, v, 0.5 * v.length_squared());
+                        }
+                        for &e in edge_grid.get(&at).map_or(&[][..], Vec::as_slice) {
+                            let (ea, eb) = edges[e as usize];
+                            let (da, db) = (ea - p, eb - p);
+                            let closest = {
+                                let ab = db - da;
+                                let t = (-da.dot(ab) / ab.length_squared().max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+                                da + t * ab
+                            };
+                            if closest.length_squared() >= reach * reach
+                                || closest.dot(nrm).abs() > 0.7 * closest.length()
+                            {
+                                continue;
+                            }
+                            let (a2, b2) = (plane(da), plane(db));
+                            // The edge's line in the plane; keep the side the point (origin) is
+                            // on. An edge through the point itself bounds nothing.
+                            let nrm2 = (b2 - a2).perp();
+                            let off = nrm2.dot(a2);
+                            if off.abs() > 1e-9 * r * r {
+                                let (v, c) = if off > 0.0 { (nrm2, off) } else { (-nrm2, -off) };
+                                clip(&mut poly, &mut scratch, v, c);
+                            }
+                        }
+                    }
+                }
+            }
+            let m = poly.len();
+            let twice: f64 = (0..m).map(|a| poly[a].perp_dot(poly[(a + 1) % m])).sum();
+            (0.5 * twice.abs()).min(cap) as f32
+        })
+        .collect()
+}
+
+/// Largest area a point stands for, in units of its object's nominal `A_o/N`. Where the
+/// surface turns away within a few spacings (an ear's tip, a sharp edge) the tangent plane
+/// holds no neighbour on that side and the cell runs out to the square; a cell of the rows
+/// on a flat patch is within ~20% of the nominal area. Measured (bunny, 32², 1 zr, against
+/// 16× the points): without a cap the ear tips were 26–48% too bright.
+const MAX_CELL: f64 = 2.0;
+
+/// Clips the convex polygon `poly` to the half-plane `x·v ≤ c`.
+fn clip(poly: &mut Vec<glam::DVec2>, scratch: &mut Vec<glam::DVec2>, v: glam::DVec2, c: f64) {
+    scratch.clear();
+    let m = poly.len();
+    for a in 0..m {
+        let (pa, pb) = (poly[a], poly[(a + 1) % m]);
+        let (fa, fb) = (pa.dot(v) - c, pb.dot(v) - c);
+        if fa <= 0.0 {
+            scratch.push(pa);
+        }
+        if (fa < 0.0 && fb > 0.0) || (fa > 0.0 && fb < 0.0) {
+            scratch.push(pa + (pb - pa) * (fa / (fa - fb)));
+        }
+    }
+    std::mem::swap(poly, scratch);
+}
+
+/// The edges of object `o`'s triangles that belong to one triangle only (bit-identical
+/// vertices identify an edge, as indexed meshes and the primitives give).
+fn open_edges(world: &World, o: usize) -> Vec<(Vec3, Vec3)> {
+    let obj = &world.objects[o];
+    let tris = &world.tris;
+    let key = |v: Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+    // Per edge (its two vertices' bits, in order): how many triangles use it, and the edge.
+    type EdgeKey = ([u32; 3], [u32; 3]);
+    let mut count: std::collections::HashMap<EdgeKey, (u32, Vec3, Vec3)> = std::collections::HashMap::new();
+    for t in obj.first_tri as usize..(obj.first_tri + obj.tri_count) as usize {
+        let v = [tris.v0[t], tris.v1[t], tris.v2[t]];
+        for e in 0..3 {
+            let (a, b) = (v[e], v[(e + 1) % 3]);
+            let (ka, kb) = (key(a), key(b));
+            let k = if ka <= kb { (ka, kb) } else { (kb, ka) };
+            count.entry(k).or_insert((0, a, b)).0 += 1;
+        }
+    }
+    let mut out: Vec<(Vec3, Vec3)> = count
+        .into_values()
+        .filter(|&(c, _, _)| c == 1)
+        .map(|(_, a, b)| (a, b))
+        .collect();
+    // HashMap order is random: sort so the edge list, and so the grid, is the same every run.
+    out.sort_by(|x, y| {
+        let f = |p: &(Vec3, Vec3)| [p.0.x, p.0.y, p.0.z, p.1.x, p.1.y, p.1.z];
+        f(x).partial_cmp(&f(y)).unwrap_or(std::cmp::Ordering::Equal)
+    });
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -364,7 +534,10 @@ mod tests {
         let mut out = Vec::new();
         generate_object(&w, 0, n, &mut rng, &mut out);
         assert_eq!(out.len(), n);
-        let a = (w.objects[0].area / n as f64) as f32;
+        // Weights: the Voronoi cells; the kernel's disc: the nominal area, as the irradiance
+        // stage gives them.
+        let areas = voronoi_areas(&w, 0, &out);
+        let kernel = (w.objects[0].area / n as f64) as f32;
         let want = dipole.total_reflectance();
         let (mut worst, mut mean) = ([0.0f64; 3], [0.0f64; 3]);
         let shading = 40;
@@ -372,8 +545,8 @@ mod tests {
             let t = (k * 127) % w.tris.len();
             let x = (w.tris.v0[t] + w.tris.v1[t] + w.tris.v2[t]) / 3.0;
             let mut sum = [0.0f64; 3];
-            for (p, _) in &out {
-                let v = dipole.rd_point(p.distance_squared(x), a);
+            for ((p, _), &a) in out.iter().zip(&areas) {
+                let v = dipole.rd_point(p.distance_squared(x), kernel);
                 for c in 0..3 {
                     sum[c] += f64::from(a) * f64::from(v[c]);
                 }
@@ -394,19 +567,21 @@ mod tests {
             let (worst, mean) = sphere_sum(seed);
             eprintln!("seed {seed}: worst {worst:?}, mean {mean:?}");
             for c in 0..3 {
-                // Mean over 40 roughly independent shading points: one point's error has a
-                // spread of ~2% (measured worst 5.9% ≈ 3σ), so the mean's σ is ~0.3%; 3σ plus the
-                // 0.1% tail and ~0.1% for the flat triangles is 1.25% (measured: -0.26%..+0.66%).
+                // Mean over 40 roughly independent shading points: with equal weights one
+                // point's error had a spread of ~2% (worst 5.9% ≈ 3σ), so the mean's σ was
+                // ~0.3%; 3σ plus the 0.1% tail and ~0.1% for the flat triangles is 1.25%. With
+                // the Voronoi weights the spread is ~0.3% and the mean +0.18%..+0.27% (the
+                // flat triangles' chords and the tangent-plane cells), well inside.
                 assert!(
                     mean[c].abs() <= 0.0125,
                     "seed {seed} channel {c}: mean {:.3}%",
                     100.0 * mean[c]
                 );
-                // Worst point: measured 4.3–5.9% over both seeds and channels with these rows;
-                // 7.5% keeps some margin and is below what the blue-noise set tried gave
-                // (7.9–10.1%, module doc), so a placement that spreads worse fails here.
+                // Worst point: measured 0.62–1.04% over both seeds and channels with the
+                // Voronoi weights (4.3–5.9% with equal weights A_o/N, 7.9–10.1% with the
+                // blue-noise set of the module doc); 2% keeps a margin and fails either.
                 assert!(
-                    worst[c] <= 0.075,
+                    worst[c] <= 0.02,
                     "seed {seed} channel {c}: worst {:.3}%",
                     100.0 * worst[c]
                 );

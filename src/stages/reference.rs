@@ -23,7 +23,8 @@ struct Sources {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
-    area: Vec<f32>,
+    /// The near-field kernel's disc per point; the weights `A_i E_i` are in `ae`.
+    kernel_area: Vec<f32>,
     ae: [Vec<f64>; 3],
 }
 
@@ -34,7 +35,7 @@ fn sources(irr: &IrradianceTable, e: &[[f64; 3]], o: u32) -> Sources {
         x: irr.x[r.clone()].to_vec(),
         y: irr.y[r.clone()].to_vec(),
         z: irr.z[r.clone()].to_vec(),
-        area: irr.area[r.clone()].to_vec(),
+        kernel_area: irr.kernel_area[r.clone()].to_vec(),
         ae: [a(0), a(1), a(2)],
     }
 }
@@ -68,7 +69,7 @@ pub fn run(
             &src.x,
             &src.y,
             &src.z,
-            &src.area,
+            &src.kernel_area,
             [&src.ae[0], &src.ae[1], &src.ae[2]],
         )
     });

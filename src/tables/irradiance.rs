@@ -18,8 +18,14 @@ columns! {
             pub nx: f32,
             pub ny: f32,
             pub nz: f32,
-            /// Area the point stands for, scene units².
+            /// Area the point stands for, scene units²: its weight in every sum over points
+            /// (its Voronoi cell, `stages::placement::voronoi_areas`).
             pub area: f32,
+            /// Area of the disc the near-field kernel spreads the point's share over
+            /// ([`crate::physics::Dipole::rd_point`]): the object's nominal `A_o/N_o`, the same
+            /// for all its points, so that the kernel, and the bound on it, is one function per
+            /// object.
+            pub kernel_area: f32,
             /// Object index.
             pub object: u32,
         }
@@ -27,8 +33,14 @@ columns! {
 }
 
 impl IrradianceTable {
+    /// A point whose kernel disc is its own area.
     pub fn push(&mut self, p: Vec3, n: Vec3, area: f32, object: u32) {
-        self.push_row(p.x, p.y, p.z, n.x, n.y, n.z, area, object);
+        self.push_cell(p, n, area, area, object);
+    }
+
+    /// A point of weight `area` whose near-field kernel spreads over `kernel_area`.
+    pub fn push_cell(&mut self, p: Vec3, n: Vec3, area: f32, kernel_area: f32, object: u32) {
+        self.push_row(p.x, p.y, p.z, n.x, n.y, n.z, area, kernel_area, object);
     }
 
     #[inline]
@@ -59,10 +71,23 @@ impl IrradianceTable {
         if let Some(i) = self.area.iter().position(|a| *a <= 0.0) {
             return Err(format!("irradiance.area[{i}] = {} is not positive", self.area[i]));
         }
+        if let Some(i) = self.kernel_area.iter().position(|a| *a <= 0.0) {
+            return Err(format!(
+                "irradiance.kernel_area[{i}] = {} is not positive",
+                self.kernel_area[i]
+            ));
+        }
         let mut covered = 0usize;
         for (o, &(b, e)) in self.ranges.iter().enumerate() {
             if b > e || e as usize > n {
                 return Err(format!("irradiance range of object {o} is {b}..{e}, table has {n}"));
+            }
+            // One kernel per object: the R_d bound of a node evaluates it with one area.
+            if let Some(i) = (b..e).find(|&i| self.kernel_area[i as usize] != self.kernel_area[b as usize]) {
+                return Err(format!(
+                    "irradiance row {i}: kernel_area {} differs from {} of its object {o}'s first row",
+                    self.kernel_area[i as usize], self.kernel_area[b as usize]
+                ));
             }
             if let Some(i) = (b..e).find(|&i| self.object[i as usize] != o as u32) {
                 return Err(format!(

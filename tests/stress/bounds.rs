@@ -159,7 +159,10 @@ pub fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
             let ft = fresnel_transmittance(dipole.eta, cos_r);
             sum.record("F_t", ft, ftu);
             // What the methods sum: the near-field kernel at the point's area.
-            let rd = dipole.rd_point(x.distance_squared(tile.shading.position(row)), irr.points.area[p]);
+            let rd = dipole.rd_point(
+                x.distance_squared(tile.shading.position(row)),
+                irr.points.kernel_area[p],
+            );
             for c in rd {
                 sum.record("R_d", c, rdu);
             }

@@ -269,7 +269,7 @@ fn rd_bound_never_below_sample() {
                     let (pi, ps) = (pick(&mut r, &a.nodes, i), pick(&mut r, &s.nodes, t));
                     let r2 = (a.points.position(pi) - s.points.position(ps)).length_squared();
                     // What the methods sum: the near-field kernel at the point's area.
-                    let k = dipole.rd_point(r2, a.points.area[pi]);
+                    let k = dipole.rd_point(r2, a.points.kernel_area[pi]);
                     for (c, v) in k.into_iter().enumerate() {
                         assert!(v <= bound, "{name}: channel {c} K({r2}) = {v} > {bound}");
                     }

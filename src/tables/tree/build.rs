@@ -244,6 +244,7 @@ fn into_table(recs: Vec<NodeRec>, prefix: &[f64], leaf_rgb: Option<&dyn Fn(usize
         t.axis_z.push(r.axis[2]);
         t.cos_half.push(r.cos_half);
         t.weight.push(prefix[r.end as usize] - prefix[r.begin as usize]);
+        t.kernel_area.push(0.0);
         t.begin.push(r.begin);
         t.end.push(r.end);
         t.left.push(r.left);
@@ -352,7 +353,11 @@ pub fn build_irradiance_trees(points: &IrradianceTable) -> IrradianceTrees {
     }
     let sorted = points.gather(&order);
     let prefix = prefix_sum(sorted.area.iter().map(|&a| f64::from(a)));
-    let nodes = into_table(recs, &prefix, None);
+    let mut nodes = into_table(recs, &prefix, None);
+    for n in 0..nodes.len() {
+        let b = nodes.begin[n] as usize;
+        nodes.kernel_area[n] = sorted.kernel_area.get(b).copied().unwrap_or(0.0);
+    }
     IrradianceTrees {
         order,
         points: sorted,

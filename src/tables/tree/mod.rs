@@ -109,6 +109,10 @@ pub struct NodeTable {
     pub weight: Vec<f64>,
     /// Lights: `Σ Φ_k` per channel. Other trees: zeros.
     pub rgb: Vec<[f64; 3]>,
+    /// Irradiance trees: the near-field kernel's area of the node's points (`kernel_area` of
+    /// the irradiance table, one value per object, and a tree never mixes objects), which the
+    /// R_d bound evaluates the kernel with. Other trees: zeros.
+    pub kernel_area: Vec<f32>,
     pub begin: Vec<u32>,
     pub end: Vec<u32>,
     pub left: Vec<NodeId>,

@@ -40,7 +40,13 @@ fn random_irradiance(seed: u64, per_object: &[usize]) -> IrradianceTable {
         let b = t.len() as u32;
         for _ in 0..m {
             let n = unit(&mut r);
-            t.push(n * 2.0 + Vec3::splat(o as f32 * 5.0), n, 0.01 + r.next_f32(), o as u32);
+            t.push_cell(
+                n * 2.0 + Vec3::splat(o as f32 * 5.0),
+                n,
+                0.01 + r.next_f32(),
+                0.01,
+                o as u32,
+            );
         }
         t.ranges.push((b, t.len() as u32));
     }

@@ -30,6 +30,7 @@ impl NodeTable {
             ("cos_half", self.cos_half.len()),
             ("weight", self.weight.len()),
             ("rgb", self.rgb.len()),
+            ("kernel_area", self.kernel_area.len()),
             ("end", self.end.len()),
             ("left", self.left.len()),
             ("right", self.right.len()),
