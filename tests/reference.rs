@@ -189,7 +189,7 @@ fn slab_marble_centre_pixel_matches_dipole_closed_form() {
 
 #[test]
 fn slab_shipped_at_own_settings_every_pixel_within_one_percent_of_closed_form() {
-    // scenes/slab.toml exactly as shipped: auto spacing (1 × blue's z_r), no override. Every
+    // scenes/slab.toml exactly as shipped: spacing 1 × blue's z_r, no override. Every
     // pixel sees the slab's top within 5 mm of its centre, 95 mm from its edges (more than the
     // red tail radius, 76 mm), so each one must show the closed form.
     let world = load_shipped("slab", &Overrides::default());
