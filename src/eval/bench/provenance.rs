@@ -46,13 +46,15 @@ impl Fnv1a {
 /// knobs (the reference ignores them), and the resolved resolution, spp, seed, VPL count,
 /// bounces, clamp and irradiance point count.
 ///
-/// A change to tricut's code without a version bump keeps the key: clear `OUT/cache` then.
+/// A change to tricut's code without a version bump keeps the key: clear `OUT/cache` then. A
+/// change that moves the reference itself bumps the cache format below (2: the irradiance
+/// points' Voronoi weights).
 ///
 /// # Errors
 /// An I/O error naming an input file that can no longer be read.
 pub fn reference_key(world: &World, overrides: &Overrides) -> Result<u64> {
     let mut h = Fnv1a::default();
-    h.field(b"tricut exact reference, cache format 1");
+    h.field(b"tricut exact reference, cache format 2");
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.u64(world.inputs.len() as u64);
     for p in &world.inputs {
