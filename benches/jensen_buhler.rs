@@ -66,8 +66,18 @@ fn jensen_buhler(c: &mut Criterion) {
         world.method.max_error = max_error;
         g.bench_function(format!("max_error_{max_error}"), |b| {
             b.iter(|| {
-                let r =
-                    stages::jensen_buhler::run(&world, &bvh, &vpls, &trees, &e, &shading, &window, &mut film, &|_| {});
+                let r = stages::jensen_buhler::run(
+                    &world,
+                    &bvh,
+                    &vpls,
+                    &trees,
+                    &e,
+                    &shading,
+                    &window,
+                    &mut film,
+                    &|_| {},
+                    None,
+                );
                 black_box(r)
             });
         });

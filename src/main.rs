@@ -239,7 +239,8 @@ struct OverrideArgs {
     /// Solid-angle criterion A/d² of the irradiance hierarchy (jensen-buhler).
     #[arg(long, help_heading = "Method")]
     max_error: Option<f64>,
-    /// Irradiance of jensen-buhler: lightcut (per-point light cuts, the default) | exact.
+    /// Irradiance of jensen-buhler, at irradiance and diffuse points: lightcut (per-point light
+    /// cuts, the default) | exact (every VPL, as the reference).
     #[arg(long, help_heading = "Method")]
     jb_irradiance: Option<String>,
     /// Relative error of jensen-buhler's per-point light cuts [scene default: 0.02].

@@ -135,11 +135,13 @@ fn jensen_buhler_without_translucent_material_equals_reference_bit_for_bit() {
         "type = \"diffuse\"\nalbedo = [0.8, 0.8, 0.8]",
     );
     assert!(!text.contains("translucent"), "the bunny scene's marble block changed");
+    // The exact variant: the light-cut one cuts the diffuse points' lights too (the next test).
     let world = load_text_as(
         &text,
         "bunny",
         &Overrides {
             method: Some("jensen-buhler".into()),
+            jb_irradiance: Some("exact".into()),
             ..small_overrides()
         },
     );
@@ -424,6 +426,7 @@ fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
                             &window,
                             film,
                             &|_| {},
+                            None,
                         );
                         reports[k - 2] = Some(r);
                     }
@@ -698,7 +701,7 @@ fn lightcut_at_small_max_cut_stops_there_and_reports_the_points() {
 }
 
 #[test]
-fn jensen_buhler_lightcut_without_translucent_material_traces_no_lightcut_ray() {
+fn jensen_buhler_lightcut_without_translucent_material_cuts_only_the_diffuse_points() {
     let text = scene_text("bunny").replace(
         "type = \"translucent\"\npreset = \"marble\"\nmm_per_unit = 4.0",
         "type = \"diffuse\"\nalbedo = [0.8, 0.8, 0.8]",
@@ -719,7 +722,42 @@ fn jensen_buhler_lightcut_without_translucent_material_traces_no_lightcut_ray() 
         .as_ref()
         .expect("light-cut irradiance reports its cuts");
     assert_eq!((lc.points, lc.shadow_rays, lc.points_at_max_cut), (0, 0, 0), "{lc:?}");
-    assert!(film_bits(&jb.film.rgb) == film_bits(&reference_of(&world).film.rgb));
+    // The diffuse points take light cuts instead of the exact gather: fewer rays, and each
+    // pixel within the cuts' error of the reference.
+    let reference = reference_of(&world);
+    assert!(
+        jb.stats.counts.shadow_rays < reference.stats.counts.shadow_rays,
+        "{} vs {} rays",
+        jb.stats.counts.shadow_rays,
+        reference.stats.counts.shadow_rays
+    );
+    let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+    let peak = reference.film.rgb.iter().map(lum).fold(0.0, f64::max);
+    let errs: Vec<f64> = jb
+        .film
+        .rgb
+        .iter()
+        .zip(&reference.film.rgb)
+        .filter(|(_, r)| lum(r) > 1e-2 * peak)
+        .map(|(a, r)| (lum(a) / lum(r) - 1.0).abs())
+        .collect();
+    let within = errs.iter().filter(|e| **e <= 0.02).count() as f64 / errs.len() as f64;
+    let worst = errs.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "diffuse light cuts: {} lit pixels, {:.1}% within 2%, worst {:.2}%",
+        errs.len(),
+        100.0 * within,
+        100.0 * worst
+    );
+    // Walter's criterion stops each point's cut when every cluster's bound is within 2% of
+    // its total, so a pixel is off by about that at most. Measured: 100% of the 333 lit pixels
+    // within 2%, worst 1.72% (64 VPLs); 95% and 5% leave room for other VPL sets.
+    assert!(
+        within >= 0.95 && worst <= 0.05,
+        "{:.1}% within 2%, worst {:.2}%",
+        100.0 * within,
+        100.0 * worst
+    );
 }
 
 #[test]

@@ -255,13 +255,20 @@ pub fn estimate_costs(world: &World, opts: &FrameOptions) -> Result<MethodCosts>
         error: world.method.lightcut_error,
         max_cut: stages::lightcut::DEFAULT_MAX_CUT,
     };
-    let lightcut_rays = if sub.is_empty() {
+    let per_point = if sub.is_empty() {
         0.0
     } else {
         let (_, rays, _) = stages::lightcut::run(world, &bvh, &ts.lights, &sub, &settings, &|_| {});
-        rays as f64 / sub.len() as f64 * irr.len() as f64
+        rays as f64 / sub.len() as f64
     };
-    let jb_rays = lightcut_rays + vpls.len() as f64 * counts.shading_diffuse as f64;
+    // Diffuse points: the light-cut variant cuts their lights too (taken at the irradiance
+    // points' rate, the same trees and criterion); the exact variant gathers every VPL.
+    let diffuse_per_point = if world.method.irradiance == crate::scene::JbIrradiance::Lightcut && !sub.is_empty() {
+        per_point
+    } else {
+        vpls.len() as f64
+    };
+    let jb_rays = per_point * irr.len() as f64 + diffuse_per_point * counts.shading_diffuse as f64;
     Ok(MethodCosts {
         costs,
         probe,

@@ -180,9 +180,37 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                     (t, n)
                 });
                 check(opts.validate, "irradiance trees", trees.validate())?;
+                // The light-cut variant cuts the diffuse points' lights too, as a practitioner's
+                // renderer would; the exact variant gathers every VPL there, as the reference.
+                let lights = match &lightcut {
+                    Some(_) => {
+                        let t = prof.stage("trees", vpls.len(), || {
+                            let t = crate::tables::tree::build_light_trees(vpls);
+                            let n = t.nodes.len();
+                            (t, n)
+                        });
+                        check(opts.validate, "light trees", t.validate())?;
+                        Some(t)
+                    }
+                    None => None,
+                };
+                let cuts = lights
+                    .as_ref()
+                    .zip(lightcut)
+                    .map(|(t, s)| stages::lightcut::DiffuseCuts::new(world, &bvh, t, s));
                 let (r, report) = prof.stage("jensen_buhler", shading.len(), || {
-                    let r =
-                        stages::jensen_buhler::run(world, &bvh, vpls, &trees, e, &shading, &window, &mut film, &tick);
+                    let r = stages::jensen_buhler::run(
+                        world,
+                        &bvh,
+                        vpls,
+                        &trees,
+                        e,
+                        &shading,
+                        &window,
+                        &mut film,
+                        &tick,
+                        cuts.as_ref(),
+                    );
                     (r, pixels as usize)
                 });
                 counts.shadow_rays += r;

@@ -31,6 +31,7 @@ use serde::Serialize;
 use crate::kernels::subsurface::{LANES, rd_weighted_sum};
 use crate::physics::{Dipole, luminance_f64};
 use crate::scene::World;
+use crate::stages::lightcut::DiffuseCuts;
 use crate::stages::shade::{Work, shade_pixels};
 use crate::tables::bvh::Bvh;
 use crate::tables::film::{Film, Window};
@@ -296,8 +297,9 @@ impl Batch {
 }
 
 /// Runs the stage over a shading table covering pixels `[first_pixel, ..)` of `film`; `e` is
-/// E_i per row of the irradiance table the trees were built from. Returns the shadow rays
-/// traced for diffuse points and the report.
+/// E_i per row of the irradiance table the trees were built from. Diffuse points take their
+/// light cut from `diffuse_cuts` (the light-cut variant) or gather every VPL (`None`, the exact
+/// variant). Returns the shadow rays traced for diffuse points and the report.
 #[allow(clippy::too_many_arguments)]
 pub fn run(
     world: &World,
@@ -309,6 +311,7 @@ pub fn run(
     window: &Window,
     film: &mut Film,
     tick: &(dyn Fn(u64) + Sync),
+    diffuse_cuts: Option<&DiffuseCuts<'_>>,
 ) -> (u64, JensenBuhlerReport) {
     let max_error = world.method.max_error;
     let h = Hierarchy::new(trees, e, max_error);
@@ -320,6 +323,7 @@ pub fn run(
         window,
         film,
         tick,
+        diffuse_cuts,
         |o, xs, dipole, work| match trees.roots.get(o as usize).copied().flatten() {
             Some(root) => h.sum(root, xs, dipole, work),
             None => [0.0; 3],

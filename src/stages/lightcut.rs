@@ -275,6 +275,55 @@ impl Point<'_> {
     }
 }
 
+/// Light cuts at diffuse shading points, for the `jensen-buhler` baseline's diffuse pixels: the
+/// cut of an irradiance point with `F_t = 1` (η = 1), so its estimate is of `Σ_k Φ_k G V`, the
+/// sum the exact diffuse gather (`kernels::gather::gather_at`) computes, with the same trees,
+/// representatives, bounds and criterion as the irradiance points' cuts.
+pub struct DiffuseCuts<'a> {
+    lights: &'a LightTrees,
+    reps: Vec<u32>,
+    bvh: &'a Bvh,
+    c2: f32,
+    settings: LightcutSettings,
+}
+
+impl<'a> DiffuseCuts<'a> {
+    #[must_use]
+    pub fn new(world: &World, bvh: &'a Bvh, lights: &'a LightTrees, settings: LightcutSettings) -> Self {
+        Self {
+            lights,
+            reps: representatives(lights),
+            bvh,
+            c2: world.vpls.clamp * world.vpls.clamp,
+            settings,
+        }
+    }
+
+    /// `Σ_k Φ_k G V` at the point `x` with unit normal `n` from its light cut, and the shadow
+    /// rays it traced.
+    #[must_use]
+    pub fn at(&self, x: glam::Vec3, n: glam::Vec3) -> ([f64; 3], u64) {
+        let p = Point {
+            lights: self.lights,
+            reps: &self.reps,
+            bvh: self.bvh,
+            x,
+            n,
+            eta: 1.0,
+            c2: self.c2,
+            hint: std::cell::Cell::new(crate::tables::bvh::NO_HINT),
+        };
+        let cut = SCRATCH.with(|s| p.cut(&mut s.borrow_mut(), &self.settings));
+        (cut.e, cut.rays)
+    }
+}
+
+thread_local! {
+    /// [`DiffuseCuts::at`]'s scratch, one per worker thread (its vectors keep their capacity
+    /// from point to point).
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
 /// Runs the stage; `tick(n)` is called as points finish (progress display). Returns E_i per
 /// irradiance row, the shadow rays and the report.
 #[must_use]

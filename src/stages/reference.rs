@@ -57,21 +57,31 @@ pub fn run(
     let objects: Vec<Option<Sources>> = (0..world.objects.len() as u32)
         .map(|o| (!irr.range(o).is_empty()).then(|| sources(irr, e, o)))
         .collect();
-    let (rays, _) = shade_pixels(world, bvh, vpls, shading, window, film, tick, |o, xs, dipole, work| {
-        let Some(src) = &objects[o as usize] else {
-            return [0.0; 3];
-        };
-        work.traversals += 1;
-        work.points += src.x.len() as u64;
-        rd_weighted_sum(
-            dipole,
-            xs,
-            &src.x,
-            &src.y,
-            &src.z,
-            &src.kernel_area,
-            [&src.ae[0], &src.ae[1], &src.ae[2]],
-        )
-    });
+    let (rays, _) = shade_pixels(
+        world,
+        bvh,
+        vpls,
+        shading,
+        window,
+        film,
+        tick,
+        None,
+        |o, xs, dipole, work| {
+            let Some(src) = &objects[o as usize] else {
+                return [0.0; 3];
+            };
+            work.traversals += 1;
+            work.points += src.x.len() as u64;
+            rd_weighted_sum(
+                dipole,
+                xs,
+                &src.x,
+                &src.y,
+                &src.z,
+                &src.kernel_area,
+                [&src.ae[0], &src.ae[1], &src.ae[2]],
+            )
+        },
+    );
     rays
 }

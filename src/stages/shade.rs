@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use crate::kernels::gather::gather_at;
 use crate::physics::Dipole;
 use crate::scene::{MaterialKind, World};
+use crate::stages::lightcut::DiffuseCuts;
 use crate::tables::bvh::Bvh;
 use crate::tables::film::{Film, Window};
 use crate::tables::shading::{ShadingKind, ShadingTable};
@@ -42,7 +43,9 @@ impl std::ops::AddAssign for Work {
 /// Shades every pixel of `shading` (pixels `[first_pixel, ..)` of `film`) inside `window` and
 /// writes their values to `film`. `translucent(object, x_s, dipole, work)` returns
 /// `Σ_{i ∈ object} A_i R_d(|x_i − x_s|) E_i` per channel (this function applies `F_t/π`).
-/// Returns the shadow rays traced for diffuse points and the summed work counters.
+/// Diffuse points gather every VPL exactly, or take their light cut from `diffuse_cuts` when
+/// it is given (`jensen-buhler`'s light-cut variant). Returns the shadow rays traced for
+/// diffuse points and the summed work counters.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_pixels<F>(
     world: &World,
@@ -52,6 +55,7 @@ pub fn shade_pixels<F>(
     window: &Window,
     film: &mut Film,
     tick: &(dyn Fn(u64) + Sync),
+    diffuse_cuts: Option<&DiffuseCuts<'_>>,
     translucent: F,
 ) -> (u64, Work)
 where
@@ -91,7 +95,11 @@ where
                         }
                         ShadingKind::Diffuse => {
                             if let MaterialKind::Diffuse { albedo } = material() {
-                                let (g, r) = gather_at(vpls, bvh, shading.position(s), shading.normal(s), None, c2);
+                                let (x, n) = (shading.position(s), shading.normal(s));
+                                let (g, r) = match diffuse_cuts {
+                                    Some(cuts) => cuts.at(x, n),
+                                    None => gather_at(vpls, bvh, x, n, None, c2),
+                                };
                                 rays += r;
                                 for c in 0..3 {
                                     l[c] += f64::from(albedo[c]) / std::f64::consts::PI * g[c];
