@@ -42,9 +42,11 @@
 //! the nominal `A_o/N` as its disc (one kernel per object, which the R_d bound needs). On the
 //! 40 mm icosphere the worst of 40 shading points fell from 4.3–5.9% to 0.6–1.0% (the test
 //! below), and on the shipped bunny at 1 z_r the pixels within 2% of 16× the points rose from
-//! 51% to 81% (median 1.9% → 0.9%).
+//! 51% to 81% (median 1.9% → 0.9%), and to 90% (median 0.79%, worst 24% → 5.5%) once cells
+//! also end at the mesh's sharp edges ([`open_edges`]).
 //! The sum is no longer exactly unbiased for the surface integral (the cells are measured in
-//! tangent planes and capped at [`MAX_CELL`] nominal areas), but it converges to it, and on
+//! tangent planes, capped at [`MAX_CELL`] nominal areas and scaled together so that they add up
+//! to the object's area, as the equal weights did), but it converges to it, and on
 //! the rows of a flat patch the cells are the rows' own cells, so flat faces keep their
 //! accuracy.
 
@@ -256,8 +258,9 @@ pub(crate) fn generate_object(world: &World, o: usize, n: usize, rng: &mut Rng, 
 /// The area each of object `o`'s points stands for: its Voronoi cell among the object's
 /// points, measured in its own tangent plane (module doc, "Weights"). The cell starts as a
 /// square of half-width `3 h` (h the nominal spacing), and is clipped by the bisector of every
-/// neighbour within `3 h` that faces the same way, and by every open edge of the mesh within
-/// that reach (an edge of one triangle only), so that a cell ends at the surface's boundary.
+/// neighbour within `3 h` that faces the same way, and by every open or sharp edge of the mesh
+/// within that reach ([`open_edges`]), so that a cell ends at the surface's boundary and at a
+/// box's edges; the cells are then scaled to add up to the object's area.
 pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) -> Vec<f32> {
     use glam::{DVec2, IVec3};
     use rayon::prelude::*;
@@ -287,7 +290,7 @@ pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) ->
             }
         }
     }
-    points
+    let cells: Vec<f64> = points
         .par_iter()
         .enumerate()
         .map(|(k, &(p, nrm))| {
@@ -350,9 +353,18 @@ pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) ->
             }
             let m = poly.len();
             let twice: f64 = (0..m).map(|a| poly[a].perp_dot(poly[(a + 1) % m])).sum();
-            (0.5 * twice.abs()).min(cap) as f32
+            // The point itself is inside every half-plane, so a cell is never empty; the floor
+            // only keeps a sliver between near-duplicate points a positive area in f32.
+            (0.5 * twice.abs()).clamp(MIN_CELL * nominal, cap)
         })
-        .collect()
+        .collect();
+    // The cells, scaled together to the object's area: where no neighbour bounds a cell (an
+    // object of a few points, or one whose points all face apart) the cap, not the surface,
+    // sets it, and an object of 4 points on a sphere would otherwise stand for twice its area.
+    // On a mesh at its spacing the scale is within a few 1e-4 of 1 (the icosphere: 0.9998).
+    let sum: f64 = cells.iter().sum();
+    let scale = if sum > 0.0 { total / sum } else { 0.0 };
+    cells.iter().map(|a| (a * scale) as f32).collect()
 }
 
 /// Largest area a point stands for, in units of its object's nominal `A_o/N`. Where the
@@ -361,6 +373,9 @@ pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) ->
 /// on a flat patch is within ~20% of the nominal area. Measured (bunny, 32², 1 zr, against
 /// 16× the points): without a cap the ear tips were 26–48% too bright.
 const MAX_CELL: f64 = 2.0;
+
+/// Smallest area a point stands for, in nominal areas (module doc, "Weights").
+const MIN_CELL: f64 = 1e-3;
 
 /// Clips the convex polygon `poly` to the half-plane `x·v ≤ c`.
 fn clip(poly: &mut Vec<glam::DVec2>, scratch: &mut Vec<glam::DVec2>, v: glam::DVec2, c: f64) {
@@ -379,28 +394,47 @@ fn clip(poly: &mut Vec<glam::DVec2>, scratch: &mut Vec<glam::DVec2>, v: glam::DV
     std::mem::swap(poly, scratch);
 }
 
-/// The edges of object `o`'s triangles that belong to one triangle only (bit-identical
-/// vertices identify an edge, as indexed meshes and the primitives give).
+/// The edges of object `o`'s mesh that end a cell: open edges (of one triangle), edges of
+/// three or more, and creases, where two triangles' normals are more than 60° apart (the
+/// same test that keeps a neighbour out of a cell), such as a box's edges. Bit-identical
+/// vertices identify an edge, as indexed meshes and the primitives give.
 fn open_edges(world: &World, o: usize) -> Vec<(Vec3, Vec3)> {
     let obj = &world.objects[o];
     let tris = &world.tris;
     let key = |v: Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
-    // Per edge (its two vertices' bits, in order): how many triangles use it, and the edge.
+    // Per edge (its two vertices' bits, in order): how many triangles use it, whether two of
+    // them meet at a crease, the first one's normal, and the edge.
     type EdgeKey = ([u32; 3], [u32; 3]);
-    let mut count: std::collections::HashMap<EdgeKey, (u32, Vec3, Vec3)> = std::collections::HashMap::new();
+    struct Use {
+        count: u32,
+        crease: bool,
+        normal: Vec3,
+        a: Vec3,
+        b: Vec3,
+    }
+    let mut uses: std::collections::HashMap<EdgeKey, Use> = std::collections::HashMap::new();
     for t in obj.first_tri as usize..(obj.first_tri + obj.tri_count) as usize {
         let v = [tris.v0[t], tris.v1[t], tris.v2[t]];
+        let n = tris.normal[t];
         for e in 0..3 {
             let (a, b) = (v[e], v[(e + 1) % 3]);
             let (ka, kb) = (key(a), key(b));
             let k = if ka <= kb { (ka, kb) } else { (kb, ka) };
-            count.entry(k).or_insert((0, a, b)).0 += 1;
+            let u = uses.entry(k).or_insert(Use {
+                count: 0,
+                crease: false,
+                normal: n,
+                a,
+                b,
+            });
+            u.count += 1;
+            u.crease |= u.normal.dot(n) < 0.5 * u.normal.length() * n.length();
         }
     }
-    let mut out: Vec<(Vec3, Vec3)> = count
+    let mut out: Vec<(Vec3, Vec3)> = uses
         .into_values()
-        .filter(|&(c, _, _)| c == 1)
-        .map(|(_, a, b)| (a, b))
+        .filter(|u| u.count != 2 || u.crease)
+        .map(|u| (u.a, u.b))
         .collect();
     // HashMap order is random: sort so the edge list, and so the grid, is the same every run.
     out.sort_by(|x, y| {
@@ -422,6 +456,29 @@ mod tests {
              [[shapes]]\n{shape}\nmaterial = \"m\"\n"
         );
         load_scene_str(&text, std::path::Path::new("placement.toml"), &Overrides::default()).expect("scene")
+    }
+
+    #[test]
+    fn voronoi_cells_add_up_to_the_area_at_any_count() {
+        // From a handful of points, where no neighbour bounds a cell (their normals face
+        // apart) and the cap alone would make 4 points stand for twice the sphere, to a
+        // dense set. Every cell is positive and the cells add up to the object's area (f32
+        // cells summed in f64: 1e-6).
+        for (shape, n) in [
+            ("sphere = { radius = 2 }", 4),
+            ("sphere = { radius = 2 }", 5000),
+            ("quad = { normal = [0, 0, 1], size = [10, 10] }", 3),
+        ] {
+            let w = world(shape, 2);
+            let mut out = Vec::new();
+            generate_object(&w, 0, n, &mut Rng::new(7, 0, 0), &mut out);
+            let cells = voronoi_areas(&w, 0, &out);
+            assert_eq!(cells.len(), n);
+            assert!(cells.iter().all(|a| *a > 0.0), "{shape} n {n}");
+            let sum: f64 = cells.iter().map(|a| f64::from(*a)).sum();
+            let area = w.objects[0].area;
+            assert!((sum / area - 1.0).abs() <= 1e-6, "{shape} n {n}: {sum} vs {area}");
+        }
     }
 
     #[test]
@@ -570,14 +627,14 @@ mod tests {
                 // Mean over 40 roughly independent shading points: with equal weights one
                 // point's error had a spread of ~2% (worst 5.9% ≈ 3σ), so the mean's σ was
                 // ~0.3%; 3σ plus the 0.1% tail and ~0.1% for the flat triangles is 1.25%. With
-                // the Voronoi weights the spread is ~0.3% and the mean +0.18%..+0.27% (the
+                // the Voronoi weights the spread is ~0.3% and the mean +0.20%..+0.29% (the
                 // flat triangles' chords and the tangent-plane cells), well inside.
                 assert!(
                     mean[c].abs() <= 0.0125,
                     "seed {seed} channel {c}: mean {:.3}%",
                     100.0 * mean[c]
                 );
-                // Worst point: measured 0.62–1.04% over both seeds and channels with the
+                // Worst point: measured 0.64–1.06% over both seeds and channels with the
                 // Voronoi weights (4.3–5.9% with equal weights A_o/N, 7.9–10.1% with the
                 // blue-noise set of the module doc); 2% keeps a margin and fails either.
                 assert!(
