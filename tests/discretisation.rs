@@ -54,7 +54,7 @@ fn marble_bunny_at_auto_spacing_is_within_two_percent_of_16x_points_on_95_percen
         100.0 * within,
         100.0 * median
     );
-    // 95%: the bar docs/scenes.md promises for auto. Measured 97.1% (median 0.34%) at 0.6 z_r
-    // with Voronoi cell weights; 81% at 1 z_r, and 51% at 1 z_r with equal weights A_o/N.
+    // 95%: the bar docs/scenes.md promises for auto. Measured 97.6% (median 0.41%) at 0.7 z_r
+    // with Voronoi cell weights; 90% at 1 z_r, and 51% at 1 z_r with equal weights A_o/N.
     assert!(within >= 0.95, "{:.1}% of pixels within 2%", 100.0 * within);
 }

@@ -20,13 +20,13 @@
 
 use super::{Material, MaterialKind, Object};
 
-/// Spacing of `"auto"`, in units of a material's smallest z_r. 0.6: on curved meshes, where a
+/// Spacing of `"auto"`, in units of a material's smallest z_r. 0.7: on curved meshes, where a
 /// triangle holds a few points, the sum is within 2% of the same render with 16× the points
-/// on 97.1% of the marble bunny's pixels at 0.6 z_r, 81% at 1 z_r and 94% at 0.7 z_r (skim-milk
-/// bunny: 93% at 1, 98% at 0.7), with Voronoi cell weights (`stages::placement`); measured
-/// 2026-12-18, `tests/discretisation.rs`'s set-up. Flat faces need less: the slab is within
-/// 0.24% of its closed form at 1 z_r, and `scenes/slab.toml` asks for that.
-pub const AUTO_SPACING_ZR: f64 = 0.6;
+/// on 97.6% of the marble bunny's pixels at 0.7 z_r (90% at 1 z_r, 96% at 0.8, 99.4% at 0.6;
+/// skim-milk bunny: 98% at 1, 100% at 0.7), with Voronoi cell weights (`stages::placement`);
+/// measured 2026-12-18 in `tests/discretisation.rs`'s set-up. Flat faces need less: the slab is
+/// within 0.21% of its closed form at 1 z_r, and `scenes/slab.toml` asks for that.
+pub const AUTO_SPACING_ZR: f64 = 0.7;
 
 /// How the points were sized.
 #[derive(Debug, Clone, Copy, PartialEq)]
