@@ -159,13 +159,26 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                     error: world.method.lightcut_error,
                     max_cut: stages::lightcut::DEFAULT_MAX_CUT,
                 });
+            // One set of light trees for both uses of the light cuts: E_i (unless a prepared
+            // file holds it) and jensen-buhler's diffuse points.
+            let lights = match lightcut {
+                Some(_) => Some(prepare::light_trees(opts, &prof, vpls)?),
+                None => None,
+            };
             let mut lightcut_report = None;
             let made_e;
             let (e, rays): (&[[f64; 3]], u64) = match pre.irradiance_for(lightcut.as_ref()) {
                 Some(e) => (e, 0),
                 None => {
-                    let (e, rays, report) =
-                        exact_irradiance(world, opts, &prof, &bvh, vpls, irr, lightcut.as_ref(), &tick)?;
+                    let (e, rays, report) = exact_irradiance(
+                        world,
+                        &prof,
+                        &bvh,
+                        vpls,
+                        irr,
+                        lightcut.as_ref().zip(lights.as_ref()),
+                        &tick,
+                    )?;
                     lightcut_report = report;
                     made_e = e;
                     (&made_e, rays)
@@ -182,18 +195,6 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 check(opts.validate, "irradiance trees", trees.validate())?;
                 // The light-cut variant cuts the diffuse points' lights too, as a practitioner's
                 // renderer would; the exact variant gathers every VPL there, as the reference.
-                let lights = match &lightcut {
-                    Some(_) => {
-                        let t = prof.stage("trees", vpls.len(), || {
-                            let t = crate::tables::tree::build_light_trees(vpls);
-                            let n = t.nodes.len();
-                            (t, n)
-                        });
-                        check(opts.validate, "light trees", t.validate())?;
-                        Some(t)
-                    }
-                    None => None,
-                };
                 let cuts = lights
                     .as_ref()
                     .zip(lightcut)

@@ -46,14 +46,17 @@ pub fn prepare(world: &World, opts: &FrameOptions) -> Result<(Prepared, Profiler
     if let Some(lightcut) = irradiance_rule(world) {
         let bar = progress_bar(opts.progress, pre.irradiance.len() as u64, "prepare");
         let tick = |n: u64| bar.inc(n);
+        let lights = match lightcut {
+            Some(_) => Some(light_trees(opts, &prof, &pre.vpls)?),
+            None => None,
+        };
         let (e, rays, _) = exact_irradiance(
             world,
-            opts,
             &prof,
             &bvh,
             &pre.vpls,
             &pre.irradiance,
-            lightcut.as_ref(),
+            lightcut.as_ref().zip(lights.as_ref()),
             &tick,
         )?;
         bar.finish_and_clear();
@@ -111,29 +114,37 @@ pub(super) fn prepare_tables(
     })
 }
 
-/// E_i at every irradiance point: per-point light cuts over the light trees (stages `trees`,
+/// The light trees of the light cuts (stage `trees`), validated with `opts.validate`.
+pub(super) fn light_trees(
+    opts: &FrameOptions,
+    prof: &Profiler,
+    vpls: &crate::tables::vpl::VplTable,
+) -> Result<crate::tables::tree::LightTrees> {
+    let lights = prof.stage("trees", vpls.len(), || {
+        let t = crate::tables::tree::build_light_trees(vpls);
+        let n = t.nodes.len();
+        (t, n)
+    });
+    check(opts.validate, "light trees", lights.validate())?;
+    Ok(lights)
+}
+
+/// E_i at every irradiance point: per-point light cuts over the given light trees (stage
 /// `lightcut`) or the exact gather over every VPL (stage `gather`). Returns E_i, the shadow
 /// rays and the light cuts' report.
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub(super) fn exact_irradiance(
     world: &World,
-    opts: &FrameOptions,
     prof: &Profiler,
     bvh: &Bvh,
     vpls: &crate::tables::vpl::VplTable,
     irr: &crate::tables::irradiance::IrradianceTable,
-    lightcut: Option<&stages::lightcut::LightcutSettings>,
+    lightcut: Option<(&stages::lightcut::LightcutSettings, &crate::tables::tree::LightTrees)>,
     tick: &(dyn Fn(u64) + Sync),
 ) -> Result<(Vec<[f64; 3]>, u64, Option<stages::lightcut::LightcutReport>)> {
-    let r = if let Some(settings) = lightcut {
-        let lights = prof.stage("trees", vpls.len(), || {
-            let t = crate::tables::tree::build_light_trees(vpls);
-            let n = t.nodes.len();
-            (t, n)
-        });
-        check(opts.validate, "light trees", lights.validate())?;
+    let r = if let Some((settings, lights)) = lightcut {
         let (e, rays, report) = prof.stage("lightcut", irr.len(), || {
-            let r = stages::lightcut::run(world, bvh, &lights, irr, settings, tick);
+            let r = stages::lightcut::run(world, bvh, lights, irr, settings, tick);
             let n = r.0.len();
             (r, n)
         });
