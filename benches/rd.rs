@@ -97,7 +97,7 @@ fn rd(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("rd");
     g.throughput(Throughput::Elements(POINTS as u64));
-    // A sum takes 0.19 ms (kernel) and 0.67 ms (loop): 50 samples in 3 s are thousands of
+    // A sum takes 0.15 ms (kernel) and 1.1 ms (loop), 2026-12-18: 50 samples in 3 s are thousands of
     // sums; the group runs ~10 s.
     g.sample_size(50).warm_up_time(Duration::from_secs(1));
     g.measurement_time(Duration::from_secs(3));

@@ -8,7 +8,10 @@
 //!
 //! Figure behind the layout (2026-12-14, 2-core x86-64 VM, marble bunny 128² × 4 spp, 16,384
 //! irradiance points): the per-point loop with `Dipole::rd` and f64 products ran the reference's
-//! subsurface sums at 46 M R_d/s; this blocked form is measured in `benches/`.
+//! subsurface sums at 46 M R_d/s; this blocked form is measured in `benches/rd.rs`. Per-lane
+//! f64 accumulators instead of one running sum per channel: 165.8 → 150.3 µs per sum of 16,384
+//! points (criterion medians, `cargo bench --bench rd -- rd_weighted_sum`, 2026-12-18, 2-core
+//! AMD EPYC VM, quiet, at c220590); the rest of the time is the six poles' sqrt, divide and exp.
 
 use crate::physics::Dipole;
 use crate::physics::dipole::NEAR_FIELD_SPACINGS;
@@ -38,7 +41,10 @@ pub fn rd_weighted_sum(
 ) -> [f64; 3] {
     let n = x.len();
     debug_assert!(y.len() == n && z.len() == n && area.len() == n && w.iter().all(|c| c.len() == n));
-    let mut acc = [0.0f64; 3];
+    // One f64 accumulator per lane and channel: lane j sums points j, j + 16, j + 32, … so the
+    // products vectorise (a single running sum per channel is a serial chain of f64 adds,
+    // which rustc must keep in order).
+    let mut lane = [[0.0f64; LANES]; 3];
     let mut r2 = [0.0f32; LANES];
     let mut rd = [[0.0f32; LANES]; 3];
     let near = NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS;
@@ -70,15 +76,14 @@ pub fn rd_weighted_sum(
         }
         for c in 0..3 {
             let wc = &w[c][start..start + m];
-            let mut s = 0.0f64;
             for j in 0..m {
-                s += f64::from(rd[c][j]) * wc[j];
+                lane[c][j] += f64::from(rd[c][j]) * wc[j];
             }
-            acc[c] += s;
         }
         start += m;
     }
-    acc
+    // Lanes in index order: a fixed order, so the sum is the same bits on every run.
+    lane.map(|l| l.iter().sum())
 }
 
 #[cfg(test)]

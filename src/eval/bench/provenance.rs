@@ -48,13 +48,14 @@ impl Fnv1a {
 ///
 /// A change to tricut's code without a version bump keeps the key: clear `OUT/cache` then. A
 /// change that moves the reference itself bumps the cache format below (2: the irradiance
-/// points' Voronoi weights; 3: those weights scaled to each object's area).
+/// points' Voronoi weights; 3: those weights scaled to each object's area; 4: the R_d sum in
+/// per-lane f64 partial sums, which moves the last bits).
 ///
 /// # Errors
 /// An I/O error naming an input file that can no longer be read.
 pub fn reference_key(world: &World, overrides: &Overrides) -> Result<u64> {
     let mut h = Fnv1a::default();
-    h.field(b"tricut exact reference, cache format 3");
+    h.field(b"tricut exact reference, cache format 4");
     h.field(env!("CARGO_PKG_VERSION").as_bytes());
     h.u64(world.inputs.len() as u64);
     for p in &world.inputs {
