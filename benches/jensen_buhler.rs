@@ -38,8 +38,8 @@ fn jensen_buhler(c: &mut Criterion) {
     let mut shading = stages::shading::run(&world, &bvh, 0, w * h);
     let mut visible = VisiblePoints::default();
     visible.add(&shading);
-    let (irr, _) = stages::irradiance::run(&world, &visible);
-    let (e, _) = stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {});
+    let (irr, _) = stages::irradiance::run(&world, &visible, false);
+    let e = stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {}).e;
     let trees = build_irradiance_trees(&irr);
     trees.validate().expect("irradiance trees");
     for k in &mut shading.kind {
@@ -58,7 +58,19 @@ fn jensen_buhler(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(2));
     g.bench_function("reference", |b| {
         b.iter(|| {
-            stages::reference::run(&world, &bvh, &vpls, &irr, &e, &shading, &window, &mut film, &|_| {});
+            stages::reference::run(
+                &world,
+                &bvh,
+                &vpls,
+                &irr,
+                &e,
+                None,
+                false,
+                &shading,
+                &window,
+                &mut film,
+                &|_| {},
+            );
             black_box(film.rgb[0])
         });
     });

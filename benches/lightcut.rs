@@ -36,7 +36,7 @@ fn lightcut(c: &mut Criterion) {
     let shading = stages::shading::run(&world, &bvh, 0, w * h);
     let mut visible = VisiblePoints::default();
     visible.add(&shading);
-    let (irr, _) = stages::irradiance::run(&world, &visible);
+    let (irr, _) = stages::irradiance::run(&world, &visible, false);
     let lights = build_light_trees(&vpls);
     lights.validate().expect("light trees");
 
@@ -47,7 +47,7 @@ fn lightcut(c: &mut Criterion) {
     g.warm_up_time(Duration::from_secs(1));
     g.measurement_time(Duration::from_secs(2));
     g.bench_function("exact_gather", |b| {
-        b.iter(|| black_box(stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {}).1));
+        b.iter(|| black_box(stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {}).rays));
     });
     for error in [0.02, 0.005] {
         let settings = LightcutSettings {

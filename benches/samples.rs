@@ -46,7 +46,7 @@ fn samples(c: &mut Criterion) {
     let all = stages::shading::run(&world, &bvh, 0, SIDE * SIDE);
     let mut visible = VisiblePoints::default();
     visible.add(&all);
-    let (irr, _) = stages::irradiance::run(&world, &visible);
+    let (irr, _) = stages::irradiance::run(&world, &visible, false);
     let (lights, irr_trees) = stages::trees::run(&vpls, &irr);
     // Row 16 of the image: one tile of one row.
     let first = 16 * SIDE;
@@ -69,6 +69,7 @@ fn samples(c: &mut Criterion) {
             epsilon: 0.0,
             floor: 0.0,
         },
+        halves: false,
     };
     let cache = PairCache::new(settings.cache_capacity);
     let mut px = PixelState::default();

@@ -633,6 +633,8 @@ fn render(args: &RenderArgs) -> Result<()> {
             triplet,
             memory_limit: Some(memory_limit),
             prepared,
+            // The discretisation estimate is part of what --stats reports.
+            halves: args.stats.is_some(),
         },
     )?;
     // A Ctrl-C at the very end of the render: nothing is staged yet.
@@ -696,6 +698,11 @@ fn render(args: &RenderArgs) -> Result<()> {
         });
         let achieved = tricut::progress::achieved(&frame.film, inside.as_deref());
         eprintln!("{}", tricut::progress::summary(frame.stats.method, &achieved));
+        if let Some(d) = &frame.stats.discretisation {
+            for line in tricut::stages::discretisation::summary(d, frame.stats.epsilon) {
+                eprintln!("{line}");
+            }
+        }
         eprintln!(
             "{}: {}x{} {} spp, {} in {:.2} s, {} shadow rays -> {}",
             args.scene.display(),
@@ -910,6 +917,9 @@ fn prepare(args: &PrepareArgs) -> Result<()> {
             progress: !args.quiet,
             validate: cfg!(debug_assertions),
             memory_limit: Some(memory_limit),
+            // The points' half-set weights go into the file, so that `render --prepared
+            // --stats` can report the discretisation estimate.
+            halves: true,
             ..FrameOptions::default()
         },
     )

@@ -89,7 +89,7 @@ fn build(name: &str) -> Built {
     shading.validate().unwrap();
     let mut visible = VisiblePoints::default();
     visible.add(&shading);
-    let (irr, _) = stages::irradiance::run(&world, &visible);
+    let (irr, _) = stages::irradiance::run(&world, &visible, false);
     irr.validate().unwrap();
     let (lights, irr) = stages::trees::run(&vpls, &irr);
     lights.validate().unwrap();

@@ -371,10 +371,10 @@ fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
         let shading = stages::shading::run(&world, &bvh, 0, w * h);
         let mut visible = VisiblePoints::default();
         visible.add(&shading);
-        let (irr, _) = stages::irradiance::run(&world, &visible);
+        let (irr, _) = stages::irradiance::run(&world, &visible, false);
         let setup = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        let (e, _) = stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {});
+        let e = stages::gather::run(&world, &bvh, &vpls, &irr, &|_| {}).e;
         let gather = t0.elapsed().as_secs_f64();
         let translucent = shading.kind.iter().filter(|k| **k == ShadingKind::Translucent).count();
         eprintln!(
@@ -412,7 +412,19 @@ fn jensen_buhler_sweep_on_shipped_scenes_error_falls_with_max_error() {
                 match k {
                     0 | 1 => {
                         let rows = if k == 0 { &diffuse_rows } else { &translucent_rows };
-                        stages::reference::run(&world, &bvh, &vpls, &irr, &e, rows, &window, film, &|_| {});
+                        stages::reference::run(
+                            &world,
+                            &bvh,
+                            &vpls,
+                            &irr,
+                            &e,
+                            None,
+                            false,
+                            rows,
+                            &window,
+                            film,
+                            &|_| {},
+                        );
                     }
                     _ => {
                         let trees = tricut::tables::tree::build_irradiance_trees(&irr);
@@ -493,13 +505,14 @@ mod lightcut {
         let shading = stages::shading::run(&world, &bvh, 0, w * h);
         let mut visible = VisiblePoints::default();
         visible.add(&shading);
-        let (irr, _) = stages::irradiance::run(&world, &visible);
+        let (irr, _) = stages::irradiance::run(&world, &visible, false);
         Inputs { world, bvh, vpls, irr }
     }
 
     impl Inputs {
         pub fn exact(&self) -> (Vec<[f64; 3]>, u64) {
-            stages::gather::run(&self.world, &self.bvh, &self.vpls, &self.irr, &|_| {})
+            let g = stages::gather::run(&self.world, &self.bvh, &self.vpls, &self.irr, &|_| {});
+            (g.e, g.rays)
         }
 
         pub fn cut(&self, error: f64, max_cut: u32) -> (Vec<[f64; 3]>, u64, LightcutReport) {

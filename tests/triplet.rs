@@ -109,6 +109,7 @@ fn render_with(world: &World, triplet: TripletSettings) -> Frame {
             memory_limit: None,
             triplet,
             prepared: None,
+            halves: false,
         },
     )
     .unwrap_or_else(|e| panic!("render {}: {e}", world.source.display()))
@@ -624,6 +625,7 @@ fn triplet_crop_windows_with_warm_start_match_full_render_bit_for_bit() {
                     memory_limit: None,
                     triplet: settings.clone(),
                     prepared: None,
+                    halves: false,
                 },
             )
             .expect("render a window");
@@ -889,6 +891,7 @@ fn triplet_with_zero_samples_is_rejected_or_still_converges() {
                 ..TripletSettings::default()
             },
             prepared: None,
+            halves: false,
         },
     );
     if let Ok(f) = result {

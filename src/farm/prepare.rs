@@ -27,7 +27,7 @@ use crate::tables::vpl::{VplKind, VplTable};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"TRICUTPR";
 /// The layout this tricut writes and reads.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// Written as a `u32`: reads back as this only on a host of the writer's byte order.
 const BYTE_ORDER: u32 = 0x0102_0304;
 
@@ -66,6 +66,8 @@ pub struct VplRow {
     pub n: [f32; 3],
     pub cos_spot: f32,
     pub phi: [f32; 3],
+    /// The VPL's half for the discretisation estimate: −1, 0 or 1.
+    pub half: i32,
 }
 
 /// One irradiance point.
@@ -76,6 +78,8 @@ pub struct IrrRow {
     pub n: [f32; 3],
     pub area: f32,
     pub kernel_area: f32,
+    /// The half-set weight of the discretisation estimate (0 if not computed).
+    pub half: f32,
     pub object: u32,
 }
 
@@ -140,6 +144,7 @@ pub fn encode(world: &World, pre: &Prepared) -> Result<Vec<u8>> {
             n: [v.nx[k], v.ny[k], v.nz[k]],
             cos_spot: v.cos_spot[k],
             phi: v.phi[k],
+            half: i32::from(v.half[k]),
         })
         .collect();
     let t = &pre.irradiance;
@@ -149,6 +154,7 @@ pub fn encode(world: &World, pre: &Prepared) -> Result<Vec<u8>> {
             n: [t.nx[i], t.ny[i], t.nz[i]],
             area: t.area[i],
             kernel_area: t.kernel_area[i],
+            half: t.half[i],
             object: t.object[i],
         })
         .collect();
@@ -376,12 +382,16 @@ pub fn read(path: &Path, world: &World) -> Result<Prepared> {
         let kind = *VplKind::ALL
             .get(r.kind as usize)
             .ok_or_else(|| bad(&format!("VPL {k}"), format!("kind {}: expected 0, 1 or 2", r.kind)))?;
-        vpls.push(kind, r.p.into(), r.n.into(), r.cos_spot, r.phi);
+        let half = i8::try_from(r.half)
+            .ok()
+            .filter(|h| (-1..=1).contains(h))
+            .ok_or_else(|| bad(&format!("VPL {k}"), format!("half {}: expected -1, 0 or 1", r.half)))?;
+        vpls.push_in_half(kind, r.p.into(), r.n.into(), r.cos_spot, r.phi, half);
     }
     vpls.validate().map_err(|e| bad("VPLs", e))?;
     let mut irr = IrradianceTable::default();
     for r in &irows {
-        irr.push_cell(r.p.into(), r.n.into(), r.area, r.kernel_area, r.object);
+        irr.push_point(r.p.into(), r.n.into(), r.area, r.kernel_area, r.half, r.object);
     }
     irr.ranges = rrows.iter().map(|r| (r.begin, r.end)).collect();
     if irr.ranges.len() != world.objects.len() {

@@ -61,6 +61,8 @@ pub struct FrameStats {
     pub irradiance: stages::irradiance::IrradianceReport,
     pub triplet: Option<TripletReport>,
     pub jensen_buhler: Option<stages::jensen_buhler::JensenBuhlerReport>,
+    /// The half-set estimate of the discretisation's own error (with `FrameOptions::halves`).
+    pub discretisation: Option<stages::discretisation::DiscretisationReport>,
     pub warnings: Vec<String>,
     pub stages: Vec<StageRow>,
     pub seconds: f64,
@@ -123,6 +125,9 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let mut counts = pre.shading.clone();
 
     let mut film = Film::new(w as usize, h as usize);
+    // The points' half-set weights are in the table when the frame made it with `halves`, or
+    // when the prepared file that holds it was made so (otherwise they are 0).
+    let points_halves = opts.halves && (irr.is_empty() || irr.half.iter().any(|h| *h != 0.0));
     let mut triplet_report = None;
     let mut jb_report = None;
     let mut setup = None;
@@ -167,10 +172,11 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             };
             let mut lightcut_report = None;
             let made_e;
-            let (e, rays): (&[[f64; 3]], u64) = match pre.irradiance_for(lightcut.as_ref()) {
-                Some(e) => (e, 0),
+            let (e, e_half, rays) = match pre.irradiance_for(lightcut.as_ref()) {
+                // A prepared file holds E_i, not its VPL halves.
+                Some(e) => (e, None, 0),
                 None => {
-                    let (e, rays, report) = exact_irradiance(
+                    let (g, report) = exact_irradiance(
                         world,
                         &prof,
                         &bvh,
@@ -180,8 +186,10 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                         &tick,
                     )?;
                     lightcut_report = report;
-                    made_e = e;
-                    (&made_e, rays)
+                    let rays = g.rays;
+                    made_e = g;
+                    let half = (!made_e.half.is_empty()).then_some(made_e.half.as_slice());
+                    (made_e.e.as_slice(), half, rays)
                 }
             };
             counts.shadow_rays += rays;
@@ -221,9 +229,24 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 });
             } else {
                 counts.shadow_rays += prof.stage("reference", shading.len(), || {
-                    let r = stages::reference::run(world, &bvh, vpls, irr, e, &shading, &window, &mut film, &tick);
+                    let r = stages::reference::run(
+                        world,
+                        &bvh,
+                        vpls,
+                        irr,
+                        e,
+                        e_half,
+                        opts.halves,
+                        &shading,
+                        &window,
+                        &mut film,
+                        &tick,
+                    );
                     (r, pixels as usize)
                 });
+                // Diffuse points gather every VPL: their VPL halves are measured whenever the
+                // translucent ones' are (or when there are no irradiance points to need E_i's).
+                film.halves_measured = [points_halves, opts.halves && (e_half.is_some() || irr.is_empty())];
             }
             bar.finish_and_clear();
             interrupted()?;
@@ -246,9 +269,15 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             )?;
             counts.shadow_rays += report.shadow_rays;
             triplet_report = Some(report);
+            film.halves_measured = [points_halves, opts.halves];
         }
     }
     check(opts.validate, "film", film.validate())?;
+    let discretisation = opts.halves.then(|| {
+        prof.stage("discretisation", pixels as usize, || {
+            (stages::discretisation::run(&film, &window), window.pixels() as usize)
+        })
+    });
 
     let kinds = vpls.count_by_kind();
     counts.triangles = world.tris.len();
@@ -277,6 +306,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         irradiance: irr_report,
         triplet: triplet_report,
         jensen_buhler: jb_report,
+        discretisation,
         warnings: world.warnings.clone(),
         stages: prof
             .stages()

@@ -29,6 +29,9 @@ pub struct FrameOptions {
     /// The frame's shared tables, made once by [`prepare`](super::prepare) (`render --prepared`); `None`
     /// makes them here.
     pub prepared: Option<std::sync::Arc<Prepared>>,
+    /// Measure the half-set differences of the discretisation estimate
+    /// (`stages::discretisation`; `render --stats`). Off, no method pays for them.
+    pub halves: bool,
 }
 
 /// Counts of a frame, for `--stats`.

@@ -50,7 +50,7 @@ pub fn prepare(world: &World, opts: &FrameOptions) -> Result<(Prepared, Profiler
             Some(_) => Some(light_trees(opts, &prof, &pre.vpls)?),
             None => None,
         };
-        let (e, rays, _) = exact_irradiance(
+        let (g, _) = exact_irradiance(
             world,
             &prof,
             &bvh,
@@ -60,7 +60,11 @@ pub fn prepare(world: &World, opts: &FrameOptions) -> Result<(Prepared, Profiler
             &tick,
         )?;
         bar.finish_and_clear();
-        pre.e = Some(PreparedIrradiance { lightcut, e, rays });
+        pre.e = Some(PreparedIrradiance {
+            lightcut,
+            e: g.e,
+            rays: g.rays,
+        });
     }
     Ok((pre, prof))
 }
@@ -97,7 +101,7 @@ pub(super) fn prepare_tables(
         visible.add(&t);
     }
     let (irr, irr_report) = prof.stage("irradiance", visible.len(), || {
-        let r = stages::irradiance::run(world, &visible);
+        let r = stages::irradiance::run(world, &visible, opts.halves);
         let n = r.0.len();
         (r, n)
     });
@@ -130,8 +134,8 @@ pub(super) fn light_trees(
 }
 
 /// E_i at every irradiance point: per-point light cuts over the given light trees (stage
-/// `lightcut`) or the exact gather over every VPL (stage `gather`). Returns E_i, the shadow
-/// rays and the light cuts' report.
+/// `lightcut`) or the exact gather over every VPL (stage `gather`). Returns E_i with its VPL
+/// half-set difference (exact gather only) and shadow rays, and the light cuts' report.
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub(super) fn exact_irradiance(
     world: &World,
@@ -141,21 +145,32 @@ pub(super) fn exact_irradiance(
     irr: &crate::tables::irradiance::IrradianceTable,
     lightcut: Option<(&stages::lightcut::LightcutSettings, &crate::tables::tree::LightTrees)>,
     tick: &(dyn Fn(u64) + Sync),
-) -> Result<(Vec<[f64; 3]>, u64, Option<stages::lightcut::LightcutReport>)> {
+) -> Result<(
+    stages::gather::GatheredIrradiance,
+    Option<stages::lightcut::LightcutReport>,
+)> {
     let r = if let Some((settings, lights)) = lightcut {
         let (e, rays, report) = prof.stage("lightcut", irr.len(), || {
             let r = stages::lightcut::run(world, bvh, lights, irr, settings, tick);
             let n = r.0.len();
             (r, n)
         });
-        (e, rays, Some(report))
+        // Light cuts have no VPL halves: `half` stays empty.
+        (
+            stages::gather::GatheredIrradiance {
+                e,
+                half: Vec::new(),
+                rays,
+            },
+            Some(report),
+        )
     } else {
-        let (e, rays) = prof.stage("gather", irr.len(), || {
+        let g = prof.stage("gather", irr.len(), || {
             let r = stages::gather::run(world, bvh, vpls, irr, tick);
-            let n = r.0.len();
+            let n = r.e.len();
             (r, n)
         });
-        (e, rays, None)
+        (g, None)
     };
     interrupted()?;
     Ok(r)

@@ -17,7 +17,7 @@ use crate::scene::World;
 use crate::stages;
 use crate::tables::bvh::Bvh;
 use crate::tables::cache::PairCache;
-use crate::tables::film::{Film, Window};
+use crate::tables::film::{Film, Halves, Window};
 use crate::tables::round::{PixelState, RoundContext, RoundTable, StopRule};
 use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::triplet::{Pass, SplitRule, Tile, TripletSettings};
@@ -81,6 +81,7 @@ impl TripletSetup {
             max_cut: world.method.max_cut as usize,
             split_floor: 1e-6 * world.diagonal().max(f32::MIN_POSITIVE),
             stop: self.stop,
+            halves: false,
         }
     }
 }
@@ -160,7 +161,10 @@ pub(super) fn render_triplet(
         cache_capacity: settings.cache_capacity,
         ..TripletReport::default()
     };
-    let ctx = ts.context(world, settings, bvh);
+    let ctx = RoundContext {
+        halves: opts.halves,
+        ..ts.context(world, settings, bvh)
+    };
     let albedo = &ts.albedo;
     let cache = PairCache::new(settings.cache_capacity);
     let threads = rayon::current_num_threads();
@@ -249,6 +253,7 @@ pub(super) fn render_triplet(
                 film.relerr[gp] = r.relerr;
                 film.cut[gp] = r.cut as f32;
                 film.converged[gp] = if r.at_limit { 0.0 } else { 1.0 };
+                film.halves[gp] = r.halves;
                 cut_total += r.cut;
                 report.max_cut = report.max_cut.max(r.cut);
                 report.pixels_refined += u64::from(r.cut > 0);
@@ -301,6 +306,7 @@ pub(super) struct Limits<'a> {
 pub(super) struct PixelResult {
     pixel: u32,
     rgb: [f64; 3],
+    halves: Halves,
     relerr: f32,
     cut: u64,
     at_limit: bool,
@@ -398,10 +404,20 @@ pub(super) fn refine_pixel(
             rgb[c] += wt * f64::from(tile.shading.direct[s][c]);
         }
     }
+    let mut halves = Halves {
+        d: cut.exact_halves,
+        var: [0.0; 2],
+    };
     for entry in cut.heap.iter() {
         let est = px.triplets.est[entry.id as usize];
         for c in 0..3 {
             rgb[c] += est[c];
+        }
+        if let Some(h) = px.halves.get(entry.id as usize) {
+            for q in 0..2 {
+                halves.d[q] += h.d[q];
+                halves.var[q] += h.var[q];
+            }
         }
     }
     let half = ctx.stop.z * cut.var.sqrt();
@@ -415,6 +431,7 @@ pub(super) fn refine_pixel(
     Ok(PixelResult {
         pixel: first + p,
         rgb,
+        halves,
         relerr,
         cut: cut.size() as u64,
         at_limit: cut.at_limit,

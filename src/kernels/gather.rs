@@ -20,12 +20,26 @@ pub fn shadow_ray(bvh: &Bvh, kind: VplKind, y: Vec3, n_k: Vec3, x: Vec3, n: Vec3
     }
 }
 
+/// What [`gather_at`] returns.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Gathered {
+    /// The RGB sum over every VPL.
+    pub sum: [f64; 3],
+    /// The same sum with each VPL's term times its half (`VplTable::half`): half the
+    /// difference between the two halves' sums at twice their power, for the discretisation
+    /// estimate.
+    pub half: [f64; 3],
+    /// Shadow rays traced.
+    pub rays: u64,
+}
+
 /// Light gathered at `x` (normal `n`) from every VPL; `eta = Some(η)` weighs each VPL by the
 /// Fresnel transmittance of its receiver cosine (translucent receivers), `None` does not
-/// (diffuse receivers). Returns the RGB sum and the number of shadow rays traced.
+/// (diffuse receivers).
 #[must_use]
-pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>, c2: f32) -> ([f64; 3], u64) {
+pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>, c2: f32) -> Gathered {
     let mut acc = [0.0f64; 3];
+    let mut half = [0.0f64; 3];
     let mut rays = 0u64;
     // The last ray's occluder, tried first on the next (Bvh::unoccluded_hinted).
     let mut hint = NO_HINT;
@@ -45,10 +59,13 @@ pub fn gather_at(vpls: &VplTable, bvh: &Bvh, x: Vec3, n: Vec3, eta: Option<f32>,
         if bvh.unoccluded_hinted(o, d, tmax, &mut hint) {
             let f = f64::from(g * ft);
             let phi = vpls.phi[k];
+            let sign = f64::from(vpls.half[k]);
             for c in 0..3 {
-                acc[c] += f * f64::from(phi[c]);
+                let t = f * f64::from(phi[c]);
+                acc[c] += t;
+                half[c] += sign * t;
             }
         }
     }
-    (acc, rays)
+    Gathered { sum: acc, half, rays }
 }

@@ -39,12 +39,46 @@ pub fn rd_weighted_sum(
     area: &[f32],
     w: [&[f64]; 3],
 ) -> [f64; 3] {
+    weighted_sums(dipole, xs, x, y, z, area, w)
+}
+
+/// [`rd_weighted_sum`] over nine weight columns at once, column `q` weighted by channel `q % 3`
+/// of the kernel: the sum and two more weightings of it for the discretisation estimate, for
+/// one kernel evaluation per point. Each column's sum has the bits `rd_weighted_sum` gives it.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2+avx+fma+sse4.2+sse4.1+ssse3+sse3",
+    "x86_64+avx2+avx+fma+sse4.2+sse4.1+ssse3+sse3"
+))]
+#[must_use]
+pub fn rd_weighted_sum9(
+    dipole: &Dipole,
+    xs: [f32; 3],
+    x: &[f32],
+    y: &[f32],
+    z: &[f32],
+    area: &[f32],
+    w: [&[f64]; 9],
+) -> [f64; 9] {
+    weighted_sums(dipole, xs, x, y, z, area, w)
+}
+
+/// The body of both kernels: `K` weight columns, column `q` by channel `q % 3`.
+#[inline(always)]
+fn weighted_sums<const K: usize>(
+    dipole: &Dipole,
+    xs: [f32; 3],
+    x: &[f32],
+    y: &[f32],
+    z: &[f32],
+    area: &[f32],
+    w: [&[f64]; K],
+) -> [f64; K] {
     let n = x.len();
     debug_assert!(y.len() == n && z.len() == n && area.len() == n && w.iter().all(|c| c.len() == n));
-    // One f64 accumulator per lane and channel: lane j sums points j, j + 16, j + 32, … so the
-    // products vectorise (a single running sum per channel is a serial chain of f64 adds,
+    // One f64 accumulator per lane and column: lane j sums points j, j + 16, j + 32, … so the
+    // products vectorise (a single running sum per column is a serial chain of f64 adds,
     // which rustc must keep in order).
-    let mut lane = [[0.0f64; LANES]; 3];
+    let mut lane = [[0.0f64; LANES]; K];
     let mut r2 = [0.0f32; LANES];
     let mut rd = [[0.0f32; LANES]; 3];
     let near = NEAR_FIELD_SPACINGS * NEAR_FIELD_SPACINGS;
@@ -74,10 +108,10 @@ pub fn rd_weighted_sum(
                 }
             }
         }
-        for c in 0..3 {
-            let wc = &w[c][start..start + m];
+        for (q, lane) in lane.iter_mut().enumerate() {
+            let (rd, wq) = (&rd[q % 3], &w[q][start..start + m]);
             for j in 0..m {
-                lane[c][j] += f64::from(rd[c][j]) * wc[j];
+                lane[j] += f64::from(rd[j]) * wq[j];
             }
         }
         start += m;

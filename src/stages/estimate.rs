@@ -14,6 +14,7 @@
 //! visibility. Writes: the new triplets' `est` and `var`, the pixel's cut.
 
 use crate::physics::luminance_f64;
+use crate::tables::film::Halves;
 use crate::tables::round::{NO_RAY, PixelState, RoundContext, RoundTable};
 use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTable};
 
@@ -30,12 +31,18 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         ctx.settings.sigma_floor
     };
     let t = &mut px.triplets;
+    if ctx.halves {
+        px.halves.resize(t.len(), Halves::default());
+    }
     for (q, &j) in round.new.iter().enumerate() {
         let j = j as usize;
         let (b, e) = round.ranges[q];
         if b == e {
             t.est[j] = [0.0; 3];
             t.var[j] = 0.0;
+            if let Some(h) = px.halves.get_mut(j) {
+                *h = Halves::default();
+            }
             continue;
         }
         let dipole = if t.i[j] == NO_NODE {
@@ -47,6 +54,9 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         let mut sum = [0.0f64; 3];
         let mut lum_sum = 0.0f64;
         let mut lum_sq = 0.0f64;
+        // Half-set differences (stages::discretisation): per split, Σ sign·f and Σ (sign·f)².
+        let mut half_sum = [0.0f64; 2];
+        let mut half_sq = [0.0f64; 2];
         for r in b as usize..e as usize {
             let val = rows.value[r];
             // f in f64: R_d · H scales as 1/length⁴ and left f32 range (∞) for a scene
@@ -80,14 +90,48 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             let l = luminance_f64(f);
             lum_sum += l;
             lum_sq += l * l;
+            if ctx.halves && l != 0.0 {
+                // The point's half-set weight, as the reference weighs it; a diffuse sample
+                // has no point.
+                let point = match dipole {
+                    Some(_) => f64::from(pts.half[val.i as usize]),
+                    None => 0.0,
+                };
+                for (s, sign) in [point, f64::from(val.vpl_half)].into_iter().enumerate() {
+                    let v = sign * l;
+                    half_sum[s] += fw * v;
+                    half_sq[s] += v * v;
+                }
+            }
         }
         if exact {
             t.est[j] = sum;
             t.var[j] = 0.0;
+            if let Some(h) = px.halves.get_mut(j) {
+                *h = Halves {
+                    d: half_sum,
+                    var: [0.0; 2],
+                };
+            }
             continue;
         }
         let n = f64::from(e - b);
         let w = t.weight[j];
+        if let Some(h) = px.halves.get_mut(j) {
+            // The mean's variance from the signed values' sample variance (0 from one sample:
+            // the pixel's mean square then keeps that triplet's noise, an overstatement).
+            let var = |s: usize| {
+                if n > 1.0 {
+                    w * w * ((half_sq[s] - half_sum[s] * half_sum[s] / n) / (n - 1.0)).max(0.0) / n
+                } else {
+                    0.0
+                }
+            };
+            *h = Halves {
+                d: half_sum.map(|s| w * s / n),
+                var: [var(0), var(1)],
+            };
+        }
         t.est[j] = sum.map(|s| w * s / n);
         let var_f = if n > 1.0 {
             ((lum_sq - lum_sum * lum_sum / n) / (n - 1.0)).max(0.0)
@@ -115,6 +159,11 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         if t.exact[j] {
             for c in 0..3 {
                 cut.exact_sum[c] += t.est[j][c];
+            }
+            if let Some(h) = px.halves.get(j) {
+                for q in 0..2 {
+                    cut.exact_halves[q] += h.d[q];
+                }
             }
             cut.exact_count += 1; // summed: it has left the heap for good
         } else {

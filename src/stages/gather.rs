@@ -2,15 +2,27 @@
 //! irradiance point (docs/design.md §1, §3 "reference").
 //!
 //! Reads: VPLs, irradiance points, the BVH, the world (η per object, clamp). Writes: one RGB
-//! column of E_i (f64 sums, stored f64) and the shadow-ray count.
+//! column of E_i (f64 sums, stored f64), one of its VPL half-set difference (for the
+//! discretisation estimate) and the shadow-ray count.
 
 use rayon::prelude::*;
 
-use crate::kernels::gather::gather_at;
+use crate::kernels::gather::{Gathered, gather_at};
 use crate::scene::{MaterialKind, World};
 use crate::tables::bvh::Bvh;
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::vpl::VplTable;
+
+/// E_i at every irradiance point, with its VPL half-set difference.
+#[derive(Debug, Clone, Default)]
+pub struct GatheredIrradiance {
+    /// E_i per point, RGB.
+    pub e: Vec<[f64; 3]>,
+    /// `Σ_k half_k · (k's term of E_i)` per point ([`crate::kernels::gather::Gathered::half`]).
+    pub half: Vec<[f64; 3]>,
+    /// Shadow rays traced.
+    pub rays: u64,
+}
 
 /// Runs the stage; `tick(n)` is called as points finish (progress display).
 #[must_use]
@@ -20,18 +32,18 @@ pub fn run(
     vpls: &VplTable,
     irr: &IrradianceTable,
     tick: &(dyn Fn(u64) + Sync),
-) -> (Vec<[f64; 3]>, u64) {
+) -> GatheredIrradiance {
     let c2 = world.vpls.clamp * world.vpls.clamp;
     // Chunks of 64 points: enough per task for rayon, fine enough for the progress bar.
     let work = crate::profile::workers();
-    let out: Vec<([f64; 3], u64)> = (0..irr.len())
+    let out: Vec<Gathered> = (0..irr.len())
         .into_par_iter()
         .with_min_len(64)
         .map(|i| {
             work.run(|| {
                 // Ctrl-C: skip the remaining points; the frame discards the result.
                 if crate::interrupt::requested() {
-                    return ([0.0; 3], 0);
+                    return Gathered::default();
                 }
                 let o = irr.object[i] as usize;
                 let eta = match &world.materials[world.objects[o].material as usize].kind {
@@ -44,6 +56,9 @@ pub fn run(
             })
         })
         .collect();
-    let rays = out.iter().map(|r| r.1).sum();
-    (out.into_iter().map(|r| r.0).collect(), rays)
+    GatheredIrradiance {
+        rays: out.iter().map(|r| r.rays).sum(),
+        e: out.iter().map(|r| r.sum).collect(),
+        half: out.iter().map(|r| r.half).collect(),
+    }
 }

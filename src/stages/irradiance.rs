@@ -177,7 +177,32 @@ impl VisibleCells {
 
 /// Runs the stage.
 #[must_use]
-pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, IrradianceReport) {
+/// The points' half-set weights (`IrradianceTable::half`): the even-numbered and the
+/// odd-numbered points of the object as generated are two interleaved sets at half the
+/// density; each point's weight is ±½ its Voronoi cell among its own half, over its cell
+/// among all the points. Each half's cells add up to the object's area, so
+/// `Σ half_i A_i f(x_i)` is half the difference of the two halves' sums of `f`.
+fn half_weights(world: &World, o: usize, pts: &[(Vec3, Vec3)], areas: &[f32]) -> Vec<f32> {
+    let split = |parity: usize| -> Vec<(Vec3, Vec3)> { pts.iter().skip(parity).step_by(2).copied().collect() };
+    let (even, odd) = (split(0), split(1));
+    let (ae, ao) = (
+        placement::voronoi_areas(world, o, &even),
+        placement::voronoi_areas(world, o, &odd),
+    );
+    (0..pts.len())
+        .map(|k| {
+            let (sign, cell) = if k.is_multiple_of(2) {
+                (0.5, ae[k / 2])
+            } else {
+                (-0.5, ao[k / 2])
+            };
+            if areas[k] > 0.0 { sign * cell / areas[k] } else { 0.0 }
+        })
+        .collect()
+}
+
+/// Runs the stage; with `halves`, also the points' half-set weights (otherwise 0).
+pub fn run(world: &World, visible: &VisiblePoints, halves: bool) -> (IrradianceTable, IrradianceReport) {
     let mut table = IrradianceTable {
         ranges: vec![(0, 0); world.objects.len()],
         ..IrradianceTable::default()
@@ -213,13 +238,18 @@ pub fn run(world: &World, visible: &VisiblePoints) -> (IrradianceTable, Irradian
             placement::generate_object(world, o, n, &mut rng, &mut pts);
             // Before culling: a kept point's cell is bounded by its culled neighbours too.
             let areas = placement::voronoi_areas(world, o, &pts);
+            let half = if halves {
+                half_weights(world, o, &pts, &areas)
+            } else {
+                vec![0.0; pts.len()]
+            };
             generated = pts.len();
             let cells = VisibleCells::new(radius as f32, points);
             let keep: Vec<bool> = pts.par_iter().map(|(p, _)| cells.near(*p)).collect();
             let nominal = (obj.area / n as f64) as f32;
-            for (((p, nrm), k), &area) in pts.iter().zip(keep).zip(&areas) {
+            for ((((p, nrm), k), &area), &h) in pts.iter().zip(keep).zip(&areas).zip(&half) {
                 if k {
-                    table.push_cell(*p, *nrm, area, nominal, o as u32);
+                    table.push_point(*p, *nrm, area, nominal, h, o as u32);
                     kept += 1;
                 }
             }

@@ -324,9 +324,10 @@ pub fn run(
         film,
         tick,
         diffuse_cuts,
+        // No half-set differences: the hierarchy's representatives stand for both halves.
         |o, xs, dipole, work| match trees.roots.get(o as usize).copied().flatten() {
-            Some(root) => h.sum(root, xs, dipole, work),
-            None => [0.0; 3],
+            Some(root) => (h.sum(root, xs, dipole, work), [0.0; 2]),
+            None => ([0.0; 3], [0.0; 2]),
         },
     );
     (rays, report(max_error, trees.nodes.len(), work))

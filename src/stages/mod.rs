@@ -3,6 +3,7 @@
 //! and `crate::frame` calls them in order through the profiler.
 
 pub mod bounds;
+pub mod discretisation;
 pub mod estimate;
 pub mod film;
 pub mod gather;

@@ -125,7 +125,12 @@ pub fn run(
                     NO_RAY
                 };
                 let h = if ray == NO_RAY { [0.0; 3] } else { h };
-                round.rows.push_row(row, SampleValue { i: 0, h }, ray, w);
+                let value = SampleValue {
+                    i: 0,
+                    h,
+                    vpl_half: v.half[ku],
+                };
+                round.rows.push_row(row, value, ray, w);
             };
             if t.exact[j] {
                 for k in lb..le {

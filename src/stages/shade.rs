@@ -9,7 +9,7 @@
 use rayon::prelude::*;
 
 use crate::kernels::gather::gather_at;
-use crate::physics::Dipole;
+use crate::physics::{Dipole, luminance_f64};
 use crate::scene::{MaterialKind, World};
 use crate::stages::lightcut::DiffuseCuts;
 use crate::tables::bvh::Bvh;
@@ -42,9 +42,11 @@ impl std::ops::AddAssign for Work {
 
 /// Shades every pixel of `shading` (pixels `[first_pixel, ..)` of `film`) inside `window` and
 /// writes their values to `film`. `translucent(object, x_s, dipole, work)` returns
-/// `Σ_{i ∈ object} A_i R_d(|x_i − x_s|) E_i` per channel (this function applies `F_t/π`).
-/// Diffuse points gather every VPL exactly, or take their light cut from `diffuse_cuts` when
-/// it is given (`jensen-buhler`'s light-cut variant). Returns the shadow rays traced for
+/// `Σ_{i ∈ object} A_i R_d(|x_i − x_s|) E_i` per channel (this function applies `F_t/π`), and
+/// its half-set differences in luminance (`[points, VPLs]`, zero if it does not measure them).
+/// Diffuse points gather every VPL exactly, with their VPL half-set difference, or take their
+/// light cut from `diffuse_cuts` when it is given (`jensen-buhler`'s light-cut variant, which
+/// measures none). The differences go to `film.halves`. Returns the shadow rays traced for
 /// diffuse points and the summed work counters.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_pixels<F>(
@@ -59,23 +61,24 @@ pub fn shade_pixels<F>(
     translucent: F,
 ) -> (u64, Work)
 where
-    F: Fn(u32, [f32; 3], &Dipole, &mut Work) -> [f64; 3] + Sync,
+    F: Fn(u32, [f32; 3], &Dipole, &mut Work) -> ([f64; 3], [f64; 2]) + Sync,
 {
     let width = world.render.width;
     let c2 = world.vpls.clamp * world.vpls.clamp;
     let first = shading.first_pixel as usize;
     let busy = crate::profile::workers();
-    let pixels: Vec<([f64; 3], u64, Work)> = (0..shading.pixels())
+    let pixels: Vec<([f64; 3], u64, Work, [f64; 2])> = (0..shading.pixels())
         .into_par_iter()
         .map(|p| {
             busy.run(|| {
                 let mut sum = [0.0f64; 3];
                 let mut rays = 0;
                 let mut work = Work::default();
+                let mut halves = [0.0f64; 2];
                 // Ctrl-C: skip the remaining pixels; the frame discards the result.
                 if !window.contains((first + p) as u32, width) || crate::interrupt::requested() {
                     tick(shading.pixel_rows(p).len() as u64);
-                    return (sum, rays, work);
+                    return (sum, rays, work, halves);
                 }
                 for s in shading.pixel_rows(p) {
                     let w = f64::from(shading.weight[s]);
@@ -87,23 +90,34 @@ where
                             if let MaterialKind::Translucent { dipole, .. } = material() {
                                 let k = f64::from(shading.ft_out[s]) / std::f64::consts::PI;
                                 let xs = [shading.x[s], shading.y[s], shading.z[s]];
-                                let t = translucent(shading.object[s], xs, dipole, &mut work);
+                                let (t, h) = translucent(shading.object[s], xs, dipole, &mut work);
                                 for c in 0..3 {
                                     l[c] += k * t[c];
+                                }
+                                for (d, h) in halves.iter_mut().zip(h) {
+                                    *d += w * k * h;
                                 }
                             }
                         }
                         ShadingKind::Diffuse => {
                             if let MaterialKind::Diffuse { albedo } = material() {
                                 let (x, n) = (shading.position(s), shading.normal(s));
-                                let (g, r) = match diffuse_cuts {
-                                    Some(cuts) => cuts.at(x, n),
-                                    None => gather_at(vpls, bvh, x, n, None, c2),
+                                let (g, half, r) = match diffuse_cuts {
+                                    Some(cuts) => {
+                                        let (g, r) = cuts.at(x, n);
+                                        (g, [0.0; 3], r)
+                                    }
+                                    None => {
+                                        let g = gather_at(vpls, bvh, x, n, None, c2);
+                                        (g.sum, g.half, g.rays)
+                                    }
                                 };
                                 rays += r;
+                                let rho = albedo.map(|a| f64::from(a) / std::f64::consts::PI);
                                 for c in 0..3 {
-                                    l[c] += f64::from(albedo[c]) / std::f64::consts::PI * g[c];
+                                    l[c] += rho[c] * g[c];
                                 }
+                                halves[1] += w * luminance_f64(std::array::from_fn(|c| rho[c] * half[c]));
                             }
                         }
                         ShadingKind::Emitter | ShadingKind::Background => {}
@@ -113,14 +127,15 @@ where
                     }
                 }
                 tick(shading.pixel_rows(p).len() as u64);
-                (sum, rays, work)
+                (sum, rays, work, halves)
             })
         })
         .collect();
     let mut rays = 0;
     let mut work = Work::default();
-    for (p, (v, r, k)) in pixels.into_iter().enumerate() {
+    for (p, (v, r, k, d)) in pixels.into_iter().enumerate() {
         film.rgb[first + p] = v;
+        film.halves[first + p].d = d;
         if !window.contains((first + p) as u32, width) {
             film.converged[first + p] = 0.0;
         }

@@ -56,16 +56,23 @@ pub fn run(ctx: &RoundContext<'_>, cache: &PairCache, round: &mut RoundTable, sc
             // Φ/lum Φ first (f64 inside, finite for any Φ), then times G F_t: the f32
             // `Φ · (G F_t / lum Φ)` overflowed for a subnormal lum Φ.
             let gf = g * ft;
+            let vpl_half = v.half[ku];
             match per_unit_luminance(v.phi[ku]).filter(|_| gf > 0.0) {
                 Some(unit) => {
                     let (o, d, t) = shadow_ray(ctx.bvh, v.kind[ku], y, nk, x, n, w);
                     round.rays.push(o, d, t);
                     let h = unit.map(|c| c * gf);
-                    scratch
-                        .prepared
-                        .push((SampleValue { i, h }, round.rays.len() as u32 - 1));
+                    let value = SampleValue { i, h, vpl_half };
+                    scratch.prepared.push((value, round.rays.len() as u32 - 1));
                 }
-                None => scratch.prepared.push((SampleValue { i, h: [0.0; 3] }, NO_RAY)),
+                None => scratch.prepared.push((
+                    SampleValue {
+                        i,
+                        h: [0.0; 3],
+                        vpl_half,
+                    },
+                    NO_RAY,
+                )),
             }
         }
     }

@@ -270,12 +270,13 @@ fn direct_vpls(world: &World, src: &Sources<'_>, counts: &[usize], out: &mut Vpl
                     let pk = cdf[k + 1] - cdf[k];
                     let scale = f64::from(world.tris.area[t]) / (pk * n as f64);
                     let phi = radiance[k].map(|l| (f64::from(l) * scale) as f32);
-                    out.push(
+                    out.push_in_half(
                         VplKind::Surface,
                         world.tris.point(t, u, v),
                         world.tris.normal[t],
                         -1.0,
                         phi,
+                        alternate(j),
                     );
                 }
             }
@@ -289,12 +290,19 @@ fn direct_vpls(world: &World, src: &Sources<'_>, counts: &[usize], out: &mut Vpl
                     let v = (j as f64 * 0.618_033_988_749_894_9 + xv).fract();
                     let (w, pdf, l) = dist.sample(map, u, v);
                     let phi = l.map(|c| (f64::from(c) / (n as f64 * pdf)) as f32);
-                    out.push(VplKind::Directional, -w, Vec3::ZERO, -1.0, phi);
+                    out.push_in_half(VplKind::Directional, -w, Vec3::ZERO, -1.0, phi, alternate(j));
                 }
             }
             _ => {}
         }
     }
+}
+
+/// The half of the `j`-th random draw of a light (an area or environment sample, or a light
+/// path, whose VPLs go together): alternating, so each half is the same systematic or
+/// independent sample at half the count.
+fn alternate(j: usize) -> i8 {
+    if j.is_multiple_of(2) { 1 } else { -1 }
 }
 
 /// One light path: the VPLs it leaves at diffuse hits, with unnormalised flux.
@@ -422,9 +430,10 @@ pub fn run(world: &World, bvh: &Bvh) -> (VplTable, VplReport) {
                 kept = paths.len();
             }
             let inv = 1.0 / kept.max(1) as f64;
-            for p in &paths[..kept] {
+            for (q, p) in paths[..kept].iter().enumerate() {
                 for (x, n, phi) in p {
-                    table.push(VplKind::Surface, *x, *n, -1.0, phi.map(|f| (f * inv) as f32));
+                    let phi = phi.map(|f| (f * inv) as f32);
+                    table.push_in_half(VplKind::Surface, *x, *n, -1.0, phi, alternate(q));
                 }
             }
             report.paths = kept;

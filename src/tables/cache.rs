@@ -140,13 +140,15 @@ pub fn pixel_stream(seed: u64, pixel: u32, l: u32, i: u32, t: u32, m0: u32) -> R
     Rng::from_key(hash_key(&[seed, domain::TRIPLET, w[0], w[1], w[2], w[3], w[4]]))
 }
 
-/// A cached sample: the irradiance point it drew and its `H`.
+/// A cached sample: the irradiance point it drew, its `H`, and its VPL's half.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SampleValue {
     /// Tree-order irradiance point.
     pub i: u32,
     /// `Φ_k/lum(Φ_k) · F_t(η, cos θ_ik) · G · V`, RGB.
     pub h: [f32; 3],
+    /// The VPL's half of the discretisation estimate (`VplTable::half`).
+    pub vpl_half: i8,
 }
 
 /// Shards of the cache: with 2 workers, two at once collide in 1 of 64 probes.
@@ -329,7 +331,11 @@ mod tests {
     use super::*;
 
     fn v(i: u32) -> SampleValue {
-        SampleValue { i, h: [1.0; 3] }
+        SampleValue {
+            i,
+            h: [1.0; 3],
+            vpl_half: 0,
+        }
     }
 
     #[test]

@@ -50,6 +50,23 @@ pub struct Film {
     pub cut: Vec<f32>,
     /// 1 where the pixel met its stopping test (1 for exact methods).
     pub converged: Vec<f32>,
+    /// Per pixel, the half-set differences of the discretisation estimate
+    /// (`stages::discretisation`); all zero where the method did not measure them.
+    pub halves: Vec<Halves>,
+    /// Which of [`Halves::d`]'s two differences the method measured: the irradiance points'
+    /// halves, the VPLs' halves.
+    pub halves_measured: [bool; 2],
+}
+
+/// A pixel's half-set differences, in luminance: split the irradiance points (or the VPLs
+/// drawn at random) into two interleaved halves, render each at twice its weight, and take
+/// half the difference of the two images, `(I_a − I_b)/2`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Halves {
+    /// The differences: `[irradiance points, VPLs]`.
+    pub d: [f64; 2],
+    /// The variance of each as the method estimated it (0 for an exact sum).
+    pub var: [f64; 2],
 }
 
 impl Film {
@@ -63,6 +80,8 @@ impl Film {
             relerr: vec![0.0; n],
             cut: vec![0.0; n],
             converged: vec![1.0; n],
+            halves: vec![Halves::default(); n],
+            halves_measured: [false; 2],
         }
     }
 
@@ -89,6 +108,7 @@ impl Film {
         super::check_len("film", "relerr", self.relerr.len(), n)?;
         super::check_len("film", "cut", self.cut.len(), n)?;
         super::check_len("film", "converged", self.converged.len(), n)?;
+        super::check_len("film", "halves", self.halves.len(), n)?;
         if let Some(p) = self.rgb.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
             return Err(format!("film.rgb[{p}] = {:?} is not finite", self.rgb[p]));
         }

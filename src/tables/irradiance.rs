@@ -26,6 +26,11 @@ columns! {
             /// for all its points, so that the kernel, and the bound on it, is one function per
             /// object.
             pub kernel_area: f32,
+            /// The point's signed weight in the discretisation estimate's half-set difference,
+            /// relative to `area` (`stages::discretisation`): `±½ A_i^h / A_i`, with `A_i^h`
+            /// its cell among the points of its half (+ for the even-numbered points of its
+            /// object as generated, − for the odd). 0 when the frame did not ask for it.
+            pub half: f32,
             /// Object index.
             pub object: u32,
         }
@@ -40,7 +45,12 @@ impl IrradianceTable {
 
     /// A point of weight `area` whose near-field kernel spreads over `kernel_area`.
     pub fn push_cell(&mut self, p: Vec3, n: Vec3, area: f32, kernel_area: f32, object: u32) {
-        self.push_row(p.x, p.y, p.z, n.x, n.y, n.z, area, kernel_area, object);
+        self.push_point(p, n, area, kernel_area, 0.0, object);
+    }
+
+    /// [`IrradianceTable::push_cell`] with the point's half-set weight `half`.
+    pub fn push_point(&mut self, p: Vec3, n: Vec3, area: f32, kernel_area: f32, half: f32, object: u32) {
+        self.push_row(p.x, p.y, p.z, n.x, n.y, n.z, area, kernel_area, half, object);
     }
 
     #[inline]

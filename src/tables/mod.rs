@@ -152,6 +152,12 @@ impl ColumnValue for [f32; 3] {
     }
 }
 
+impl ColumnValue for i8 {
+    fn is_finite_value(&self) -> bool {
+        true
+    }
+}
+
 impl ColumnValue for u32 {
     fn is_finite_value(&self) -> bool {
         true

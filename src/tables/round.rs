@@ -13,6 +13,7 @@
 use crate::physics::Dipole;
 use crate::tables::bvh::{Bvh, ShadowRays};
 use crate::tables::cache::{BlockKey, SampleValue};
+use crate::tables::film::Halves;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::tree::{NodeId, ShadingTrees};
 use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable};
@@ -58,6 +59,8 @@ pub struct RoundContext<'a> {
     /// Distance floor of the split heuristic (a millionth of the scene diagonal).
     pub split_floor: f32,
     pub stop: StopRule,
+    /// Estimate each triplet's half-set differences too (`FrameOptions::halves`).
+    pub halves: bool,
 }
 
 impl RoundContext<'_> {
@@ -78,6 +81,9 @@ pub struct PixelState {
     pub local: u32,
     pub triplets: TripletTable,
     pub cut: PixelCut,
+    /// Per triplet (by id), its half-set differences and their variance, when the round
+    /// context asks for them (empty otherwise).
+    pub halves: Vec<Halves>,
     /// Rounds run.
     pub rounds: u32,
     /// The final cut of the pixel refined before this one in its warm-start group, which
@@ -93,6 +99,7 @@ impl PixelState {
         self.pixel = pixel;
         self.local = local;
         self.triplets.clear();
+        self.halves.clear();
         self.cut = PixelCut::default();
         self.rounds = 0;
     }

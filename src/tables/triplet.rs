@@ -148,6 +148,8 @@ pub struct PixelCut {
     pub exact_sum: [f64; 3],
     /// Number of exactly summed triplets in the cut.
     pub exact_count: u32,
+    /// Σ of their half-set differences (`[points, VPLs]`, luminance), when measured.
+    pub exact_halves: [f64; 2],
     /// Î_p and Σ σ̂_j² (luminance), recomputed from the cut after each round.
     pub lum: f64,
     pub var: f64,

@@ -45,6 +45,11 @@ columns! {
             pub cos_spot: f32,
             /// Φ per channel (units depend on the kind, see [`VplKind`]).
             pub phi: [f32; 3],
+            /// The VPL's half for the discretisation estimate (`stages::discretisation`): +1 or
+            /// −1 for a VPL drawn at random (area and environment samples alternate, light
+            /// paths alternate whole), 0 for one that stands for its light alone (a point,
+            /// spot or sun), which both halves keep.
+            pub half: i8,
         }
     }
 }
@@ -56,9 +61,15 @@ impl super::ColumnValue for VplKind {
 }
 
 impl VplTable {
-    /// Appends one VPL.
+    /// Appends one VPL that both halves keep (`half` 0).
     pub fn push(&mut self, kind: VplKind, p: Vec3, n: Vec3, cos_spot: f32, phi: [f32; 3]) {
-        self.push_row(kind, p.x, p.y, p.z, n.x, n.y, n.z, cos_spot, phi);
+        self.push_in_half(kind, p, n, cos_spot, phi, 0);
+    }
+
+    /// Appends one VPL of half `half` (+1, −1, or 0 for both).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push_in_half(&mut self, kind: VplKind, p: Vec3, n: Vec3, cos_spot: f32, phi: [f32; 3], half: i8) {
+        self.push_row(kind, p.x, p.y, p.z, n.x, n.y, n.z, cos_spot, phi, half);
     }
 
     #[inline]
@@ -83,10 +94,13 @@ impl VplTable {
         c
     }
 
-    /// Checks column lengths, finiteness and Φ ≥ 0.
+    /// Checks column lengths, finiteness, Φ ≥ 0 and halves in {−1, 0, 1}.
     pub fn validate(&self) -> Result<(), String> {
         self.check_columns()?;
         self.check_finite_columns()?;
+        if let Some(k) = self.half.iter().position(|h| !(-1..=1).contains(h)) {
+            return Err(format!("vpls.half[{k}] = {} is not -1, 0 or 1", self.half[k]));
+        }
         for (k, phi) in self.phi.iter().enumerate() {
             if phi.iter().any(|v| *v < 0.0) {
                 return Err(format!("vpls.phi[{k}] = {phi:?} is not >= 0"));

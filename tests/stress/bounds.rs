@@ -59,7 +59,7 @@ pub fn check_bounds(world: &World, triples: usize, seed: u64) -> BoundSummary {
     let shading = stages::shading::run(world, &bvh, 0, pixels);
     let mut visible = VisiblePoints::default();
     visible.add(&shading);
-    let (irr, _) = stages::irradiance::run(world, &visible);
+    let (irr, _) = stages::irradiance::run(world, &visible, false);
     let (lights, irr) = stages::trees::run(&vpls, &irr);
     let tile = stages::trees::run_tile(world, shading, None);
     tile.trees.validate(&tile.shading, &tile.weight).unwrap();
