@@ -228,3 +228,17 @@ fn render_stats_reports_the_estimate_on_stderr_and_in_the_json() {
     let rms = &stats["discretisation"]["irradiance_points"]["rms_relative"];
     assert!(rms.as_f64().is_some_and(|r| r > 0.0 && r < 1.0), "{rms}");
 }
+
+#[test]
+fn measuring_the_estimate_leaves_the_image_bit_for_bit() {
+    for (method, epsilon) in [("reference", None), ("triplet", Some(0.05))] {
+        let world = small_bunny(method, epsilon);
+        let (.., with) = half_sets(&world);
+        let without = render_world(&world);
+        assert_eq!(
+            common::film_bits(&with.rgb),
+            common::film_bits(&without.film.rgb),
+            "{method}: the image moved when the half-set differences were measured"
+        );
+    }
+}
