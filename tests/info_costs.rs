@@ -1,8 +1,9 @@
 //! `tricut info`'s time per method (frame::estimate_costs, the cost model `auto` chooses
 //! with) against real renders of the shipped scenes: reference and triplet within a factor of
 //! 3 of the CPU time the render took; jensen-buhler's, which leaves out its hierarchical
-//! gather, a lower bound at most 3× above it (measured 2026-12-16 under load: reference
-//! 0.36–1.06, triplet 0.73–0.86, jensen-buhler 0.10–0.73 of the CPU time).
+//! gather, a lower bound at most 3× above it (measured 2026-12-18 on the quiet machine, with
+//! the constants re-measured that day: reference 0.85–1.18, triplet 0.96–1.25, jensen-buhler
+//! 0.68–0.90 of the CPU time; 0.36–1.06, 0.73–0.86 and 0.10–0.73 with the constants before).
 //!
 //! One test in its own binary, run on its own: the CPU time compared is the whole process's
 //! (`/proc/self/stat`, all threads), so no other test may run beside it. Scenes are rendered at

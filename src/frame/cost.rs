@@ -91,23 +91,28 @@ pub(super) fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &
     Ok(probe)
 }
 
-/// Core-seconds per unit of work, measured on the 2-core Xeon VM (2026-12-16, release build,
-/// medians over the bench scenes, with other processes running, so upper figures): a shadow
-/// ray of the exact gather with its G and F_t, ~0.3 µs; one triplet sample with its share of
-/// the refinement and of the rays at the hit rates of a full render, ~0.75 µs (0.88 µs at
-/// bunny-skimmilk-large 128², ε = 0.02, under load). One `R_d` term of the reference's shading
-/// sum with the near-field kernel, ~38 ns: re-measured on the quiet machine (2026-12-16
-/// 20:46, one thread, `render scenes/bunny.toml --width 64 --height 64 --method reference
-/// --threads 1 --stats`): the gather stage's 3.24e7 rays took 9.65 s (0.30 µs each), and the
-/// reference stage 7.99 s for 4.33e6 diffuse rays and 1.776e8 R_d terms, 37.6 ns per term
-/// once the rays are taken out. (The 5 ns used before predates the near-field kernel.)
-/// Then scaled by two changes measured as ratios in one run each (2026-12-16 evening, machine
-/// loaded by builds): the AVX-512/AVX2 subsurface kernel took the bunny reference stage at
-/// 16² from 1.71 s to 0.56 s (×0.33: 12 ns per term), and the occluder hint took the
-/// gather-bound bunny reference to 0.909× its CPU time (0.27 µs per candidate ray).
-pub const CORE_S_PER_RAY: f64 = 0.27e-6;
-pub const CORE_S_PER_RD: f64 = 12e-9;
-const CORE_S_PER_SAMPLE: f64 = 0.75e-6;
+/// Core-seconds per unit of work, measured on the quiet 2-core AMD EPYC VM (2026-12-18, release
+/// build at 409d888, one thread where it says so):
+/// - a candidate (VPL, point) pair of the exact gather, traced or culled by G and F_t, with its
+///   share of the ray: 0.13 µs (`render scenes/bunny.toml --width 64 --height 64 --method
+///   reference --threads 1 --stats`: the gather stage's 6.61e7 candidates in 8.70 s; Cornell
+///   at 96², 4 spp, 16,384 VPLs and 262,144 points: 0.11 µs, from its 366 CPU-s);
+/// - one `R_d` term of the reference's subsurface sum with the near-field kernel: 10 ns (the
+///   same run: its reference stage, 4.355 s, less its 4.33e6 diffuse candidates, over
+///   3.62e8 terms);
+/// - one sample of the triplet probe, with its share of the refinement and of the rays at the
+///   hit rates of a full render: 0.32 µs on the bunny (128², ε = 0.02: 63.3 CPU-s), 0.45 µs
+///   on Cornell (96²), 0.29 µs on bunny-skimmilk-256 (BENCHMARKS.md): 0.4 µs;
+/// - one shadow ray of jensen-buhler's per-point light cuts, with the cut's own work:
+///   0.62 µs (the bunny at 64², `--method jensen-buhler --threads 1`: 7.53e6 rays in 4.68 s).
+///
+/// The figures before (0.27 µs a candidate, 12 ns a term, 0.75 µs a sample, measured under
+/// load on another VM) put auto's reference 1.7× (bunny) to 2.4× (Cornell) above its real
+/// cost.
+pub const CORE_S_PER_RAY: f64 = 0.13e-6;
+pub const CORE_S_PER_RD: f64 = 10e-9;
+const CORE_S_PER_SAMPLE: f64 = 0.4e-6;
+const CORE_S_PER_LIGHTCUT_RAY: f64 = 0.62e-6;
 
 /// Estimated core-seconds of the two methods `auto` chooses from, for the whole frame.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -268,12 +273,19 @@ pub fn estimate_costs(world: &World, opts: &FrameOptions) -> Result<MethodCosts>
     } else {
         vpls.len() as f64
     };
-    let jb_rays = per_point * irr.len() as f64 + diffuse_per_point * counts.shading_diffuse as f64;
+    let cut_rays = per_point * irr.len() as f64;
+    let diffuse_rays = diffuse_per_point * counts.shading_diffuse as f64;
+    let diffuse_cost = if world.method.irradiance == crate::scene::JbIrradiance::Lightcut {
+        CORE_S_PER_LIGHTCUT_RAY
+    } else {
+        CORE_S_PER_RAY
+    };
+    let jb_rays = cut_rays + diffuse_rays;
     Ok(MethodCosts {
         costs,
         probe,
         jensen_buhler_rays: jb_rays,
-        jensen_buhler_core_seconds: jb_rays * CORE_S_PER_RAY,
+        jensen_buhler_core_seconds: cut_rays * CORE_S_PER_LIGHTCUT_RAY + diffuse_rays * diffuse_cost,
         setup_core_seconds: setup,
         threads: rayon::current_num_threads(),
     })
