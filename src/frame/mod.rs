@@ -125,6 +125,9 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let mut counts = pre.shading.clone();
 
     let mut film = Film::new(w as usize, h as usize);
+    if opts.halves {
+        film.measure_halves();
+    }
     // The points' half-set weights are in the table when the frame made it with `halves`, or
     // when the prepared file that holds it was made so (otherwise they are 0).
     let points_halves = opts.halves && (irr.is_empty() || irr.half.iter().any(|h| *h != 0.0));

@@ -253,7 +253,9 @@ pub(super) fn render_triplet(
                 film.relerr[gp] = r.relerr;
                 film.cut[gp] = r.cut as f32;
                 film.converged[gp] = if r.at_limit { 0.0 } else { 1.0 };
-                film.halves[gp] = r.halves;
+                if let Some(h) = film.halves.get_mut(gp) {
+                    *h = r.halves;
+                }
                 cut_total += r.cut;
                 report.max_cut = report.max_cut.max(r.cut);
                 report.pixels_refined += u64::from(r.cut > 0);

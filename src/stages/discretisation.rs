@@ -2,17 +2,19 @@
 //! the estimator's ε (docs/scenes.md, "Is the count enough?").
 //!
 //! Every method sums one discretisation: a set of irradiance points and a set of VPLs. Split
-//! either set into two interleaved halves — the irradiance points by the parity of their row,
-//! the VPLs drawn at random by the parity of their draw (whole light paths for indirect VPLs;
-//! a point, spot or sun light stands for itself and is in both) — and render each half at
-//! twice its weight. Half the difference of the two images, `d = (I_a − I_b)/2`, is what the
-//! methods measure per pixel ([`Halves`]); it costs no shadow ray, only more weights in sums
+//! either set into two interleaved halves — the irradiance points by the parity of their
+//! number as generated, each weighted by its Voronoi cell among its own half
+//! (`IrradianceTable::half`), the VPLs drawn at random by the parity of their draw (whole light
+//! paths for indirect VPLs; a point, spot or sun light stands for itself and is in both) — and
+//! render each half. Half the difference of the two images, `d = (I_a − I_b)/2`, is what the
+//! methods measure per pixel ([`Halves`](crate::tables::film::Halves)); it costs no shadow ray, only more weights in sums
 //! the method computes anyway.
 //!
 //! If the two halves' errors were independent and fell as `1/sqrt(N)`, `|d|` would be the
-//! size of the full set's own error. Point sets more even than random converge faster than
-//! that, so `|d|` then overstates it; an error both halves share (a bias of the dipole or of
-//! the point weights) does not show in `d` at all. The figures are a scale, not a bound.
+//! size of the full set's own error. Measured against 16× the points it is within about 25%
+//! of it; against 16× the VPLs, about half of it (docs/scenes.md). An error both halves share
+//! (a bias of the dipole, say) does not show in `d` at all: the figures are a scale, not a
+//! bound.
 //!
 //! The triplet method estimates `d` from its own samples, with a variance: a pixel's `d̂²` is
 //! mostly noise at ε = 0.02, so per-pixel figures are not reported for it, but
@@ -157,6 +159,7 @@ mod tests {
 
     fn film(d: &[(f64, f64)], measured: [bool; 2]) -> Film {
         let mut f = Film::new(d.len(), 1);
+        f.measure_halves();
         for (p, &(d0, v0)) in d.iter().enumerate() {
             f.rgb[p] = [1.0; 3];
             f.halves[p] = Halves {

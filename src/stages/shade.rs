@@ -46,7 +46,7 @@ impl std::ops::AddAssign for Work {
 /// its half-set differences in luminance (`[points, VPLs]`, zero if it does not measure them).
 /// Diffuse points gather every VPL exactly, with their VPL half-set difference, or take their
 /// light cut from `diffuse_cuts` when it is given (`jensen-buhler`'s light-cut variant, which
-/// measures none). The differences go to `film.halves`. Returns the shadow rays traced for
+/// measures none). The differences go to `film.halves` when it has room for them. Returns the shadow rays traced for
 /// diffuse points and the summed work counters.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_pixels<F>(
@@ -135,7 +135,9 @@ where
     let mut work = Work::default();
     for (p, (v, r, k, d)) in pixels.into_iter().enumerate() {
         film.rgb[first + p] = v;
-        film.halves[first + p].d = d;
+        if let Some(h) = film.halves.get_mut(first + p) {
+            h.d = d;
+        }
         if !window.contains((first + p) as u32, width) {
             film.converged[first + p] = 0.0;
         }

@@ -51,7 +51,8 @@ pub struct Film {
     /// 1 where the pixel met its stopping test (1 for exact methods).
     pub converged: Vec<f32>,
     /// Per pixel, the half-set differences of the discretisation estimate
-    /// (`stages::discretisation`); all zero where the method did not measure them.
+    /// (`stages::discretisation`): empty unless the frame measures them
+    /// ([`Film::measure_halves`]), so a large image does not carry 32 idle bytes a pixel.
     pub halves: Vec<Halves>,
     /// Which of [`Halves::d`]'s two differences the method measured: the irradiance points'
     /// halves, the VPLs' halves.
@@ -80,9 +81,14 @@ impl Film {
             relerr: vec![0.0; n],
             cut: vec![0.0; n],
             converged: vec![1.0; n],
-            halves: vec![Halves::default(); n],
+            halves: Vec::new(),
             halves_measured: [false; 2],
         }
+    }
+
+    /// Makes room for every pixel's half-set differences (all zero until a method writes them).
+    pub fn measure_halves(&mut self) {
+        self.halves = vec![Halves::default(); self.rgb.len()];
     }
 
     #[must_use]
@@ -108,7 +114,9 @@ impl Film {
         super::check_len("film", "relerr", self.relerr.len(), n)?;
         super::check_len("film", "cut", self.cut.len(), n)?;
         super::check_len("film", "converged", self.converged.len(), n)?;
-        super::check_len("film", "halves", self.halves.len(), n)?;
+        if !self.halves.is_empty() {
+            super::check_len("film", "halves", self.halves.len(), n)?;
+        }
         if let Some(p) = self.rgb.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
             return Err(format!("film.rgb[{p}] = {:?} is not finite", self.rgb[p]));
         }
