@@ -7,8 +7,8 @@
 //! (`IrradianceTable::half`), the VPLs drawn at random by the parity of their draw (whole light
 //! paths for indirect VPLs; a point, spot or sun light stands for itself and is in both) — and
 //! render each half. Half the difference of the two images, `d = (I_a − I_b)/2`, is what the
-//! methods measure per pixel ([`Halves`](crate::tables::film::Halves)); it costs no shadow ray, only more weights in sums
-//! the method computes anyway.
+//! methods measure per pixel ([`Halves`](crate::tables::film::Halves)); it costs no shadow
+//! ray, only more weights in sums the method computes anyway.
 //!
 //! If the two halves' errors were independent and fell as `1/sqrt(N)`, `|d|` would be the
 //! size of the full set's own error. Measured against 16× the points it is within about 25%
