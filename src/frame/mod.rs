@@ -191,8 +191,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                     lightcut_report = report;
                     let rays = g.rays;
                     made_e = g;
-                    let half = (!made_e.half.is_empty()).then_some(made_e.half.as_slice());
-                    (made_e.e.as_slice(), half, rays)
+                    (made_e.e.as_slice(), made_e.half.as_deref(), rays)
                 }
             };
             counts.shadow_rays += rays;

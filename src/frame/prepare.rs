@@ -155,15 +155,8 @@ pub(super) fn exact_irradiance(
             let n = r.0.len();
             (r, n)
         });
-        // Light cuts have no VPL halves: `half` stays empty.
-        (
-            stages::gather::GatheredIrradiance {
-                e,
-                half: Vec::new(),
-                rays,
-            },
-            Some(report),
-        )
+        // Light cuts have no VPL halves.
+        (stages::gather::GatheredIrradiance { e, half: None, rays }, Some(report))
     } else {
         let g = prof.stage("gather", irr.len(), || {
             let r = stages::gather::run(world, bvh, vpls, irr, tick);

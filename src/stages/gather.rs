@@ -18,8 +18,9 @@ use crate::tables::vpl::VplTable;
 pub struct GatheredIrradiance {
     /// E_i per point, RGB.
     pub e: Vec<[f64; 3]>,
-    /// `Σ_k half_k · (k's term of E_i)` per point ([`crate::kernels::gather::Gathered::half`]).
-    pub half: Vec<[f64; 3]>,
+    /// `Σ_k half_k · (k's term of E_i)` per point ([`crate::kernels::gather::Gathered::half`]);
+    /// `None` where E_i came another way (light cuts have no VPL halves).
+    pub half: Option<Vec<[f64; 3]>>,
     /// Shadow rays traced.
     pub rays: u64,
 }
@@ -59,6 +60,6 @@ pub fn run(
     GatheredIrradiance {
         rays: out.iter().map(|r| r.rays).sum(),
         e: out.iter().map(|r| r.sum).collect(),
-        half: out.iter().map(|r| r.half).collect(),
+        half: Some(out.iter().map(|r| r.half).collect()),
     }
 }

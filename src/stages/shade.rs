@@ -46,8 +46,8 @@ impl std::ops::AddAssign for Work {
 /// its half-set differences in luminance (`[points, VPLs]`, zero if it does not measure them).
 /// Diffuse points gather every VPL exactly, with their VPL half-set difference, or take their
 /// light cut from `diffuse_cuts` when it is given (`jensen-buhler`'s light-cut variant, which
-/// measures none). The differences go to `film.halves` when it has room for them. Returns the shadow rays traced for
-/// diffuse points and the summed work counters.
+/// measures none). The differences go to `film.halves` when it has room for them. Returns
+/// the shadow rays traced for diffuse points and the summed work counters.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_pixels<F>(
     world: &World,
