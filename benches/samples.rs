@@ -70,6 +70,8 @@ fn samples(c: &mut Criterion) {
             floor: 0.0,
         },
         halves: false,
+        // The paper's (L, I, S) round: the triplets' own stages, without the shared table.
+        shared: None,
     };
     let cache = PairCache::new(settings.cache_capacity);
     let mut px = PixelState::default();

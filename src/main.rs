@@ -416,6 +416,21 @@ struct TripletArgs {
     /// the refinement's estimates, which optional stopping biases low).
     #[arg(long, default_value_t = TripletSettings::default().final_samples, help_heading = "Triplet tuning")]
     final_samples: u32,
+    /// Turn off the shared mode, in which the light reaching translucent objects is
+    /// estimated once per irradiance point for the whole frame and each pixel refines only
+    /// (irradiance, shading) pairs: every pixel then refines its own (light, irradiance,
+    /// shading) triplets, the paper's form.
+    #[arg(long, help_heading = "Triplet tuning")]
+    no_shared: bool,
+    /// Independent irradiance estimates per point in the shared mode.
+    #[arg(long, default_value_t = TripletSettings::default().shared_streams, help_heading = "Triplet tuning")]
+    shared_streams: u32,
+    /// Light clusters per irradiance point's cut in the shared mode.
+    #[arg(long, default_value_t = TripletSettings::default().shared_cut, help_heading = "Triplet tuning")]
+    shared_cut: u32,
+    /// The sigma floor of the shared mode's pairs.
+    #[arg(long, default_value_t = TripletSettings::default().shared_floor, help_heading = "Triplet tuning")]
+    shared_floor: f64,
 }
 
 impl TripletArgs {
@@ -447,10 +462,22 @@ impl TripletArgs {
                 self.sigma_floor
             )));
         }
+        if !(self.shared_floor.is_finite() && self.shared_floor >= 0.0) {
+            return Err(Error::usage(format!(
+                "--shared-floor {}: must be a number >= 0",
+                self.shared_floor
+            )));
+        }
         if !(self.dark_floor.is_finite() && self.dark_floor >= 0.0) {
             return Err(Error::usage(format!(
                 "--dark-floor {}: must be a number >= 0",
                 self.dark_floor
+            )));
+        }
+        if !(1..=1 << 16).contains(&self.shared_streams) || !(1..=1 << 20).contains(&self.shared_cut) {
+            return Err(Error::usage(format!(
+                "--shared-streams {} and --shared-cut {}: must be in [1, 65536] and [1, 1048576]",
+                self.shared_streams, self.shared_cut
             )));
         }
         if self.tile_pixels == 0 || self.pop_divisor == 0 {
@@ -468,6 +495,10 @@ impl TripletArgs {
             pop_divisor: self.pop_divisor,
             dark_floor: self.dark_floor,
             final_samples: self.final_samples,
+            shared: !self.no_shared,
+            shared_streams: self.shared_streams,
+            shared_cut: self.shared_cut,
+            shared_floor: self.shared_floor,
         })
     }
 }

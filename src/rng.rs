@@ -30,6 +30,7 @@ pub mod domain {
     pub const IRRADIANCE: u64 = 4;
     pub const TRIPLET: u64 = 5;
     pub const PAIR_STREAM: u64 = 6;
+    pub const SHARED_IRRADIANCE: u64 = 7;
 }
 
 /// A PCG-style 64-bit stream: SplitMix64 over a counter, which is fast, has a period of

@@ -12,13 +12,22 @@ use tricut::stages::discretisation::HalfSetFigures;
 use tricut::tables::bvh::Bvh;
 use tricut::tables::film::Film;
 use tricut::tables::shading::ShadingKind;
+use tricut::tables::triplet::TripletSettings;
 
 /// Renders with the half-set differences measured and returns the report's two splits and
 /// the film.
 fn half_sets(world: &World) -> (HalfSetFigures, HalfSetFigures, Film) {
+    let (points, vpls, film) = half_sets_with(world, TripletSettings::default());
+    (points, vpls.expect("the VPLs' split is measured"), film)
+}
+
+/// [`half_sets`] with the triplet method's `settings`; the VPLs' split is `None` where it is
+/// not measured (the triplet's shared mode).
+fn half_sets_with(world: &World, triplet: TripletSettings) -> (HalfSetFigures, Option<HalfSetFigures>, Film) {
     let opts = FrameOptions {
         validate: true,
         halves: true,
+        triplet,
         ..FrameOptions::default()
     };
     let frame = render(world, &opts).unwrap_or_else(|e| panic!("render: {e}"));
@@ -28,7 +37,7 @@ fn half_sets(world: &World) -> (HalfSetFigures, HalfSetFigures, Film) {
         .expect("a discretisation report with halves on");
     (
         d.irradiance_points.expect("the points' split is measured"),
-        d.vpls.expect("the VPLs' split is measured"),
+        d.vpls,
         frame.film,
     )
 }
@@ -122,10 +131,24 @@ fn half_set_estimate_of_the_reference_is_the_size_of_the_points_own_error() {
 #[test]
 fn triplet_estimates_the_same_half_set_differences_as_the_reference() {
     let (rp, rv, rfilm) = half_sets(&small_bunny("reference", None));
-    let (tp, tv, tfilm) = half_sets(&small_bunny("triplet", Some(0.02)));
-    let (rd, td) = (&rfilm.halves, &tfilm.halves);
-    let lum: Vec<f64> = tfilm.rgb.iter().map(|c| common::lum(*c)).collect();
-    for (q, (what, r, t)) in [("points", rp, tp), ("VPLs", rv, tv)].into_iter().enumerate() {
+    // The plain form measures both splits; the shared mode (the default) only the points'.
+    let plain = TripletSettings {
+        shared: false,
+        ..TripletSettings::default()
+    };
+    let (tp, tv, tfilm) = half_sets_with(&small_bunny("triplet", Some(0.02)), plain);
+    let tv = tv.expect("the plain form measures the VPLs' split");
+    let (sp, sv, sfilm) = half_sets_with(&small_bunny("triplet", Some(0.02)), TripletSettings::default());
+    assert!(sv.is_none(), "the shared mode cannot measure the VPLs' split");
+    let cases = [
+        ("points", 0, rp.clone(), tp, &tfilm),
+        ("VPLs", 1, rv, tv, &tfilm),
+        ("points, shared mode", 0, rp, sp, &sfilm),
+    ];
+    let rd = &rfilm.halves;
+    for (what, q, r, t, film) in cases {
+        let td = &film.halves;
+        let lum: Vec<f64> = film.rgb.iter().map(|c| common::lum(*c)).collect();
         // Pixel by pixel, relative to the pixel's value: the triplet's error (d̂ − d) against
         // the variance it gave d̂. Pooled over the pixels, unbiased d̂ and honest variances give
         // Σ(d̂ − d) of the size sqrt(Σ var) and Σ(d̂ − d)² ≈ Σ var. Pooled rather than per-pixel
@@ -233,7 +256,7 @@ fn render_stats_reports_the_estimate_on_stderr_and_in_the_json() {
 fn measuring_the_estimate_leaves_the_image_bit_for_bit() {
     for (method, epsilon) in [("reference", None), ("triplet", Some(0.05))] {
         let world = small_bunny(method, epsilon);
-        let (.., with) = half_sets(&world);
+        let (.., with) = half_sets_with(&world, TripletSettings::default());
         let without = render_world(&world);
         assert_eq!(
             common::film_bits(&with.rgb),

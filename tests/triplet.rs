@@ -255,6 +255,10 @@ fn triplet_with_exact_budget_equals_reference_to_f32_rounding() {
             // One row of pixels per tile keeps the exact sample rows (|L|·|I|·|S| per
             // pixel) to ~0.5 M per tile.
             tile_pixels: size.width,
+            // The plain form's exact limit (a budget of every combination). The shared mode's
+            // pairs are never summed exactly from their samples; its limits are the ε = 0.001
+            // tests below and the stage's own test that a whole light cut is the exact E_i.
+            shared: false,
             ..TripletSettings::default()
         };
         let f = render_with(&world, settings);
@@ -296,11 +300,25 @@ fn triplet_with_exact_budget_equals_reference_to_f32_rounding() {
 /// per seed.
 #[test]
 fn triplet_at_epsilon_0_05_has_90_percent_of_lit_pixels_within_epsilon() {
+    calibration_at_epsilon_0_05(&TripletSettings::default());
+}
+
+/// The same for the plain form, the paper's (L, I, S) triplets (`--no-shared`). Measured
+/// 0.94–0.97 per seed.
+#[test]
+fn triplet_plain_form_at_epsilon_0_05_has_90_percent_of_lit_pixels_within_epsilon() {
+    calibration_at_epsilon_0_05(&TripletSettings {
+        shared: false,
+        ..TripletSettings::default()
+    });
+}
+
+fn calibration_at_epsilon_0_05(settings: &TripletSettings) {
     let (mut ok, mut lit) = (0, 0);
     for name in ["bunny", "cornell"] {
         for seed in 1..=3 {
             let world = load(name, SMALL, 0.05, seed);
-            let (f, r) = (render_with(&world, TripletSettings::default()), reference_of(&world));
+            let (f, r) = (render_with(&world, settings.clone()), reference_of(&world));
             let (o, l) = within_epsilon(&f.film.rgb, &r.film.rgb, 0.05);
             let frac = o as f64 / l as f64;
             eprintln!("{name} seed {seed}: {o}/{l} = {frac:.3} of lit pixels within ε = 0.05");
@@ -389,13 +407,21 @@ fn triplet_on_slab_at_epsilon_0_05_has_90_percent_of_lit_pixels_within_epsilon()
 /// order, so an image does not depend on the thread count. Bit for bit, beauty and AOVs.
 #[test]
 fn triplet_image_is_bit_identical_on_one_and_two_threads() {
+    bit_identical_on_one_and_two_threads(&TripletSettings::default());
+    bit_identical_on_one_and_two_threads(&TripletSettings {
+        shared: false,
+        ..TripletSettings::default()
+    });
+}
+
+fn bit_identical_on_one_and_two_threads(settings: &TripletSettings) {
     let world = load("bunny", SMALL_SPP4, 0.02, 1);
     let on = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .expect("thread pool")
-            .install(|| render_with(&world, TripletSettings::default()))
+            .install(|| render_with(&world, settings.clone()))
     };
     let (one, two) = (on(1), on(2));
     assert_eq!((one.stats.threads, two.stats.threads), (1, 2));
@@ -509,15 +535,15 @@ fn triplet_on_background_only_view_does_no_work() {
 /// sharing traces fewer shadow rays (measured 3.4× fewer here; 6.3× at 20×20, 1 spp).
 #[test]
 fn triplet_with_and_without_sharing_agree_within_estimated_error() {
+    // The (L, I) cache is the plain form's (the shared mode's translucent samples read its
+    // table instead).
+    let plain = TripletSettings {
+        shared: false,
+        ..TripletSettings::default()
+    };
     let world = load("bunny", SMALL_SPP4, 0.02, 1);
-    let on = render_with(&world, TripletSettings::default());
-    let off = render_with(
-        &world,
-        TripletSettings {
-            share: false,
-            ..TripletSettings::default()
-        },
-    );
+    let on = render_with(&world, plain.clone());
+    let off = render_with(&world, TripletSettings { share: false, ..plain });
     let (mut inside, mut worst) = (0, 0.0f64);
     let n = on.film.rgb.len();
     for p in 0..n {
@@ -685,13 +711,18 @@ fn triplet_warm_start_changes_the_cuts_and_keeps_the_calibration() {
 /// cache, which must evict, against the default 2²² entries, which need not.
 #[test]
 fn triplet_with_sharing_is_independent_of_cache_capacity() {
+    // The plain form: the shared mode's translucent samples never reach the cache.
+    let plain = TripletSettings {
+        shared: false,
+        ..TripletSettings::default()
+    };
     let world = load("bunny", SMALL_SPP4, 0.02, 1);
-    let big = render_with(&world, TripletSettings::default());
+    let big = render_with(&world, plain.clone());
     let tiny = render_with(
         &world,
         TripletSettings {
             cache_capacity: 1000,
-            ..TripletSettings::default()
+            ..plain
         },
     );
     assert!(report(&tiny).cache_evictions > 0, "a 1000-entry cache must evict here");
@@ -704,12 +735,18 @@ fn triplet_with_sharing_is_independent_of_cache_capacity() {
 // ---------------------------------------------------------------------------------------------
 // Stats.
 
-/// Translucent pixels sample (L, I) pairs through the cache, so lookups are counted; the
-/// counters agree with the hit rate and the shadow-ray total of the frame.
+/// In the plain form translucent pixels sample (L, I) pairs through the cache, so lookups are
+/// counted; the counters agree with the hit rate and the shadow-ray total of the frame. (In the
+/// shared mode, the default, translucent samples read the shared table instead: see
+/// `triplet_shared_mode_reports_its_table_and_counts_its_rays`.)
 #[test]
 fn triplet_stats_count_cache_lookups_when_translucent_pixels_exist() {
+    let plain = TripletSettings {
+        shared: false,
+        ..TripletSettings::default()
+    };
     for name in ["bunny", "cornell"] {
-        let f = render_with(&load(name, SMALL, 0.02, 1), TripletSettings::default());
+        let f = render_with(&load(name, SMALL, 0.02, 1), plain.clone());
         let t = report(&f);
         assert!(
             f.stats.counts.shading_translucent > 0,
@@ -730,6 +767,49 @@ fn triplet_stats_count_cache_lookups_when_translucent_pixels_exist() {
         assert_eq!(f.stats.counts.shadow_rays, t.shadow_rays, "{name}: ray totals disagree");
         assert!(t.triplets_created >= t.triplets_refined && t.pixels_refined > 0);
     }
+}
+
+/// The shared mode (docs/design.md §2.8) builds its table over every irradiance point, reports
+/// it, counts its rays in the frame's total, and its translucent samples never touch the (L, I)
+/// cache; far fewer samples per pixel than the plain form for the same calibration (the
+/// calibration tests above run both forms). Bunny 20², ε = 0.02: measured 289 against
+/// 2,760 samples per pixel; the bar is 2×.
+#[test]
+fn triplet_shared_mode_reports_its_table_and_counts_its_rays() {
+    let world = load("bunny", SMALL, 0.02, 1);
+    let shared = render_with(&world, TripletSettings::default());
+    let plain = render_with(
+        &world,
+        TripletSettings {
+            shared: false,
+            ..TripletSettings::default()
+        },
+    );
+    let (t, p) = (report(&shared), report(&plain));
+    assert!(p.shared.is_none(), "the plain form has no shared table");
+    let table = t.shared.as_ref().expect("the shared mode reports its table");
+    assert_eq!(table.points, shared.stats.counts.irradiance_points as u64);
+    assert!(table.shadow_rays > 0 && table.mean_cut > 0.0);
+    assert!(
+        t.shadow_rays >= table.shadow_rays,
+        "the table's rays are part of the total"
+    );
+    assert_eq!(shared.stats.counts.shadow_rays, t.shadow_rays, "ray totals disagree");
+    assert_eq!(
+        t.cache_hits + t.cache_misses,
+        0,
+        "translucent samples read the table, diffuse ones need no cache"
+    );
+    let px = (world.render.width * world.render.height) as u64;
+    eprintln!(
+        "bunny 20²: {} samples per pixel shared, {} plain",
+        t.samples / px,
+        p.samples / px
+    );
+    assert!(
+        t.samples * 2 < p.samples,
+        "the shared mode should need far fewer samples"
+    );
 }
 
 /// The default max_cut (100,000) is far above what a 20×20 render needs at ε = 0.02 (measured

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use super::options::{Counts, FrameOptions};
 use super::prepare::{bands, prepare_tables};
-use super::triplet::{Limits, TripletSetup, Worker, prepare_triplet, refine_pixel};
+use super::triplet::{Limits, TripletSetup, Worker, prepare_shared, prepare_triplet, refine_pixel};
 use crate::error::Result;
 use crate::interrupt::check as interrupted;
 use crate::profile::Profiler;
@@ -109,10 +109,27 @@ pub(super) fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &
 /// The figures before (0.27 µs a candidate, 12 ns a term, 0.75 µs a sample, measured under
 /// load on another VM) put auto's reference 1.7× (bunny) to 2.4× (Cornell) above its real
 /// cost.
+///
+/// - one shadow ray of the shared mode's per-point light cuts (stage `shared`), with the cut's
+///   bounds: 0.52 µs (bunny-skimmilk-large at 96², ε = 0.02, 2026-12-18 at this commit's
+///   parent: 1.73e7 rays in 4.49 s wall on 2 threads).
 pub const CORE_S_PER_RAY: f64 = 0.13e-6;
 pub const CORE_S_PER_RD: f64 = 10e-9;
 const CORE_S_PER_SAMPLE: f64 = 0.4e-6;
 const CORE_S_PER_LIGHTCUT_RAY: f64 = 0.62e-6;
+pub(super) const CORE_S_PER_SHARED_RAY: f64 = 0.52e-6;
+
+/// Shadow rays the shared mode's table is expected to take before it is built: one per
+/// cluster of each point's cut and estimate (a leaf cluster's single ray, shared by the
+/// estimates, and clusters that cannot light the point make it a little less).
+#[must_use]
+pub fn shared_rays_guess(irradiance: usize, settings: &crate::tables::triplet::TripletSettings) -> f64 {
+    if settings.shared {
+        irradiance as f64 * f64::from(settings.shared_cut) * f64::from(settings.shared_streams)
+    } else {
+        0.0
+    }
+}
 
 /// Estimated core-seconds of the two methods `auto` chooses from, for the whole frame.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -121,6 +138,8 @@ pub struct Costs {
     pub reference_rd_terms: f64,
     pub reference_core_seconds: f64,
     pub triplet_samples: f64,
+    /// Shadow rays of the shared mode's irradiance table (0 without it).
+    pub triplet_shared_rays: f64,
     pub triplet_core_seconds: f64,
     /// Pixels of the frame the estimate is for.
     pub pixels: u32,
@@ -129,9 +148,18 @@ pub struct Costs {
 impl Costs {
     /// From the frame's counts (the culling pass's shading kinds, VPLs and irradiance points)
     /// and the probe: the reference traces |V|·|I| + |V|·|S_diffuse| rays and sums
-    /// |S_translucent|·|I| terms; the triplet draws the probe's samples per pixel.
+    /// |S_translucent|·|I| terms; the triplet draws the probe's samples per pixel, after the
+    /// shared table's `shared_rays`.
     #[must_use]
-    pub fn estimate(counts: &Counts, vpls: usize, irradiance: usize, pixels: u32, probe: &Probe, group: u32) -> Self {
+    pub fn estimate(
+        counts: &Counts,
+        vpls: usize,
+        irradiance: usize,
+        pixels: u32,
+        probe: &Probe,
+        group: u32,
+        shared_rays: f64,
+    ) -> Self {
         let (v, i) = (vpls as f64, irradiance as f64);
         let rays = v * i + v * counts.shading_diffuse as f64;
         let rd = counts.shading_translucent as f64 * i;
@@ -141,7 +169,8 @@ impl Costs {
             reference_rd_terms: rd,
             reference_core_seconds: rays * CORE_S_PER_RAY + rd * CORE_S_PER_RD,
             triplet_samples: samples,
-            triplet_core_seconds: samples * CORE_S_PER_SAMPLE,
+            triplet_shared_rays: shared_rays,
+            triplet_core_seconds: samples * CORE_S_PER_SAMPLE + shared_rays * CORE_S_PER_SHARED_RAY,
             pixels,
         }
     }
@@ -168,9 +197,17 @@ pub struct AutoReport {
 
 impl AutoReport {
     pub(super) fn new(chose: Method, costs: &Costs, probe: &Probe) -> Self {
+        let mode = if costs.triplet_shared_rays > 0.0 {
+            format!(
+                "shared mode, after its irradiance table's {:.2e} shadow rays",
+                costs.triplet_shared_rays
+            )
+        } else {
+            "plain form".to_string()
+        };
         let reason = format!(
             "estimated {:.3} core-s for reference ({:.2e} shadow rays, {:.2e} R_d terms) against {:.3} core-s for \
-             triplet ({:.0} samples per pixel over a probe of {} pixels, {} of them warm-started)",
+             triplet ({mode}; {:.0} samples per pixel over a probe of {} pixels, {} of them warm-started)",
             costs.reference_core_seconds,
             costs.reference_rays,
             costs.reference_rd_terms,
@@ -236,14 +273,23 @@ pub fn estimate_costs(world: &World, opts: &FrameOptions) -> Result<MethodCosts>
     let bands = bands(world, opts.triplet.tile_pixels);
     let pre = prepare_tables(world, opts, &prof, &bvh, &bands)?;
     let (vpls, irr, counts) = (&pre.vpls, &pre.irradiance, &pre.shading);
-    let ts = prepare_triplet(world, opts, &prof, vpls, irr, &pre.vpl_report)?;
+    let mut ts = prepare_triplet(world, opts, &prof, vpls, irr, &pre.vpl_report)?;
+    let shared_rays = prepare_shared(world, opts, &prof, &bvh, &mut ts)? as f64;
     let setup = match (cpu0, crate::profile::process_cpu_seconds()) {
         (Some(a), Some(b)) => b - a,
         _ => wall0.elapsed().as_secs_f64(),
     };
     let probe = probe_triplet(world, &bvh, &ts, opts)?;
     let pixels = world.render.width * world.render.height;
-    let costs = Costs::estimate(counts, vpls.len(), irr.len(), pixels, &probe, opts.triplet.warm_group);
+    let costs = Costs::estimate(
+        counts,
+        vpls.len(),
+        irr.len(),
+        pixels,
+        &probe,
+        opts.triplet.warm_group,
+        shared_rays,
+    );
     // Jensen–Buhler: light cuts on an even subsample of the irradiance points.
     let step = irr.len().div_ceil(LIGHTCUT_PROBE_POINTS).max(1);
     let mut sub = crate::tables::irradiance::IrradianceTable::default();

@@ -29,7 +29,7 @@ pub use self::triplet::TripletReport;
 use self::cost::{PROBE_PIXELS, probe_triplet};
 use self::options::{check, progress_bar};
 use self::prepare::{bands, exact_irradiance, prepare_tables};
-use self::triplet::{prepare_triplet, render_triplet};
+use self::triplet::{prepare_shared, prepare_triplet, render_triplet};
 use crate::error::{Error, Result};
 use crate::interrupt::check as interrupted;
 use crate::profile::{Profiler, StageStats};
@@ -137,14 +137,36 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     let mut auto = None;
     let method = match world.method.method {
         Method::Auto => {
-            let ts = prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?;
-            let probe = prof.stage("probe", PROBE_PIXELS, || {
-                let p = probe_triplet(world, &bvh, &ts, opts);
-                let n = p.as_ref().map_or(0, |p| p.pixels);
-                (p, n)
-            })?;
+            let mut ts = prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?;
+            let group = opts.triplet.warm_group;
+            let probe = |ts: &triplet::TripletSetup| {
+                prof.stage("probe", PROBE_PIXELS, || {
+                    let p = probe_triplet(world, &bvh, ts, opts);
+                    let n = p.as_ref().map_or(0, |p| p.pixels);
+                    (p, n)
+                })
+            };
+            // The triplet method's plain form first: its probe needs no table.
+            let plain_probe = probe(&ts)?;
             interrupted()?;
-            let costs = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &probe, opts.triplet.warm_group);
+            let plain = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &plain_probe, group, 0.0);
+            // The shared table is paid before its probe can say what the pixels cost: it is
+            // built only when it alone is expected to cost less than the cheaper of the
+            // reference and the plain form (on Cornell, 262k points for 16k pixels, it is not).
+            let guess = cost::shared_rays_guess(irr.len(), &opts.triplet) * cost::CORE_S_PER_SHARED_RAY;
+            let mut best = (plain, plain_probe);
+            if guess > 0.0 && guess < plain.triplet_core_seconds.min(plain.reference_core_seconds) {
+                let rays = prepare_shared(world, opts, &prof, &bvh, &mut ts)? as f64;
+                let p = probe(&ts)?;
+                interrupted()?;
+                let c = Costs::estimate(&counts, vpls.len(), irr.len(), pixels, &p, group, rays);
+                if c.triplet_core_seconds < plain.triplet_core_seconds {
+                    best = (c, p);
+                } else {
+                    ts.shared = None; // the plain form is expected to be cheaper
+                }
+            }
+            let (costs, probe) = best;
             let choice = costs.choose();
             if choice == Method::Triplet {
                 setup = Some(ts);
@@ -256,7 +278,11 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
         Method::Triplet | Method::Auto => {
             let ts = match setup {
                 Some(ts) => ts,
-                None => prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?,
+                None => {
+                    let mut ts = prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?;
+                    prepare_shared(world, opts, &prof, &bvh, &mut ts)?;
+                    ts
+                }
             };
             let report = render_triplet(
                 world,
@@ -270,8 +296,11 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 estimate.total(),
             )?;
             counts.shadow_rays += report.shadow_rays;
+            // The shared mode's estimates sum many VPLs into one value, so its translucent
+            // samples carry no VPL half: the VPL split is then not measured.
+            let vpl_split = report.shared.is_none();
             triplet_report = Some(report);
-            film.halves_measured = [points_halves, opts.halves];
+            film.halves_measured = [points_halves, opts.halves && vpl_split];
         }
     }
     check(opts.validate, "film", film.validate())?;

@@ -19,6 +19,7 @@ use crate::tables::bvh::Bvh;
 use crate::tables::cache::PairCache;
 use crate::tables::film::{Film, Halves, Window};
 use crate::tables::round::{PixelState, RoundContext, RoundTable, StopRule};
+use crate::tables::shared::SharedIrradiance;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::triplet::{Pass, SplitRule, Tile, TripletSettings};
 
@@ -33,6 +34,7 @@ pub struct TripletReport {
     pub peak_triplet_rows: u64,
     pub exact_sums: u64,
     pub samples: u64,
+    /// Shadow rays of the frame: the pixels' and, in the shared mode, the irradiance table's.
     pub shadow_rays: u64,
     pub cache_entries_peak: usize,
     pub cache_capacity: usize,
@@ -51,6 +53,9 @@ pub struct TripletReport {
     pub sigma_floor: f64,
     pub split: &'static str,
     pub sharing: bool,
+    /// The shared mode's irradiance estimates (`TripletSettings::shared`), when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shared: Option<stages::shared::SharedReport>,
 }
 
 /// What the triplet method needs before its first pixel: the frame's trees and the scene
@@ -61,6 +66,8 @@ pub(super) struct TripletSetup {
     dipoles: Vec<Option<crate::physics::Dipole>>,
     pub(super) albedo: Vec<[f32; 3]>,
     stop: StopRule,
+    /// The shared mode's table and its figures (stage `shared`); `None` renders the plain form.
+    pub(super) shared: Option<(SharedIrradiance, stages::shared::SharedReport)>,
 }
 
 impl TripletSetup {
@@ -82,6 +89,7 @@ impl TripletSetup {
             split_floor: 1e-6 * world.diagonal().max(f32::MIN_POSITIVE),
             stop: self.stop,
             halves: false,
+            shared: self.shared.as_ref().map(|s| &s.0),
         }
     }
 }
@@ -129,7 +137,49 @@ pub(super) fn prepare_triplet(
         dipoles,
         albedo,
         stop,
+        shared: None,
     })
+}
+
+/// Builds the shared mode's irradiance table into `ts` (stage `shared`), when the settings ask
+/// for the shared mode and the frame has irradiance points; returns its shadow rays.
+pub(super) fn prepare_shared(
+    world: &World,
+    opts: &FrameOptions,
+    prof: &Profiler,
+    bvh: &Bvh,
+    ts: &mut TripletSetup,
+) -> Result<u64> {
+    let settings = &opts.triplet;
+    if !settings.shared || ts.irr_trees.points.is_empty() {
+        return Ok(0);
+    }
+    let eta: Vec<f32> = ts.dipoles.iter().map(|d| d.as_ref().map_or(1.0, |d| d.eta)).collect();
+    let inputs = stages::shared::Inputs {
+        seed: world.render.seed,
+        lights: &ts.lights,
+        irr: &ts.irr_trees,
+        bvh,
+        eta: &eta,
+        c2: world.vpls.clamp * world.vpls.clamp,
+        streams: settings.shared_streams,
+        cut: settings.shared_cut,
+    };
+    let r = prof.stage("shared", ts.irr_trees.points.len(), || {
+        let r = stages::shared::run(&inputs);
+        let n = r.0.h.len();
+        (r, n)
+    });
+    if opts.validate {
+        check(
+            true,
+            "shared irradiance",
+            r.0.validate(ts.irr_trees.points.len(), ts.irr_trees.nodes.len()),
+        )?;
+    }
+    let rays = r.1.shadow_rays;
+    ts.shared = Some(r);
+    Ok(rays)
 }
 
 /// The triplet method (docs/design.md): per tile, every pixel refined by its rounds of
@@ -276,6 +326,13 @@ pub(super) fn render_triplet(
     }
     bar.finish_and_clear();
     report.mean_cut = cut_total as f64 / window.pixels().max(1) as f64;
+    if let Some((table, r)) = &ts.shared {
+        let mut r = r.clone();
+        r.exact_points = table.exact.iter().filter(|e| e.get().is_some()).count() as u64;
+        // The frame's rays: the pixels' and the table's.
+        report.shadow_rays += r.shadow_rays;
+        report.shared = Some(r);
+    }
     let counts = cache.counts();
     report.cache_entries_peak = counts.peak as usize;
     report.cache_hits = counts.hits;

@@ -13,7 +13,7 @@
 use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_rgb_bounds_batch};
 use crate::kernels::cut::{bound_e, bound_u_rgb};
 use crate::tables::round::RoundContext;
-use crate::tables::triplet::{NO_NODE, Tile, TripletTable};
+use crate::tables::triplet::{NO_NODE, Tile, TripletTable, Via};
 use crate::tables::vpl::VplKind;
 
 /// Scratch columns of the stage (a worker's, reused from round to round).
@@ -37,6 +37,16 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
         let j = j as usize;
         let (l, i, s) = (triplets.l[j], triplets.i[j], triplets.s[j]);
         let w = tile.shading_weight(s);
+        if triplets.via[j] != Via::Lights {
+            // A shared pair: W_S Φ_I, Φ_I the sum of its points' sampling weights; exact only
+            // once it stands for its points' exact E_i.
+            let phi = ctx
+                .shared
+                .map_or(0.0, |t| t.phi(irr.nodes.begin[i as usize], irr.nodes.end[i as usize]));
+            triplets.weight[j] = w * phi;
+            triplets.exact[j] = triplets.via[j] == Via::SharedExact;
+            continue;
+        }
         let a = if i == NO_NODE {
             1.0
         } else {
@@ -51,20 +61,61 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
     // Geometric bounds in lanes, one group per (kind, object); a round's triplets come from
     // one pixel, which sees few objects, so the groups are found by a scan.
     let mut keys: Vec<(u8, u32)> = Vec::new();
+    let mut shared_objects: Vec<u32> = Vec::new();
     for &j in new {
+        if triplets.via[j as usize] != Via::Lights {
+            let o = triplets.object[j as usize];
+            if !shared_objects.contains(&o) {
+                shared_objects.push(o);
+            }
+            continue;
+        }
         let key = (triplets.kind[j as usize] as u8, triplets.object[j as usize]);
         if !keys.contains(&key) {
             keys.push(key);
         }
     }
     let sc = scratch;
-    for (kind, object) in keys {
+    // Shared pairs, per object: U = Σ_c lum_c R_d,c^u(I, S) χ_c(I), with χ the largest
+    // colour of the node's points' mean estimates. This bounds a sample whose estimate
+    // A_i Ê_i^(q) / w_i is its point's mean (one estimate can be up to `shared_streams` times
+    // that): it sets the heap's order and the σ floor, as U_j does for a triplet, without
+    // the light cluster's `I_L G^u` that bounds a triplet's.
+    for object in shared_objects {
+        let (Some(dipole), Some(table)) = (ctx.dipole(object), ctx.shared) else {
+            continue;
+        };
         sc.ids.clear();
         sc.ids.extend(
             new.iter()
                 .copied()
-                .filter(|&j| (triplets.kind[j as usize] as u8, triplets.object[j as usize]) == (kind, object)),
+                .filter(|&j| triplets.via[j as usize] != Via::Lights && triplets.object[j as usize] == object),
         );
+        let m = sc.ids.len();
+        sc.i.clear();
+        sc.i.extend(sc.ids.iter().map(|&j| triplets.i[j as usize]));
+        sc.s.clear();
+        sc.s.extend(sc.ids.iter().map(|&j| triplets.s[j as usize]));
+        sc.rd.clear();
+        sc.rd.resize(m, [0.0; 3]);
+        rd_rgb_bounds_batch(dipole, &irr.nodes, &sc.i, &tile.trees.nodes, &sc.s, &mut sc.rd);
+        for (k, &j) in sc.ids.iter().enumerate() {
+            let j = j as usize;
+            let u = if triplets.weight[j] > 0.0 {
+                bound_u_rgb(sc.rd[k], table.chroma[triplets.i[j] as usize], [1.0, 1.0])
+            } else {
+                0.0
+            };
+            triplets.bound[j] = u;
+            triplets.e[j] = bound_e(triplets.weight[j], u, n);
+        }
+    }
+    for (kind, object) in keys {
+        sc.ids.clear();
+        sc.ids.extend(new.iter().copied().filter(|&j| {
+            triplets.via[j as usize] == Via::Lights
+                && (triplets.kind[j as usize] as u8, triplets.object[j as usize]) == (kind, object)
+        }));
         let kind = VplKind::ALL[kind as usize];
         let m = sc.ids.len();
         sc.l.clear();

@@ -16,7 +16,7 @@
 use crate::physics::luminance_f64;
 use crate::tables::film::Halves;
 use crate::tables::round::{NO_RAY, PixelState, RoundContext, RoundTable};
-use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTable};
+use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTable, Via};
 
 /// Runs the stage for pixel `px`'s new triplets.
 pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &RoundTable, pass: Pass) {
@@ -25,11 +25,13 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
     // The σ floor of this round's triplets (TripletSettings::floor_cut): constant until the
     // cut is `floor_cut` triplets, then shrinking as 1/sqrt(cut size).
     let (k_cut, size) = (f64::from(ctx.settings.floor_cut), px.cut.size() as f64);
-    let floor = if k_cut > 0.0 && size > k_cut {
-        ctx.settings.sigma_floor * (k_cut / size).sqrt()
+    let shrink = if k_cut > 0.0 && size > k_cut {
+        (k_cut / size).sqrt()
     } else {
-        ctx.settings.sigma_floor
+        1.0
     };
+    let floor = ctx.settings.sigma_floor * shrink;
+    let shared_floor = ctx.settings.shared_floor * shrink;
     let t = &mut px.triplets;
     if ctx.halves {
         px.halves.resize(t.len(), Halves::default());
@@ -139,7 +141,18 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             0.0
         };
         let sd = w * (var_f / n).sqrt();
-        let sigma = sd.max(floor * t.e[j]);
+        // A shared pair of one point and one shading row has no R_d to miss: its only noise
+        // is the point's estimates', which their spread measures, so no floor.
+        let sigma = match t.via[j] {
+            Via::SharedStreams => {
+                // Its bound no longer says how uncertain it is; its measured spread does, and
+                // the heap orders by it.
+                t.e[j] = sd;
+                sd
+            }
+            Via::Shared => sd.max(shared_floor * t.e[j]),
+            Via::Lights | Via::SharedExact => sd.max(floor * t.e[j]),
+        };
         t.var[j] = sigma * sigma;
     }
     let cut = &mut px.cut;

@@ -14,13 +14,14 @@ use crate::kernels::bounds::box_distance2;
 use crate::kernels::cut::{Clusters, triplet_bound};
 use crate::tables::round::{PixelState, RoundContext, RoundTable};
 use crate::tables::tree::{IrradianceTrees, LightTrees, NodeTable};
-use crate::tables::triplet::{NO_NODE, SplitRule, Tile};
+use crate::tables::triplet::{NO_NODE, SplitRule, Tile, Via};
 use crate::tables::vpl::VplKind;
 
 /// A child triplet to create.
 #[derive(Debug, Clone, Copy)]
 struct Child {
     kind: VplKind,
+    via: Via,
     l: u32,
     i: u32,
     s: u32,
@@ -56,7 +57,9 @@ fn split_by_diagonal(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, c:
         }
     };
     let other_for_l = if c.i == NO_NODE { (sn, c.s) } else { (&irr.nodes, c.i) };
-    if !ln.is_leaf(c.l) {
+    // A shared pair has no light cluster to split.
+    let lights_own = c.via == Via::Lights;
+    if lights_own && !ln.is_leaf(c.l) {
         let score = if c.kind == VplKind::Directional {
             ln.diag(c.l)
         } else {
@@ -66,7 +69,7 @@ fn split_by_diagonal(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, c:
     }
     if c.i != NO_NODE && !irr.nodes.is_leaf(c.i) {
         let to_s = dist(&irr.nodes, c.i, sn, c.s, floor);
-        let to_l = if c.kind == VplKind::Directional {
+        let to_l = if c.kind == VplKind::Directional || !lights_own {
             to_s
         } else {
             dist(&irr.nodes, c.i, ln, c.l, floor)
@@ -127,11 +130,34 @@ fn child_bound_cost(ctx: &RoundContext<'_>, tile: &Tile, c: &Child, w: Which) ->
 }
 
 /// Seeds the cut of pixel `local`: (root L_κ, root I_o, S_p,o) for each light kind κ and
-/// each translucent object o the pixel sees, and (root L_κ, S_p,d) for its diffuse points.
-fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, px: &mut PixelState, new: &mut Vec<u32>) {
+/// each translucent object o the pixel sees — in the shared mode one shared pair
+/// (root I_o, S_p,o) instead — and (root L_κ, S_p,d) for its diffuse points.
+fn seed(
+    lights: &LightTrees,
+    irr: &IrradianceTrees,
+    shared: bool,
+    tile: &Tile,
+    px: &mut PixelState,
+    new: &mut Vec<u32>,
+) {
     let (b, e) = tile.trees.pixel_roots[px.local as usize];
     for r in b..e {
         let root = tile.trees.roots[r as usize];
+        if shared && root.object != u32::MAX {
+            if let Some(Some(i)) = irr.roots.get(root.object as usize) {
+                new.push(px.triplets.push_child(
+                    VplKind::Surface,
+                    Via::Shared,
+                    NO_NODE,
+                    *i,
+                    root.node,
+                    root.node,
+                    root.object,
+                    u32::MAX,
+                ));
+            }
+            continue;
+        }
         for kind in VplKind::ALL {
             let Some(l) = lights.roots[kind as usize] else { continue };
             if root.object == u32::MAX {
@@ -148,9 +174,12 @@ fn seed(lights: &LightTrees, irr: &IrradianceTrees, tile: &Tile, px: &mut PixelS
 /// clusters, and its shading node at the same position under this pixel's root.
 fn seed_warm(tile: &Tile, px: &mut PixelState, new: &mut Vec<u32>) {
     let (b, _) = tile.trees.pixel_roots[px.local as usize];
-    for &(kind, l, i, t, root) in &px.warm.entries {
+    for &(kind, via, l, i, t, root) in &px.warm.entries {
         let root = tile.trees.roots[(b + root) as usize];
-        new.push(px.triplets.push(kind, l, i, root.node + t, root.node, root.object));
+        new.push(
+            px.triplets
+                .push_child(kind, via, l, i, root.node + t, root.node, root.object, u32::MAX),
+        );
     }
 }
 
@@ -163,7 +192,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
         if px.warm.fits(&tile.trees, px.local) {
             seed_warm(tile, px, &mut round.new);
         } else {
-            seed(ctx.lights, ctx.irr, tile, px, &mut round.new);
+            seed(ctx.lights, ctx.irr, ctx.shared.is_some(), tile, px, &mut round.new);
         }
         return;
     }
@@ -191,6 +220,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
         cut.var -= t.var[j];
         let c = Child {
             kind: t.kind[j],
+            via: t.via[j],
             l: t.l[j],
             i: t.i[j],
             s: t.s[j],
@@ -199,6 +229,8 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
             parent: j as u32,
         };
         let which = match ctx.settings.split {
+            // The child-bound rule bounds light clusters; a shared pair has none.
+            _ if c.via != Via::Lights => split_by_diagonal(lights, irr, tile, &c, ctx.split_floor),
             SplitRule::Diagonal => split_by_diagonal(lights, irr, tile, &c, ctx.split_floor),
             SplitRule::ChildBound => [Which::L, Which::I, Which::S]
                 .into_iter()
@@ -211,6 +243,19 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
                 px.triplets.split[j] = true;
                 cut.refined += 1;
                 kids_out.extend(kids);
+            }
+            None if matches!(c.via, Via::Shared | Via::SharedStreams) => {
+                // One point and one shading row: the clusters cannot be split further, so the
+                // pair is replaced by the same pair over all of the point's estimates, and
+                // then over its exact E_i.
+                px.triplets.split[j] = true;
+                cut.refined += 1;
+                let via = if c.via == Via::Shared {
+                    Via::SharedStreams
+                } else {
+                    Via::SharedExact
+                };
+                kids_out.push(Child { via, ..c });
             }
             None => {
                 // All three clusters are leaves: such a triplet is summed exactly and never
@@ -225,7 +270,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
     for c in kids_out {
         round.new.push(
             px.triplets
-                .push_child(c.kind, c.l, c.i, c.s, c.s_root, c.object, c.parent),
+                .push_child(c.kind, c.via, c.l, c.i, c.s, c.s_root, c.object, c.parent),
         );
     }
 }

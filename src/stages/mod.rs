@@ -14,6 +14,7 @@ pub mod lightcut;
 pub mod reference;
 pub mod samples;
 pub mod shading;
+pub mod shared;
 pub mod trees;
 pub mod visibility;
 pub mod vpls;

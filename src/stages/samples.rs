@@ -12,13 +12,13 @@
 //! Reads: the round context, the tile, the pixel's new triplets, the cache. Writes: the round
 //! table's sample rows and ranges, the blocks the cache did not have, and the diffuse rays.
 
-use crate::kernels::gather::shadow_ray;
+use crate::kernels::gather::{gather_at, shadow_ray};
 use crate::kernels::geometry::geometry_term;
 use crate::physics::per_unit_luminance;
 use crate::tables::cache::{BlockKey, PairCache, SampleValue, pixel_stream};
 use crate::tables::round::{Missing, NO_RAY, PixelState, RoundContext, RoundTable};
 use crate::tables::tree::sample_in_range;
-use crate::tables::triplet::{NO_NODE, Pass, Tile};
+use crate::tables::triplet::{NO_NODE, Pass, Tile, Via};
 
 /// Runs the stage for the new triplets of pixel `px`. `albedo` is each material's diffuse
 /// albedo (0 for other materials).
@@ -52,6 +52,11 @@ pub fn run(
             continue;
         }
         let (l, i, s, tt) = (t.l[j], t.i[j], t.s[j], t.stream(j));
+        if t.via[j] != Via::Lights {
+            shared_rows(ctx, tile, t.via[j], pixel, i, s, tt, (m0, n), round);
+            round.ranges.push((begin, round.rows.len() as u32));
+            continue;
+        }
         let (lb, le) = (lights.nodes.begin[l as usize], lights.nodes.end[l as usize]);
         if i != NO_NODE {
             let (ib, ie) = (irr.nodes.begin[i as usize], irr.nodes.end[i as usize]);
@@ -155,4 +160,93 @@ pub fn run(
     }
     round.samples += (round.rows.len()) as u64;
     round.new = new;
+}
+
+/// The sample rows of a shared pair (I, S) of pixel `pixel` (docs/design.md §2.8): `n` samples
+/// from the pixel's stream, each a shading row `s ∝ w_s`, a point `i ∝ w_i` of I and one of
+/// the point's shared estimates at random; for [`Via::SharedStreams`], each of its point's
+/// estimates once; for [`Via::SharedExact`], every (i, s)
+/// combination with the point's exact `E_i` (made by the first pixel that needs it, with
+/// its shadow rays counted in that pixel's round).
+#[allow(clippy::too_many_arguments)]
+fn shared_rows(
+    ctx: &RoundContext<'_>,
+    tile: &Tile,
+    via: Via,
+    pixel: u32,
+    i: u32,
+    s: u32,
+    tt: u32,
+    (m0, n): (u32, u32),
+    round: &mut RoundTable,
+) {
+    let Some(table) = ctx.shared else { return };
+    let irr = ctx.irr;
+    let (ib, ie) = (irr.nodes.begin[i as usize], irr.nodes.end[i as usize]);
+    if via == Via::SharedExact {
+        for ip in ib..ie {
+            let a_i = irr.prefix[ip as usize + 1] - irr.prefix[ip as usize];
+            let mut traced = 0;
+            let e = *table.exact[ip as usize].get_or_init(|| {
+                let pts = &irr.points;
+                let iu = ip as usize;
+                let eta = ctx.dipole(pts.object[iu]).map_or(1.0, |d| d.eta);
+                let g = gather_at(
+                    &ctx.lights.vpls,
+                    ctx.bvh,
+                    pts.position(iu),
+                    pts.normal(iu),
+                    Some(eta),
+                    ctx.c2,
+                );
+                traced = g.rays;
+                g.sum
+            });
+            round.rays_traced += traced;
+            let value = SampleValue {
+                i: ip,
+                h: e.map(|c| c as f32),
+                vpl_half: 0,
+            };
+            for row in tile.shading_rows(s) {
+                let w = a_i * tile.weight[row as usize];
+                if w > 0.0 {
+                    round.rows.push_row(row, value, NO_RAY, w);
+                }
+            }
+        }
+        return;
+    }
+    if !(table.phi(ib, ie) > 0.0) {
+        return;
+    }
+    if via == Via::SharedStreams {
+        // One point and one shading row (both clusters are leaves): each estimate once.
+        for row in tile.shading_rows(s) {
+            if tile.weight[row as usize] > 0.0 {
+                for q in 0..table.streams {
+                    let value = SampleValue {
+                        i: ib,
+                        h: table.h(ib, q),
+                        vpl_half: 0,
+                    };
+                    round.rows.push_row(row, value, NO_RAY, 0.0);
+                }
+            }
+        }
+        return;
+    }
+    let streams = table.streams;
+    let mut rng = pixel_stream(ctx.seed, pixel, NO_NODE, i, tt, m0);
+    for _ in 0..n {
+        let row = tile.sample_shading(s, rng.next_f64());
+        let ip = sample_in_range(&table.prefix, ib, ie, rng.next_f64());
+        let q = ((rng.next_f64() * f64::from(streams)) as u32).min(streams - 1);
+        let value = SampleValue {
+            i: ip,
+            h: table.h(ip, q),
+            vpl_half: 0,
+        };
+        round.rows.push_row(row, value, NO_RAY, 0.0);
+    }
 }

@@ -112,6 +112,7 @@ pub mod film;
 pub mod irradiance;
 pub mod round;
 pub mod shading;
+pub mod shared;
 pub mod tree;
 pub mod triangles;
 pub mod triplet;

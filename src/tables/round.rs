@@ -14,9 +14,10 @@ use crate::physics::Dipole;
 use crate::tables::bvh::{Bvh, ShadowRays};
 use crate::tables::cache::{BlockKey, SampleValue};
 use crate::tables::film::Halves;
+use crate::tables::shared::SharedIrradiance;
 use crate::tables::tree::{IrradianceTrees, LightTrees};
 use crate::tables::tree::{NodeId, ShadingTrees};
-use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable};
+use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable, Via};
 use crate::tables::vpl::VplKind;
 
 /// Row marker: no shadow ray (the sample's value needs none, or is 0).
@@ -61,6 +62,8 @@ pub struct RoundContext<'a> {
     pub stop: StopRule,
     /// Estimate each triplet's half-set differences too (`FrameOptions::halves`).
     pub halves: bool,
+    /// The shared irradiance estimates, in the shared mode (`TripletSettings::shared`).
+    pub shared: Option<&'a SharedIrradiance>,
 }
 
 impl RoundContext<'_> {
@@ -113,8 +116,8 @@ impl PixelState {
 /// partition its own space.
 #[derive(Debug, Clone, Default)]
 pub struct WarmStart {
-    /// `(kind, l, i, t, root)`: root = position among the pixel's roots, t = s − s_root.
-    pub entries: Vec<(VplKind, u32, u32, u32, u32)>,
+    /// `(kind, via, l, i, t, root)`: root = position among the pixel's roots, t = s − s_root.
+    pub entries: Vec<(VplKind, Via, u32, u32, u32, u32)>,
     /// [`tree_shape`] of the pixel the entries came from.
     pub shape: Vec<u32>,
     /// Scratch for the shape of the pixel being seeded.
@@ -171,7 +174,7 @@ impl WarmStart {
                 return;
             };
             self.entries
-                .push((t.kind[row], t.l[row], t.i[row], t.stream(row), root as u32));
+                .push((t.kind[row], t.via[row], t.l[row], t.i[row], t.stream(row), root as u32));
         }
         self.kids = kids;
     }

@@ -10,6 +10,24 @@ use crate::tables::vpl::VplKind;
 /// Irradiance node id of a diffuse pair (which has no irradiance cluster).
 pub const NO_NODE: u32 = u32::MAX;
 
+/// How a triplet's light reaches its irradiance cluster (docs/design.md §2.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Via {
+    /// Through its own light cluster `l`: the paper's (L, I, S) triplet, or a diffuse pair.
+    #[default]
+    Lights,
+    /// Through the frame's shared irradiance estimates (`tables::shared`): an (I, S) pair of
+    /// the shared mode, whose `l` is [`NO_NODE`].
+    Shared,
+    /// Through every one of the shared estimates of its one point: a shared pair whose
+    /// clusters are both leaves (one point, one shading row), so that its only noise is that
+    /// of the point's estimates, which their spread measures (no σ floor).
+    SharedStreams,
+    /// Through the exact `E_i` of its point: a [`Via::SharedStreams`] pair that was still
+    /// too uncertain.
+    SharedExact,
+}
+
 columns! {
     /// The triplets of one pixel as columns: every triplet or diffuse pair created while its
     /// cut was refined. Ids are row indices; rows are only appended (a split parent stays in
@@ -19,7 +37,8 @@ columns! {
     /// bunny-skimmilk-large).
     pub struct TripletTable {
         pub kind: VplKind,
-        /// Light node.
+        pub via: Via,
+        /// Light node ([`NO_NODE`] unless `via` is [`Via::Lights`]).
         pub l: u32,
         /// Irradiance node, [`NO_NODE`] for a diffuse pair.
         pub i: u32,
@@ -53,14 +72,25 @@ impl TripletTable {
     /// Appends a triplet with its bound and estimate fields zeroed (the bounds and estimate
     /// stages fill them).
     pub fn push(&mut self, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32) -> u32 {
-        self.push_child(kind, l, i, s, s_root, object, u32::MAX)
+        self.push_child(kind, Via::Lights, l, i, s, s_root, object, u32::MAX)
     }
 
-    /// [`TripletTable::push`] for a child of triplet `parent`.
+    /// [`TripletTable::push`] for a child of triplet `parent` (`u32::MAX` for a seed), by way
+    /// of `via`.
     #[allow(clippy::too_many_arguments)]
-    pub fn push_child(&mut self, kind: VplKind, l: u32, i: u32, s: u32, s_root: u32, object: u32, parent: u32) -> u32 {
+    pub fn push_child(
+        &mut self,
+        kind: VplKind,
+        via: Via,
+        l: u32,
+        i: u32,
+        s: u32,
+        s_root: u32,
+        object: u32,
+        parent: u32,
+    ) -> u32 {
         self.push_row(
-            kind, l, i, s, s_root, object, 0.0, 0.0, 0.0, false, false, parent, [0.0; 3], 0.0,
+            kind, via, l, i, s, s_root, object, 0.0, 0.0, 0.0, false, false, parent, [0.0; 3], 0.0,
         )
     }
 
@@ -259,6 +289,23 @@ pub struct TripletSettings {
     /// beyond its own needs. At bunny-skimmilk-large 128², ε = 0.02, the whole-cut variant
     /// took 113 CPU-s against 107 from the roots.
     pub warm_group: u32,
+    /// The shared mode (docs/design.md §2.8), on by default: the light reaching translucent
+    /// objects is estimated once per irradiance point for the whole frame (stage `shared`),
+    /// and each pixel refines (I, S) pairs over those estimates instead of (L, I, S) triplets.
+    /// Diffuse pairs are the same in both modes. Measured 2026-12-18 (2-core AMD EPYC VM,
+    /// ε = 0.02): bunny-skimmilk-256 24.4 s wall against 68.4 s without it, with 0.983 of lit
+    /// pixels within ε and the same relMSE; the bench scenes' calibration at their own sizes,
+    /// ε = 0.02 / 0.05 / 0.1, stays at 0.959–0.994 (docs/tuning.md).
+    pub shared: bool,
+    /// Independent irradiance estimates per point in the shared mode (a sample of a pair draws
+    /// one of them at random).
+    pub shared_streams: u32,
+    /// Clusters in each point's light cut in the shared mode (one shadow ray per cluster and
+    /// estimate).
+    pub shared_cut: u32,
+    /// `sigma_floor` of the shared pairs (their bound is much tighter than a triplet's, so a
+    /// floor at the same share of it guards less).
+    pub shared_floor: f64,
 }
 
 impl Default for TripletSettings {
@@ -275,6 +322,10 @@ impl Default for TripletSettings {
             dark_floor: 1e-3,
             final_samples: 0,
             warm_group: 1,
+            shared: true,
+            shared_streams: 4,
+            shared_cut: 64,
+            shared_floor: 0.4,
         }
     }
 }

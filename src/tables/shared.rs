@@ -1,0 +1,101 @@
+//! The shared irradiance table of the triplet method's shared mode (docs/design.md §2.8): per
+//! irradiance point, a few independent estimates of its irradiance `E_i` made once for the
+//! whole frame, the weights that the pixels' triplets (I, S) draw points by, and the exact
+//! `E_i` of the few points a pixel needs exactly, made when first asked for.
+//!
+//! Every entry is a pure function of the point, the scene and the seed, so pixels that read it
+//! in any order, on any thread, get the same values: sharing changes cost, never the image.
+
+use std::sync::OnceLock;
+
+/// The table (tree order of the irradiance trees).
+#[derive(Debug, Default)]
+pub struct SharedIrradiance {
+    /// Estimates per point (`streams` ≥ 1).
+    pub streams: u32,
+    /// `h[i · streams + q] = A_i Ê_i^(q) / w_i`, RGB: estimate `q` of point `i`'s irradiance
+    /// times its area, over its sampling weight (so a sample of a triplet (I, S) is
+    /// `W_S Φ_I · R_d · h`, with `Φ_I = Σ_{i∈I} w_i`).
+    pub h: Vec<[f32; 3]>,
+    /// `prefix[i] = Σ_{j<i} w_j`, `len = points + 1`: the sampling weights
+    /// `w_i = A_i · lum(Ē_i)`, `Ē_i` the mean of the point's estimates.
+    pub prefix: Vec<f64>,
+    /// Per irradiance-tree node, the largest `Ē_c / lum(Ē)` per channel over its points
+    /// (`[1, 1, 1]` for a point that saw no light): the colour weighting of the node's
+    /// luminance bound, as the light trees' `chroma` is for VPL clusters.
+    pub chroma: Vec<[f32; 3]>,
+    /// `E_i` summed over every VPL (with visibility), made when a pixel first needs it.
+    pub exact: Vec<OnceLock<[f64; 3]>>,
+}
+
+impl SharedIrradiance {
+    /// Points in the table.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.exact.len()
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.exact.is_empty()
+    }
+
+    /// `Φ` of the point range `[begin, end)`: the sum of its sampling weights.
+    #[inline]
+    #[must_use]
+    pub fn phi(&self, begin: u32, end: u32) -> f64 {
+        self.prefix[end as usize] - self.prefix[begin as usize]
+    }
+
+    /// Sampling weight `w_i` of point `i`.
+    #[inline]
+    #[must_use]
+    pub fn weight(&self, i: u32) -> f64 {
+        self.phi(i, i + 1)
+    }
+
+    /// `h` of estimate `q` of point `i`.
+    #[inline]
+    #[must_use]
+    pub fn h(&self, i: u32, q: u32) -> [f32; 3] {
+        self.h[(i * self.streams + q) as usize]
+    }
+
+    /// Checks the lengths and that every value is finite and ≥ 0.
+    pub fn validate(&self, points: usize, nodes: usize) -> Result<(), String> {
+        let n = self.len();
+        if n != points || self.h.len() != n * self.streams as usize || self.prefix.len() != n + 1 {
+            return Err(format!(
+                "shared irradiance: {n} points, {} estimates at {} streams, {} prefix entries for {points} points",
+                self.h.len(),
+                self.streams,
+                self.prefix.len()
+            ));
+        }
+        if self.chroma.len() != nodes {
+            return Err(format!(
+                "shared irradiance: {} node colours for {nodes} nodes",
+                self.chroma.len()
+            ));
+        }
+        if let Some(q) = self
+            .h
+            .iter()
+            .position(|h| !h.iter().all(|v| v.is_finite() && *v >= 0.0))
+        {
+            return Err(format!("shared irradiance: estimate {q} is {:?}", self.h[q]));
+        }
+        if let Some(i) = self
+            .prefix
+            .windows(2)
+            .position(|w| !(w[1] >= w[0]) || !w[1].is_finite())
+        {
+            return Err(format!(
+                "shared irradiance: weight prefix {} → {} at point {i} is not finite and non-decreasing",
+                self.prefix[i],
+                self.prefix[i + 1]
+            ));
+        }
+        Ok(())
+    }
+}
