@@ -144,12 +144,6 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         // A shared pair of one point and one shading row has no R_d to miss: its only noise
         // is the point's estimates', which their spread measures, so no floor.
         let sigma = match t.via[j] {
-            Via::SharedStreams => {
-                // Its bound no longer says how uncertain it is; its measured spread does, and
-                // the heap orders by it.
-                t.e[j] = sd;
-                sd
-            }
             Via::Shared => sd.max(shared_floor * t.e[j]),
             Via::Lights | Via::SharedExact => sd.max(floor * t.e[j]),
         };

@@ -244,18 +244,19 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
                 cut.refined += 1;
                 kids_out.extend(kids);
             }
-            None if matches!(c.via, Via::Shared | Via::SharedStreams) => {
+            None if c.via == Via::Shared => {
                 // One point and one shading row: the clusters cannot be split further, so the
-                // pair is replaced by the same pair over all of the point's estimates, and
-                // then over its exact E_i.
+                // pair is replaced by the same pair over the point's exact E_i. (A level
+                // between, the mean of all the point's estimates judged by their spread alone,
+                // left skin pixels in room-skin-256 at 0.84 within ε = 0.02 and 0.37 ε low on
+                // average — four estimates of a shadow edge often agree — and with a σ floor
+                // it saved no exact gathers: docs/design.md §2.8.)
                 px.triplets.split[j] = true;
                 cut.refined += 1;
-                let via = if c.via == Via::Shared {
-                    Via::SharedStreams
-                } else {
-                    Via::SharedExact
-                };
-                kids_out.push(Child { via, ..c });
+                kids_out.push(Child {
+                    via: Via::SharedExact,
+                    ..c
+                });
             }
             None => {
                 // All three clusters are leaves: such a triplet is summed exactly and never

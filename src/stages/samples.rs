@@ -164,8 +164,7 @@ pub fn run(
 
 /// The sample rows of a shared pair (I, S) of pixel `pixel` (docs/design.md §2.8): `n` samples
 /// from the pixel's stream, each a shading row `s ∝ w_s`, a point `i ∝ w_i` of I and one of
-/// the point's shared estimates at random; for [`Via::SharedStreams`], each of its point's
-/// estimates once; for [`Via::SharedExact`], every (i, s)
+/// the point's shared estimates at random; or, for [`Via::SharedExact`], every (i, s)
 /// combination with the point's exact `E_i` (made by the first pixel that needs it, with
 /// its shadow rays counted in that pixel's round).
 #[allow(clippy::too_many_arguments)]
@@ -218,22 +217,6 @@ fn shared_rows(
         return;
     }
     if !(table.phi(ib, ie) > 0.0) {
-        return;
-    }
-    if via == Via::SharedStreams {
-        // One point and one shading row (both clusters are leaves): each estimate once.
-        for row in tile.shading_rows(s) {
-            if tile.weight[row as usize] > 0.0 {
-                for q in 0..table.streams {
-                    let value = SampleValue {
-                        i: ib,
-                        h: table.h(ib, q),
-                        vpl_half: 0,
-                    };
-                    round.rows.push_row(row, value, NO_RAY, 0.0);
-                }
-            }
-        }
         return;
     }
     let streams = table.streams;

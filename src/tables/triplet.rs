@@ -19,12 +19,8 @@ pub enum Via {
     /// Through the frame's shared irradiance estimates (`tables::shared`): an (I, S) pair of
     /// the shared mode, whose `l` is [`NO_NODE`].
     Shared,
-    /// Through every one of the shared estimates of its one point: a shared pair whose
-    /// clusters are both leaves (one point, one shading row), so that its only noise is that
-    /// of the point's estimates, which their spread measures (no σ floor).
-    SharedStreams,
-    /// Through the exact `E_i` of its point: a [`Via::SharedStreams`] pair that was still
-    /// too uncertain.
+    /// Through the exact `E_i` of its point: a shared pair whose clusters are both leaves (one
+    /// point, one shading row), so that it cannot be split, and that was still too uncertain.
     SharedExact,
 }
 
