@@ -111,8 +111,8 @@ pub(super) fn probe_triplet(world: &World, bvh: &Bvh, ts: &TripletSetup, opts: &
 /// cost.
 ///
 /// - one shadow ray of the shared mode's per-point light cuts (stage `shared`), with the cut's
-///   bounds: 0.52 µs (bunny-skimmilk-large at 96², ε = 0.02, 2026-12-18 at this commit's
-///   parent: 1.73e7 rays in 4.49 s wall on 2 threads).
+///   bounds: 0.52 µs (bunny-skimmilk-large at 96², ε = 0.02, 2026-12-18 at ff16c7d with the
+///   table's first version: 1.73e7 rays in 4.49 s wall on 2 threads).
 pub const CORE_S_PER_RAY: f64 = 0.13e-6;
 pub const CORE_S_PER_RD: f64 = 10e-9;
 const CORE_S_PER_SAMPLE: f64 = 0.4e-6;

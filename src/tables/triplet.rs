@@ -289,9 +289,10 @@ pub struct TripletSettings {
     /// objects is estimated once per irradiance point for the whole frame (stage `shared`),
     /// and each pixel refines (I, S) pairs over those estimates instead of (L, I, S) triplets.
     /// Diffuse pairs are the same in both modes. Measured 2026-12-18 (2-core AMD EPYC VM,
-    /// ε = 0.02): bunny-skimmilk-256 24.4 s wall against 68.4 s without it, with 0.983 of lit
-    /// pixels within ε and the same relMSE; the bench scenes' calibration at their own sizes,
-    /// ε = 0.02 / 0.05 / 0.1, stays at 0.959–0.994 (docs/tuning.md).
+    /// BENCHMARKS.md, ε = 0.02): bunny-skimmilk-256 32.8 s wall against 68.4 s without it, with
+    /// the same relMSE; room-skin-256 36.8 against 51.7; cornell-marble-256 56.4 against 31.5
+    /// (slower: a large table and many exact gathers). Calibration on every bench scene at
+    /// ε = 0.02 / 0.05 / 0.1: 0.959–0.997 (docs/tuning.md).
     pub shared: bool,
     /// Independent irradiance estimates per point in the shared mode (a sample of a pair draws
     /// one of them at random).
