@@ -306,6 +306,18 @@ mod tests {
         (table, lights, irr, bvh)
     }
 
+    /// The exact gather at point `iu` (η = 1.3, the scene's clamp), as stage `gather` makes it.
+    fn exact_at(lights: &LightTrees, irr: &IrradianceTrees, bvh: &Bvh, iu: usize) -> crate::kernels::gather::Gathered {
+        gather_at(
+            &lights.vpls,
+            bvh,
+            irr.points.position(iu),
+            irr.points.normal(iu),
+            Some(1.3),
+            1e-4,
+        )
+    }
+
     /// `E_i^(q) = h_q w_i / A_i`, RGB.
     fn estimate(t: &SharedIrradiance, irr: &IrradianceTrees, i: u32, q: u32) -> [f64; 3] {
         let area = irr.prefix[i as usize + 1] - irr.prefix[i as usize];
@@ -322,14 +334,7 @@ mod tests {
         let mut shadowed = 0;
         for i in 0..40u32 {
             let iu = i as usize;
-            let exact = gather_at(
-                &lights.vpls,
-                &bvh,
-                irr.points.position(iu),
-                irr.points.normal(iu),
-                Some(1.3),
-                1e-4,
-            );
+            let exact = exact_at(&lights, &irr, &bvh, iu);
             let e = luminance_f64(exact.sum);
             let lums: Vec<f64> = (0..256).map(|q| luminance_f64(estimate(&t, &irr, i, q))).collect();
             let mean = lums.iter().sum::<f64>() / 256.0;
@@ -351,14 +356,7 @@ mod tests {
         let (t, lights, irr, bvh) = scene(2, 1000);
         for i in 0..40u32 {
             let iu = i as usize;
-            let exact = gather_at(
-                &lights.vpls,
-                &bvh,
-                irr.points.position(iu),
-                irr.points.normal(iu),
-                Some(1.3),
-                1e-4,
-            );
+            let exact = exact_at(&lights, &irr, &bvh, iu);
             for q in 0..2 {
                 let got = estimate(&t, &irr, i, q);
                 for c in 0..3 {
