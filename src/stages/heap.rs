@@ -228,11 +228,13 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
             object: t.object[j],
             parent: j as u32,
         };
-        let which = match ctx.settings.split {
-            // The child-bound rule bounds light clusters; a shared pair has none.
-            _ if c.via != Via::Lights => split_by_diagonal(lights, irr, tile, &c, ctx.split_floor),
-            SplitRule::Diagonal => split_by_diagonal(lights, irr, tile, &c, ctx.split_floor),
-            SplitRule::ChildBound => [Which::L, Which::I, Which::S]
+        // The child-bound rule bounds light clusters; a shared pair has none, so it always
+        // splits by the diagonal.
+        let which = match (ctx.settings.split, c.via) {
+            (SplitRule::Diagonal, _) | (SplitRule::ChildBound, Via::Shared | Via::SharedExact) => {
+                split_by_diagonal(lights, irr, tile, &c, ctx.split_floor)
+            }
+            (SplitRule::ChildBound, Via::Lights) => [Which::L, Which::I, Which::S]
                 .into_iter()
                 .filter_map(|w| child_bound_cost(ctx, tile, &c, w).map(|cost| (cost, w)))
                 .min_by(|a, b| a.0.total_cmp(&b.0))
