@@ -431,6 +431,11 @@ struct TripletArgs {
     /// The sigma floor of the shared mode's pairs.
     #[arg(long, default_value_t = TripletSettings::default().shared_floor, help_heading = "Triplet tuning")]
     shared_floor: f64,
+    /// Light clusters in the cut of a point's deep estimate, which a shared pair of one point
+    /// and one shading row goes to before the point's exact irradiance (0: straight to the
+    /// exact irradiance).
+    #[arg(long, default_value_t = TripletSettings::default().shared_deep_cut, help_heading = "Triplet tuning")]
+    shared_deep_cut: u32,
 }
 
 impl TripletArgs {
@@ -480,6 +485,12 @@ impl TripletArgs {
                 self.shared_streams, self.shared_cut
             )));
         }
+        if self.shared_deep_cut > 1 << 20 {
+            return Err(Error::usage(format!(
+                "--shared-deep-cut {}: must be in [0, 1048576]",
+                self.shared_deep_cut
+            )));
+        }
         if self.tile_pixels == 0 || self.pop_divisor == 0 {
             return Err(Error::usage("--tile-pixels and --pop-divisor must be at least 1"));
         }
@@ -499,6 +510,7 @@ impl TripletArgs {
             shared_streams: self.shared_streams,
             shared_cut: self.shared_cut,
             shared_floor: self.shared_floor,
+            shared_deep_cut: self.shared_deep_cut,
         })
     }
 }

@@ -31,6 +31,7 @@ pub mod domain {
     pub const TRIPLET: u64 = 5;
     pub const PAIR_STREAM: u64 = 6;
     pub const SHARED_IRRADIANCE: u64 = 7;
+    pub const SHARED_DEEP: u64 = 8;
 }
 
 /// A PCG-style 64-bit stream: SplitMix64 over a counter, which is fast, has a period of

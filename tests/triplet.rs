@@ -810,6 +810,29 @@ fn triplet_shared_mode_reports_its_table_and_counts_its_rays() {
         t.samples * 2 < p.samples,
         "the shared mode should need far fewer samples"
     );
+    // Leaf pairs go to their points' deep estimates first; without them, straight to the
+    // exact E_i, which then many more points need.
+    let direct = render_with(
+        &world,
+        TripletSettings {
+            shared_deep_cut: 0,
+            ..TripletSettings::default()
+        },
+    );
+    let d = report(&direct)
+        .shared
+        .as_ref()
+        .expect("the shared mode reports its table");
+    eprintln!(
+        "bunny 20²: {} deep and {} exact points, {} exact without deep estimates",
+        table.deep_points, table.exact_points, d.exact_points
+    );
+    assert_eq!((table.deep_cut, d.deep_cut, d.deep_points), (256, 0, 0));
+    assert!(table.deep_points > 0, "no leaf pair reached a deep estimate");
+    assert!(
+        table.exact_points * 2 < d.exact_points,
+        "deep estimates should spare most exact gathers"
+    );
 }
 
 /// The default max_cut (100,000) is far above what a 20×20 render needs at ε = 0.02 (measured

@@ -164,6 +164,7 @@ pub(super) fn prepare_shared(
         c2: world.vpls.clamp * world.vpls.clamp,
         streams: settings.shared_streams,
         cut: settings.shared_cut,
+        deep_cut: settings.shared_deep_cut,
     };
     let r = prof.stage("shared", ts.irr_trees.points.len(), || {
         let r = stages::shared::run(&inputs);
@@ -329,6 +330,7 @@ pub(super) fn render_triplet(
     if let Some((table, r)) = &ts.shared {
         let mut r = r.clone();
         r.exact_points = table.exact.iter().filter(|e| e.get().is_some()).count() as u64;
+        r.deep_points = table.deep.iter().filter(|e| e.get().is_some()).count() as u64;
         // The frame's rays: the pixels' and the table's.
         report.shadow_rays += r.shadow_rays;
         report.shared = Some(r);

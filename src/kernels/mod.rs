@@ -6,4 +6,5 @@ pub mod cut;
 pub mod gather;
 pub mod geometry;
 pub mod normal;
+pub mod point_cut;
 pub mod subsurface;

@@ -13,6 +13,7 @@
 //! Reads: the round context, the tile's shading points, the round's sample rows and
 //! visibility. Writes: the new triplets' `est` and `var`, the pixel's cut.
 
+use crate::kernels::point_cut::quadratic_form;
 use crate::physics::luminance_f64;
 use crate::tables::film::Halves;
 use crate::tables::round::{NO_RAY, PixelState, RoundContext, RoundTable};
@@ -53,6 +54,22 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             ctx.dipole(t.object[j])
         };
         let exact = t.exact[j];
+        // A pair over its point's deep estimate is summed like an exact one; its variance is
+        // the estimate's bound `Rᵀ M R / 4` (kernels::point_cut), R the pair's weighted R_d
+        // summed per point (each point's estimate is one random draw shared by its rows).
+        let deep = t.via[j] == Via::SharedDeep;
+        let summed = exact || deep;
+        let (mut deep_point, mut deep_r, mut deep_var) = (u32::MAX, [0.0f64; 3], 0.0f64);
+        let deep_flush = |point: u32, r: &mut [f64; 3], var: &mut f64| {
+            if let Some(d) = ctx
+                .shared
+                .and_then(|t| t.deep.get(point as usize))
+                .and_then(|d| d.get())
+            {
+                *var += quadratic_form(&d.m, *r) / 4.0;
+            }
+            *r = [0.0; 3];
+        };
         let mut sum = [0.0f64; 3];
         let mut lum_sum = 0.0f64;
         let mut lum_sq = 0.0f64;
@@ -61,11 +78,12 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         let mut half_sq = [0.0f64; 2];
         for r in b as usize..e as usize {
             let val = rows.value[r];
+            let fw = if summed { rows.exact_weight[r] } else { 1.0 };
             // f in f64: R_d · H scales as 1/length⁴ and left f32 range (∞) for a scene
             // 1e-10 units across; each factor is f32-safe.
             let f: [f64; 3] = match dipole {
                 Some(d) => {
-                    if val.h == [0.0; 3] {
+                    if val.h == [0.0; 3] && !deep {
                         [0.0; 3]
                     } else {
                         let xi = pts.position(val.i as usize);
@@ -73,6 +91,15 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                         // The near-field kernel: R_d, integrated over the point's own area within
                         // two spacings of it (physics::dipole), as the reference sums it.
                         let rd = d.rd_point(r2, pts.kernel_area[val.i as usize]);
+                        if deep {
+                            if val.i != deep_point {
+                                deep_flush(deep_point, &mut deep_r, &mut deep_var);
+                                deep_point = val.i;
+                            }
+                            for c in 0..3 {
+                                deep_r[c] += fw * f64::from(rd[c]);
+                            }
+                        }
                         std::array::from_fn(|c| f64::from(rd[c]) * f64::from(val.h[c]))
                     }
                 }
@@ -85,7 +112,6 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                     }
                 }
             };
-            let fw = if exact { rows.exact_weight[r] } else { 1.0 };
             for c in 0..3 {
                 sum[c] += fw * f[c];
             }
@@ -106,9 +132,15 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                 }
             }
         }
-        if exact {
+        if deep {
+            deep_flush(deep_point, &mut deep_r, &mut deep_var);
+            // A deep cut of leaves only is the exact sum: it leaves the heap like one.
+            t.exact[j] = !(deep_var > 0.0);
+            t.e[j] = deep_var.sqrt();
+        }
+        if summed {
             t.est[j] = sum;
-            t.var[j] = 0.0;
+            t.var[j] = if deep { deep_var } else { 0.0 };
             if let Some(h) = px.halves.get_mut(j) {
                 *h = Halves {
                     d: half_sum,
@@ -145,7 +177,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         // is the point's estimates', which their spread measures, so no floor.
         let sigma = match t.via[j] {
             Via::Shared => sd.max(shared_floor * t.e[j]),
-            Via::Lights | Via::SharedExact => sd.max(floor * t.e[j]),
+            Via::Lights | Via::SharedDeep | Via::SharedExact => sd.max(floor * t.e[j]),
         };
         t.var[j] = sigma * sigma;
     }

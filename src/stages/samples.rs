@@ -14,6 +14,7 @@
 
 use crate::kernels::gather::{gather_at, shadow_ray};
 use crate::kernels::geometry::geometry_term;
+use crate::kernels::point_cut::deep_estimate;
 use crate::physics::per_unit_luminance;
 use crate::tables::cache::{BlockKey, PairCache, SampleValue, pixel_stream};
 use crate::tables::round::{Missing, NO_RAY, PixelState, RoundContext, RoundTable};
@@ -164,9 +165,10 @@ pub fn run(
 
 /// The sample rows of a shared pair (I, S) of pixel `pixel` (docs/design.md §2.8): `n` samples
 /// from the pixel's stream, each a shading row `s ∝ w_s`, a point `i ∝ w_i` of I and one of
-/// the point's shared estimates at random; or, for [`Via::SharedExact`], every (i, s)
-/// combination with the point's exact `E_i` (made by the first pixel that needs it, with
-/// its shadow rays counted in that pixel's round).
+/// the point's shared estimates at random; or, for [`Via::SharedDeep`] and
+/// [`Via::SharedExact`], every (i, s) combination with the point's deep estimate or exact
+/// `E_i` (made by the first pixel that needs it, with its shadow rays counted in that pixel's
+/// round).
 #[allow(clippy::too_many_arguments)]
 fn shared_rows(
     ctx: &RoundContext<'_>,
@@ -182,25 +184,36 @@ fn shared_rows(
     let Some(table) = ctx.shared else { return };
     let irr = ctx.irr;
     let (ib, ie) = (irr.nodes.begin[i as usize], irr.nodes.end[i as usize]);
-    if via == Via::SharedExact {
+    if via == Via::SharedExact || via == Via::SharedDeep {
         for ip in ib..ie {
             let a_i = irr.prefix[ip as usize + 1] - irr.prefix[ip as usize];
             let mut traced = 0;
-            let e = *table.exact[ip as usize].get_or_init(|| {
-                let pts = &irr.points;
-                let iu = ip as usize;
-                let eta = ctx.dipole(pts.object[iu]).map_or(1.0, |d| d.eta);
-                let g = gather_at(
-                    &ctx.lights.vpls,
-                    ctx.bvh,
-                    pts.position(iu),
-                    pts.normal(iu),
-                    Some(eta),
-                    ctx.c2,
-                );
-                traced = g.rays;
-                g.sum
-            });
+            let pts = &irr.points;
+            let iu = ip as usize;
+            let eta = || ctx.dipole(pts.object[iu]).map_or(1.0, |d| d.eta);
+            let e = if via == Via::SharedDeep {
+                table.deep[iu]
+                    .get_or_init(|| {
+                        let (d, rays) =
+                            deep_estimate(ctx.seed, ctx.lights, irr, ctx.bvh, eta(), ctx.c2, ip, table.deep_cut);
+                        traced = rays;
+                        d
+                    })
+                    .e
+            } else {
+                *table.exact[iu].get_or_init(|| {
+                    let g = gather_at(
+                        &ctx.lights.vpls,
+                        ctx.bvh,
+                        pts.position(iu),
+                        pts.normal(iu),
+                        Some(eta()),
+                        ctx.c2,
+                    );
+                    traced = g.rays;
+                    g.sum
+                })
+            };
             round.rays_traced += traced;
             let value = SampleValue {
                 i: ip,

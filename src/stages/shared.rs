@@ -27,22 +27,17 @@
 //! settings' `shared_streams` and `shared_cut`. Writes: the [`SharedIrradiance`] table and a
 //! report.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::kernels::bounds::{ft_bound, point_bound};
-use crate::kernels::gather::shadow_ray;
-use crate::kernels::geometry::geometry_term;
-use crate::physics::{fresnel_transmittance, luminance_f64, per_unit_luminance};
+use crate::kernels::point_cut::{self, Cluster, Receiver};
+use crate::physics::luminance_f64;
 use crate::rng::{Rng, domain, hash_key};
-use crate::tables::bvh::{Bvh, NO_HINT};
+use crate::tables::bvh::Bvh;
 use crate::tables::shared::SharedIrradiance;
-use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
-use crate::tables::vpl::VplKind;
+use crate::tables::tree::{IrradianceTrees, LightTrees};
 
 /// What the stage needs of the frame.
 pub struct Inputs<'a> {
@@ -57,6 +52,8 @@ pub struct Inputs<'a> {
     pub streams: u32,
     /// Clusters per point's cut (≥ 1).
     pub cut: u32,
+    /// Clusters per deep cut (0: none).
+    pub deep_cut: u32,
 }
 
 /// Figures of the stage, for `--stats`.
@@ -67,6 +64,10 @@ pub struct SharedReport {
     pub cut: u32,
     pub mean_cut: f64,
     pub shadow_rays: u64,
+    /// Clusters per deep cut (0: none).
+    pub deep_cut: u32,
+    /// Points whose deep estimate some pixel needed (filled in after the frame).
+    pub deep_points: u64,
     /// Points whose exact `E_i` some pixel needed (filled in after the frame).
     pub exact_points: u64,
 }
@@ -96,6 +97,7 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         points: n as u64,
         streams: s,
         cut: inp.cut,
+        deep_cut: inp.deep_cut,
         ..SharedReport::default()
     };
     let mut cut_total = 0u64;
@@ -140,83 +142,24 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         h,
         prefix,
         chroma,
+        deep_cut: inp.deep_cut,
+        deep: (0..n).map(|_| OnceLock::new()).collect(),
         exact: (0..n).map(|_| OnceLock::new()).collect(),
     };
     (table, report)
 }
 
-/// One cluster of a point's cut.
-#[derive(Clone, Copy)]
-struct Cluster {
-    node: u32,
-    kind: VplKind,
-    live: bool,
-}
-
 /// The estimates of point `i` (module docs).
 fn estimate_point(inp: &Inputs<'_>, i: u32, s: u32, cut: &mut Vec<Cluster>) -> PointEstimates {
     let pts = &inp.irr.points;
-    let (lights, iu) = (inp.lights, i as usize);
-    let nodes = &lights.nodes;
-    let (x, nrm) = (pts.position(iu), pts.normal(iu));
-    let eta = inp.eta[pts.object[iu] as usize];
-    let bound = |kind: VplKind, node: u32| -> f64 {
-        let b = point_bound(kind, nodes, node, x.to_array(), nrm.to_array(), inp.c2);
-        let u = nodes.weight[node as usize] * f64::from(b.g) * f64::from(ft_bound(eta, b.cos_recv));
-        if u.is_finite() && u > 0.0 { u } else { 0.0 }
+    let iu = i as usize;
+    let at = Receiver {
+        x: pts.position(iu),
+        n: pts.normal(iu),
+        eta: inp.eta[pts.object[iu] as usize],
+        c2: inp.c2,
     };
-    // The cut, by bounds alone: (U bits, smallest node first on ties, index into `cut`).
-    cut.clear();
-    let mut heap: BinaryHeap<(u64, Reverse<u32>, u32)> = BinaryHeap::new();
-    let mut size = 0u32;
-    let add = |cut: &mut Vec<Cluster>, heap: &mut BinaryHeap<_>, kind, node: u32, size: &mut u32| {
-        let u = bound(kind, node);
-        if u == 0.0 {
-            return; // every member's G or F_t is 0: the cluster gives exactly nothing
-        }
-        let idx = cut.len() as u32;
-        cut.push(Cluster { node, kind, live: true });
-        *size += 1;
-        if !nodes.is_leaf(node) {
-            heap.push((u.to_bits(), Reverse(node), idx));
-        }
-    };
-    for kind in VplKind::ALL {
-        if let Some(root) = lights.roots[kind as usize] {
-            add(cut, &mut heap, kind, root, &mut size);
-        }
-    }
-    while size < inp.cut.max(1) {
-        let Some((_, _, idx)) = heap.pop() else { break };
-        let c = cut[idx as usize];
-        cut[idx as usize].live = false;
-        size -= 1;
-        let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
-        add(cut, &mut heap, c.kind, l, &mut size);
-        add(cut, &mut heap, c.kind, r, &mut size);
-    }
-    let v = &lights.vpls;
-    let mut hint = NO_HINT;
-    let mut rays = 0u64;
-    // G F_t V of VPL k at the point, times Φ_k / lum(Φ_k).
-    let mut value = |k: u32, rays: &mut u64| -> [f64; 3] {
-        let ku = k as usize;
-        let kind = v.kind[ku];
-        let y = v.position(ku);
-        let (g, cos_r, w) = geometry_term(kind, y, v.normal(ku), v.cos_spot[ku], x, nrm, inp.c2);
-        let gf = f64::from(g) * f64::from(fresnel_transmittance(eta, cos_r));
-        let Some(unit) = per_unit_luminance(v.phi[ku]).filter(|_| gf > 0.0) else {
-            return [0.0; 3];
-        };
-        let (o, d, tmax) = shadow_ray(inp.bvh, kind, y, v.normal(ku), x, nrm, w);
-        *rays += 1;
-        if inp.bvh.unoccluded_hinted(o, d, tmax, &mut hint) {
-            unit.map(|c| f64::from(c) * gf)
-        } else {
-            [0.0; 3]
-        }
-    };
-    let mut e = vec![[0.0f64; 3]; s as usize];
+    point_cut::refine(inp.lights, &at, inp.cut, cut);
     let mut rngs: Vec<Rng> = (0..s)
         .map(|q| {
             Rng::from_key(hash_key(&[
@@ -227,27 +170,12 @@ fn estimate_point(inp: &Inputs<'_>, i: u32, s: u32, cut: &mut Vec<Cluster>) -> P
             ]))
         })
         .collect();
-    for c in cut.iter().filter(|c| c.live) {
-        let (b, end) = (nodes.begin[c.node as usize], nodes.end[c.node as usize]);
-        let lum_c = lights.prefix[end as usize] - lights.prefix[b as usize];
-        if end - b == 1 {
-            let f = value(b, &mut rays);
-            for eq in &mut e {
-                for ch in 0..3 {
-                    eq[ch] += lum_c * f[ch];
-                }
-            }
-        } else {
-            for (eq, rng) in e.iter_mut().zip(rngs.iter_mut()) {
-                let k = sample_in_range(&lights.prefix, b, end, rng.next_f64());
-                let f = value(k, &mut rays);
-                for ch in 0..3 {
-                    eq[ch] += lum_c * f[ch];
-                }
-            }
-        }
+    let est = point_cut::estimate(inp.lights, inp.bvh, &at, cut, &mut rngs);
+    PointEstimates {
+        e: est.e,
+        size: est.size,
+        rays: est.rays,
     }
-    PointEstimates { e, size, rays }
 }
 
 #[cfg(test)]
@@ -259,7 +187,7 @@ mod tests {
     use crate::tables::irradiance::IrradianceTable;
     use crate::tables::tree::{build_irradiance_trees, build_light_trees};
     use crate::tables::triangles::TriangleTable;
-    use crate::tables::vpl::VplTable;
+    use crate::tables::vpl::{VplKind, VplTable};
 
     /// 300 surface VPLs on a ceiling at y = 2 facing down, 40 points on the floor facing up,
     /// and a square occluder at y = 1 that shadows part of the floor from part of the ceiling.
@@ -299,6 +227,7 @@ mod tests {
             c2: 1e-4,
             streams,
             cut,
+            deep_cut: 256,
         };
         let (table, report) = run(&inputs);
         table.validate(irr.points.len(), irr.nodes.len()).unwrap();

@@ -24,8 +24,24 @@ pub struct SharedIrradiance {
     /// (`[1, 1, 1]` for a point that saw no light): the colour weighting of the node's
     /// luminance bound, as the light trees' `chroma` is for VPL clusters.
     pub chroma: Vec<[f32; 3]>,
+    /// Clusters in the cut of a point's deep estimate (0: a leaf pair goes straight to the
+    /// exact `E_i`).
+    pub deep_cut: u32,
+    /// The deep estimate of `E_i` (`kernels::point_cut::deep_estimate`), made when a pixel
+    /// first needs it.
+    pub deep: Vec<OnceLock<DeepEstimate>>,
     /// `E_i` summed over every VPL (with visibility), made when a pixel first needs it.
     pub exact: Vec<OnceLock<[f64; 3]>>,
+}
+
+/// One estimate of a point's irradiance over a deep cut, and the bound of its variance
+/// (`kernels::point_cut`, module docs).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DeepEstimate {
+    /// `Ê_i`, RGB.
+    pub e: [f64; 3],
+    /// `M`, packed: `Rᵀ M R / 4` bounds the variance of `lum(R ⊙ Ê_i)`.
+    pub m: [f64; 6],
 }
 
 impl SharedIrradiance {
@@ -70,6 +86,12 @@ impl SharedIrradiance {
                 self.h.len(),
                 self.streams,
                 self.prefix.len()
+            ));
+        }
+        if self.deep.len() != n {
+            return Err(format!(
+                "shared irradiance: {} deep entries for {n} points",
+                self.deep.len()
             ));
         }
         if self.chroma.len() != nodes {

@@ -19,8 +19,13 @@ pub enum Via {
     /// Through the frame's shared irradiance estimates (`tables::shared`): an (I, S) pair of
     /// the shared mode, whose `l` is [`NO_NODE`].
     Shared,
-    /// Through the exact `E_i` of its point: a shared pair whose clusters are both leaves (one
-    /// point, one shading row), so that it cannot be split, and that was still too uncertain.
+    /// Through the deep estimate of its point's `E_i` (`tables::shared::DeepEstimate`): a
+    /// shared pair whose clusters are both leaves (one point, one shading row), so that it
+    /// cannot be split, and that was still too uncertain. Its variance is the deep estimate's
+    /// bound, not a sample variance.
+    SharedDeep,
+    /// Through the exact `E_i` of its point: a leaf pair still too uncertain through its
+    /// deep estimate (or at once, without deep estimates).
     SharedExact,
 }
 
@@ -303,6 +308,9 @@ pub struct TripletSettings {
     /// `sigma_floor` of the shared pairs (their bound is much tighter than a triplet's, so a
     /// floor at the same share of it guards less).
     pub shared_floor: f64,
+    /// Clusters in the cut of a point's deep estimate, which a leaf shared pair goes to
+    /// before the exact `E_i` (0: straight to the exact `E_i`).
+    pub shared_deep_cut: u32,
 }
 
 impl Default for TripletSettings {
@@ -323,6 +331,7 @@ impl Default for TripletSettings {
             shared_streams: 4,
             shared_cut: 64,
             shared_floor: 0.4,
+            shared_deep_cut: 256,
         }
     }
 }

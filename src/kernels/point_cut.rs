@@ -1,0 +1,333 @@
+//! The irradiance of one point from a light cut made for it alone (docs/design.md §2.8): the
+//! cut is refined from the light trees' roots by the point bound `U_C = I_C G^u F_t^u` (as
+//! stage `lightcut` bounds it) until it holds `size` clusters or only leaves, so it is a
+//! function of the point and the trees. An estimate then draws one VPL per cluster,
+//! `k ∝ lum(Φ_k)` within it, and sums `I_C · Φ_k/lum(Φ_k) · F_t G V` over the cut; a leaf's
+//! term is exact and common to every estimate. This is a stratified, unbiased estimate of
+//! `E_i`, and estimates made from independent streams are independent.
+//!
+//! **A bound on the estimate's variance.** The term of an inner cluster C has luminance
+//! `I_C F_t G V ∈ [0, U_C]` and channel c at most `U_C χ_{C,c}` (χ the light trees' per-node
+//! colour, `max Φ_c / lum Φ` over the cluster). So for any weights `R` (the `R_d` of the rows
+//! an estimate is used for), `Σ_c L_c R_c T_c` lies in `[0, U_C a_C · R]` with
+//! `a_C = L ⊙ χ_C`, L the luminance weights, and by Popoviciu's inequality its variance is at
+//! most `(U_C a_C · R)² / 4`. The clusters are drawn independently, so one estimate's
+//! `lum(R ⊙ Ê)` has variance at most `Rᵀ M R / 4` with `M = Σ_C U_C² a_C a_Cᵀ` over the
+//! inner clusters: a bound from the trees' geometry alone, never from the samples, so it can
+//! be trusted where a few estimates that happen to agree cannot.
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use glam::Vec3;
+
+use crate::kernels::bounds::{ft_bound, point_bound};
+use crate::kernels::gather::shadow_ray;
+use crate::kernels::geometry::geometry_term;
+use crate::physics::{fresnel_transmittance, per_unit_luminance};
+use crate::rng::{Rng, domain, hash_key};
+use crate::tables::bvh::{Bvh, NO_HINT};
+use crate::tables::shared::DeepEstimate;
+use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
+use crate::tables::vpl::VplKind;
+
+/// Luminance weights in f64, as `physics::luminance_f64` applies them.
+const L: [f64; 3] = [0.2126, 0.7152, 0.0722];
+
+/// The point a cut is made for.
+#[derive(Debug, Clone, Copy)]
+pub struct Receiver {
+    pub x: Vec3,
+    pub n: Vec3,
+    /// η of the point's object (the `F_t` of its surface).
+    pub eta: f32,
+    pub c2: f32,
+}
+
+/// One cluster of a point's cut.
+#[derive(Debug, Clone, Copy)]
+pub struct Cluster {
+    node: u32,
+    kind: VplKind,
+    /// `U_C`, the bound of the cluster's term.
+    u: f64,
+    live: bool,
+}
+
+/// The estimates a cut gave.
+#[derive(Debug, Clone, Default)]
+pub struct CutEstimates {
+    /// One RGB estimate of `E_i` per stream.
+    pub e: Vec<[f64; 3]>,
+    /// `M = Σ_C U_C² a_C a_Cᵀ` over the inner clusters (module docs), as
+    /// `[m00, m11, m22, m01, m02, m12]`: `Rᵀ M R / 4` bounds the variance of one estimate's
+    /// `lum(R ⊙ Ê)`.
+    pub m: [f64; 6],
+    /// Clusters in the cut.
+    pub size: u32,
+    pub rays: u64,
+}
+
+/// `Rᵀ M R` of a packed symmetric `M` ([`CutEstimates::m`]).
+#[inline]
+#[must_use]
+pub fn quadratic_form(m: &[f64; 6], r: [f64; 3]) -> f64 {
+    let q = m[0] * r[0] * r[0]
+        + m[1] * r[1] * r[1]
+        + m[2] * r[2] * r[2]
+        + 2.0 * (m[3] * r[0] * r[1] + m[4] * r[0] * r[2] + m[5] * r[1] * r[2]);
+    q.max(0.0)
+}
+
+/// Refines the cut of `size` clusters for `at` into `cut` (module docs).
+pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Cluster>) {
+    let nodes = &lights.nodes;
+    let (x, n) = (at.x.to_array(), at.n.to_array());
+    let bound = |kind: VplKind, node: u32| -> f64 {
+        let b = point_bound(kind, nodes, node, x, n, at.c2);
+        let u = nodes.weight[node as usize] * f64::from(b.g) * f64::from(ft_bound(at.eta, b.cos_recv));
+        if u.is_finite() && u > 0.0 { u } else { 0.0 }
+    };
+    cut.clear();
+    // (U bits, smallest node first on ties, index into `cut`).
+    let mut heap: BinaryHeap<(u64, Reverse<u32>, u32)> = BinaryHeap::new();
+    // Clusters in the cut (a split removes one and adds up to two).
+    let mut live = 0u32;
+    let add = |cut: &mut Vec<Cluster>, heap: &mut BinaryHeap<_>, kind, node: u32, live: &mut u32| {
+        let u = bound(kind, node);
+        if u == 0.0 {
+            return; // every member's G or F_t is 0: the cluster gives exactly nothing
+        }
+        let idx = cut.len() as u32;
+        cut.push(Cluster {
+            node,
+            kind,
+            u,
+            live: true,
+        });
+        *live += 1;
+        if !nodes.is_leaf(node) {
+            heap.push((u.to_bits(), Reverse(node), idx));
+        }
+    };
+    for kind in VplKind::ALL {
+        if let Some(root) = lights.roots[kind as usize] {
+            add(cut, &mut heap, kind, root, &mut live);
+        }
+    }
+    while live < size.max(1) {
+        let Some((_, _, idx)) = heap.pop() else { break };
+        let c = cut[idx as usize];
+        cut[idx as usize].live = false;
+        live -= 1;
+        let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
+        add(cut, &mut heap, c.kind, l, &mut live);
+        add(cut, &mut heap, c.kind, r, &mut live);
+    }
+}
+
+/// The estimates of `E` at `at` over `cut` (made by [`refine`]), one per stream of `rngs`.
+#[must_use]
+pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], rngs: &mut [Rng]) -> CutEstimates {
+    let nodes = &lights.nodes;
+    let v = &lights.vpls;
+    let (x, nrm) = (at.x, at.n);
+    let mut hint = NO_HINT;
+    let mut rays = 0u64;
+    // G F_t V of VPL k at the point, times Φ_k / lum(Φ_k).
+    let mut value = |k: u32, rays: &mut u64| -> [f64; 3] {
+        let ku = k as usize;
+        let kind = v.kind[ku];
+        let y = v.position(ku);
+        let (g, cos_r, w) = geometry_term(kind, y, v.normal(ku), v.cos_spot[ku], x, nrm, at.c2);
+        let gf = f64::from(g) * f64::from(fresnel_transmittance(at.eta, cos_r));
+        let Some(unit) = per_unit_luminance(v.phi[ku]).filter(|_| gf > 0.0) else {
+            return [0.0; 3];
+        };
+        let (o, d, tmax) = shadow_ray(bvh, kind, y, v.normal(ku), x, nrm, w);
+        *rays += 1;
+        if bvh.unoccluded_hinted(o, d, tmax, &mut hint) {
+            unit.map(|c| f64::from(c) * gf)
+        } else {
+            [0.0; 3]
+        }
+    };
+    let mut e = vec![[0.0f64; 3]; rngs.len()];
+    let mut m = [0.0f64; 6];
+    let mut size = 0u32;
+    for c in cut.iter().filter(|c| c.live) {
+        size += 1;
+        let (b, end) = (nodes.begin[c.node as usize], nodes.end[c.node as usize]);
+        let lum_c = lights.prefix[end as usize] - lights.prefix[b as usize];
+        if end - b == 1 {
+            let f = value(b, &mut rays);
+            for eq in &mut e {
+                for ch in 0..3 {
+                    eq[ch] += lum_c * f[ch];
+                }
+            }
+            continue;
+        }
+        for (eq, rng) in e.iter_mut().zip(rngs.iter_mut()) {
+            let k = sample_in_range(&lights.prefix, b, end, rng.next_f64());
+            let f = value(k, &mut rays);
+            for ch in 0..3 {
+                eq[ch] += lum_c * f[ch];
+            }
+        }
+        let chroma = lights.chroma[c.node as usize];
+        let a: [f64; 3] = std::array::from_fn(|ch| c.u * L[ch] * f64::from(chroma[ch]));
+        m[0] += a[0] * a[0];
+        m[1] += a[1] * a[1];
+        m[2] += a[2] * a[2];
+        m[3] += a[0] * a[1];
+        m[4] += a[0] * a[2];
+        m[5] += a[1] * a[2];
+    }
+    CutEstimates { e, m, size, rays }
+}
+
+/// The deep estimate of point `i` (docs/design.md §2.8): one estimate over a cut of `size`
+/// clusters, from its own stream, with the bound on its variance. Made for the points of the
+/// leaf pairs that the table's estimates leave too uncertain, by the first pixel that needs it.
+#[allow(clippy::too_many_arguments)]
+#[must_use]
+pub fn deep_estimate(
+    seed: u64,
+    lights: &LightTrees,
+    irr: &IrradianceTrees,
+    bvh: &Bvh,
+    eta: f32,
+    c2: f32,
+    i: u32,
+    size: u32,
+) -> (DeepEstimate, u64) {
+    let pts = &irr.points;
+    let iu = i as usize;
+    let at = Receiver {
+        x: pts.position(iu),
+        n: pts.normal(iu),
+        eta,
+        c2,
+    };
+    let mut cut = Vec::new();
+    refine(lights, &at, size, &mut cut);
+    let mut rng = [Rng::from_key(hash_key(&[seed, domain::SHARED_DEEP, u64::from(i)]))];
+    let est = estimate(lights, bvh, &at, &cut, &mut rng);
+    (DeepEstimate { e: est.e[0], m: est.m }, est.rays)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels::gather::gather_at;
+    use crate::physics::luminance_f64;
+    use crate::tables::tree::build_light_trees;
+    use crate::tables::triangles::TriangleTable;
+    use crate::tables::vpl::VplTable;
+
+    /// 300 surface VPLs of two colours on a ceiling at y = 2 facing down, and a square occluder
+    /// at y = 1 that shadows part of the floor from part of the ceiling.
+    fn scene() -> (LightTrees, Bvh) {
+        let mut r = Rng::new(11, 0, 0);
+        let mut v = VplTable::default();
+        for k in 0..300 {
+            let p = Vec3::new(4.0 * r.next_f32() - 2.0, 2.0, 4.0 * r.next_f32() - 2.0);
+            let w = 0.1 + r.next_f32();
+            let phi = if k % 3 == 0 {
+                [0.3 * w, 0.5 * w, w]
+            } else {
+                [w, 0.7 * w, 0.4 * w]
+            };
+            v.push(VplKind::Surface, p, Vec3::NEG_Y, -1.0, phi);
+        }
+        let mut tris = TriangleTable::default();
+        let (a, b, c, d) = (
+            Vec3::new(-1.0, 1.0, -1.0),
+            Vec3::new(0.5, 1.0, -1.0),
+            Vec3::new(0.5, 1.0, 1.0),
+            Vec3::new(-1.0, 1.0, 1.0),
+        );
+        tris.push(a, b, c, 0);
+        tris.push(a, c, d, 0);
+        (build_light_trees(&v), Bvh::build(&tris, 6.0))
+    }
+
+    fn floor_point(k: usize) -> Receiver {
+        Receiver {
+            x: Vec3::new(-1.9 + 0.1 * k as f32, 0.0, 0.05 * (k % 7) as f32),
+            n: Vec3::Y,
+            eta: 1.3,
+            c2: 1e-4,
+        }
+    }
+
+    fn estimates(lights: &LightTrees, bvh: &Bvh, at: &Receiver, size: u32, streams: u64) -> CutEstimates {
+        let mut cut = Vec::new();
+        refine(lights, at, size, &mut cut);
+        let mut rngs: Vec<Rng> = (0..streams).map(|q| Rng::from_key(hash_key(&[3, q]))).collect();
+        estimate(lights, bvh, at, &cut, &mut rngs)
+    }
+
+    #[test]
+    fn variance_bound_covers_the_spread_of_independent_estimates() {
+        // 40 floor points (lit, shadowed and half-shadowed), a 16-cluster cut, 400 independent
+        // estimates each; the weights R of a grey, a red-scattering (skin-like) and a blue
+        // material. The sample variance of 400 draws has a relative standard error of about
+        // sqrt(2/399) ≈ 7% for light tails: 1.3× the bound is 4 such errors. A bound that left
+        // out a cluster, its colour or the square of U_C falls below the spread at the
+        // half-shadowed points.
+        let (lights, bvh) = scene();
+        let mut tight = 0;
+        for k in 0..40 {
+            let at = floor_point(k);
+            let est = estimates(&lights, &bvh, &at, 16, 400);
+            assert_eq!(est.size, 16);
+            for r in [[1.0, 1.0, 1.0], [1.0, 0.3, 0.05], [0.05, 0.3, 1.0]] {
+                let y: Vec<f64> = est
+                    .e
+                    .iter()
+                    .map(|e| luminance_f64(std::array::from_fn(|c| r[c] * e[c])))
+                    .collect();
+                let mean = y.iter().sum::<f64>() / y.len() as f64;
+                let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (y.len() - 1) as f64;
+                let bound = quadratic_form(&est.m, r) / 4.0;
+                assert!(
+                    var <= 1.3 * bound,
+                    "point {k}, R {r:?}: spread {var:.3e} above the bound {bound:.3e}"
+                );
+                if var > 0.1 * bound {
+                    tight += 1;
+                }
+            }
+        }
+        // Measured: the bound is 5.0–∞ times the spread (∞ at fully lit or fully shadowed points).
+        assert!(
+            tight > 0,
+            "the bound is never within 10× of the spread: the test shows nothing"
+        );
+    }
+
+    #[test]
+    fn a_cut_of_leaves_is_exact_and_has_no_variance() {
+        let (lights, bvh) = scene();
+        for k in [0, 13, 27] {
+            let at = floor_point(k);
+            let est = estimates(&lights, &bvh, &at, 1000, 2);
+            assert_eq!(est.m, [0.0; 6], "point {k}: only leaves, yet a variance bound");
+            let exact = gather_at(&lights.vpls, &bvh, at.x, at.n, Some(at.eta), at.c2);
+            for e in &est.e {
+                for c in 0..3 {
+                    // The same terms, as `I_k · f32(Φ_k/lum Φ_k) · G F_t` against the gather's
+                    // `G F_t · Φ_k`: a few f32 roundings per term, 1e-6 relative.
+                    assert!(
+                        (e[c] - exact.sum[c]).abs() <= 1e-6 * exact.sum[c].abs() + 1e-15,
+                        "point {k} channel {c}: {} against exact {}",
+                        e[c],
+                        exact.sum[c]
+                    );
+                }
+            }
+        }
+    }
+}
