@@ -824,11 +824,12 @@ fn triplet_shared_mode_reports_its_table_and_counts_its_rays() {
         .as_ref()
         .expect("the shared mode reports its table");
     eprintln!(
-        "bunny 20²: {} deep and {} exact points, {} exact without deep estimates",
+        "bunny 20²: {:?} deep and {} exact points, {} exact without deep estimates",
         table.deep_points, table.exact_points, d.exact_points
     );
-    assert_eq!((table.deep_cut, d.deep_cut, d.deep_points), (256, 0, 0));
-    assert!(table.deep_points > 0, "no leaf pair reached a deep estimate");
+    assert_eq!(table.deep_cuts.first(), Some(&256));
+    assert!(d.deep_cuts.is_empty() && d.deep_points.is_empty());
+    assert!(table.deep_points[0] > 0, "no leaf pair reached a deep estimate");
     assert!(
         table.exact_points * 2 < d.exact_points,
         "deep estimates should spare most exact gathers"

@@ -187,9 +187,10 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
     CutEstimates { e, m, size, rays }
 }
 
-/// The deep estimate of point `i` (docs/design.md §2.8): one estimate over a cut of `size`
-/// clusters, from its own stream, with the bound on its variance. Made for the points of the
-/// leaf pairs that the table's estimates leave too uncertain, by the first pixel that needs it.
+/// The deep estimate of level `level` of point `i` (docs/design.md §2.8): one estimate over a
+/// cut of `size` clusters, from its own stream, with the bound on its variance. Made for the
+/// points of the leaf pairs that the level before leaves too uncertain, by the first pixel
+/// that needs it.
 #[allow(clippy::too_many_arguments)]
 #[must_use]
 pub fn deep_estimate(
@@ -201,6 +202,7 @@ pub fn deep_estimate(
     c2: f32,
     i: u32,
     size: u32,
+    level: u8,
 ) -> (DeepEstimate, u64) {
     let pts = &irr.points;
     let iu = i as usize;
@@ -212,7 +214,12 @@ pub fn deep_estimate(
     };
     let mut cut = Vec::new();
     refine(lights, &at, size, &mut cut);
-    let mut rng = [Rng::from_key(hash_key(&[seed, domain::SHARED_DEEP, u64::from(i)]))];
+    let mut rng = [Rng::from_key(hash_key(&[
+        seed,
+        domain::SHARED_DEEP,
+        u64::from(i),
+        u64::from(level),
+    ]))];
     let est = estimate(lights, bvh, &at, &cut, &mut rng);
     (DeepEstimate { e: est.e[0], m: est.m }, est.rays)
 }

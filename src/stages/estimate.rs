@@ -57,13 +57,17 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         // A pair over its point's deep estimate is summed like an exact one; its variance is
         // the estimate's bound `Rᵀ M R / 4` (kernels::point_cut), R the pair's weighted R_d
         // summed per point (each point's estimate is one random draw shared by its rows).
-        let deep = t.via[j] == Via::SharedDeep;
+        let deep_level = match t.via[j] {
+            Via::SharedDeep(l) => Some(usize::from(l)),
+            _ => None,
+        };
+        let deep = deep_level.is_some();
         let summed = exact || deep;
         let (mut deep_point, mut deep_r, mut deep_var) = (u32::MAX, [0.0f64; 3], 0.0f64);
         let deep_flush = |point: u32, r: &mut [f64; 3], var: &mut f64| {
             if let Some(d) = ctx
                 .shared
-                .and_then(|t| t.deep.get(point as usize))
+                .and_then(|t| t.deep.get(deep_level?)?.get(point as usize))
                 .and_then(|d| d.get())
             {
                 *var += quadratic_form(&d.m, *r) / 4.0;
@@ -177,7 +181,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         // is the point's estimates', which their spread measures, so no floor.
         let sigma = match t.via[j] {
             Via::Shared => sd.max(shared_floor * t.e[j]),
-            Via::Lights | Via::SharedDeep | Via::SharedExact => sd.max(floor * t.e[j]),
+            Via::Lights | Via::SharedDeep(_) | Via::SharedExact => sd.max(floor * t.e[j]),
         };
         t.var[j] = sigma * sigma;
     }

@@ -231,7 +231,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
         // The child-bound rule bounds light clusters; a shared pair has none, so it always
         // splits by the diagonal.
         let which = match (ctx.settings.split, c.via) {
-            (SplitRule::Diagonal, _) | (SplitRule::ChildBound, Via::Shared | Via::SharedDeep | Via::SharedExact) => {
+            (SplitRule::Diagonal, _) | (SplitRule::ChildBound, Via::Shared | Via::SharedDeep(_) | Via::SharedExact) => {
                 split_by_diagonal(lights, irr, tile, &c, ctx.split_floor)
             }
             (SplitRule::ChildBound, Via::Lights) => [Which::L, Which::I, Which::S]
@@ -246,20 +246,24 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
                 cut.refined += 1;
                 kids_out.extend(kids);
             }
-            None if c.via == Via::Shared || c.via == Via::SharedDeep => {
+            None if matches!(c.via, Via::Shared | Via::SharedDeep(_)) => {
                 // One point and one shading row: the clusters cannot be split further, so the
-                // pair is replaced by the same pair over the point's deep estimate, whose
-                // variance is bounded from the trees' geometry (kernels::point_cut), and that
-                // one by the pair over the point's exact E_i. (A level judged by the spread of
-                // the point's four table estimates alone left skin pixels in room-skin-256 at
-                // 0.84 within ε = 0.02 and 0.37 ε low on average — four estimates of a shadow
-                // edge often agree: docs/design.md §2.8.)
-                let deep = ctx.shared.is_some_and(|t| t.deep_cut > 0);
+                // pair is replaced by the same pair over the point's first deep estimate, whose
+                // variance is bounded from the trees' geometry (kernels::point_cut), that one
+                // by the next level's, and the last by the pair over the point's exact E_i.
+                // (A level judged by the spread of the point's four table estimates alone left
+                // skin pixels in room-skin-256 at 0.84 within ε = 0.02 and 0.37 ε low on
+                // average — four estimates of a shadow edge often agree: docs/design.md §2.8.)
+                let levels = ctx.shared.map_or(0, |t| t.deep_cuts.len());
+                let next = match c.via {
+                    Via::SharedDeep(l) => usize::from(l) + 1,
+                    _ => 0,
+                };
                 px.triplets.split[j] = true;
                 cut.refined += 1;
                 kids_out.push(Child {
-                    via: if c.via == Via::Shared && deep {
-                        Via::SharedDeep
+                    via: if next < levels {
+                        Via::SharedDeep(next as u8)
                     } else {
                         Via::SharedExact
                     },

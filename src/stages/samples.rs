@@ -165,7 +165,7 @@ pub fn run(
 
 /// The sample rows of a shared pair (I, S) of pixel `pixel` (docs/design.md §2.8): `n` samples
 /// from the pixel's stream, each a shading row `s ∝ w_s`, a point `i ∝ w_i` of I and one of
-/// the point's shared estimates at random; or, for [`Via::SharedDeep`] and
+/// the point's shared estimates at random; or, for [`Via::SharedDeep`] (of a level) and
 /// [`Via::SharedExact`], every (i, s) combination with the point's deep estimate or exact
 /// `E_i` (made by the first pixel that needs it, with its shadow rays counted in that pixel's
 /// round).
@@ -184,18 +184,20 @@ fn shared_rows(
     let Some(table) = ctx.shared else { return };
     let irr = ctx.irr;
     let (ib, ie) = (irr.nodes.begin[i as usize], irr.nodes.end[i as usize]);
-    if via == Via::SharedExact || via == Via::SharedDeep {
+    if matches!(via, Via::SharedExact | Via::SharedDeep(_)) {
         for ip in ib..ie {
             let a_i = irr.prefix[ip as usize + 1] - irr.prefix[ip as usize];
             let mut traced = 0;
             let pts = &irr.points;
             let iu = ip as usize;
             let eta = || ctx.dipole(pts.object[iu]).map_or(1.0, |d| d.eta);
-            let e = if via == Via::SharedDeep {
-                table.deep[iu]
+            let e = if let Via::SharedDeep(level) = via {
+                let l = usize::from(level);
+                table.deep[l][iu]
                     .get_or_init(|| {
+                        let size = table.deep_cuts[l];
                         let (d, rays) =
-                            deep_estimate(ctx.seed, ctx.lights, irr, ctx.bvh, eta(), ctx.c2, ip, table.deep_cut);
+                            deep_estimate(ctx.seed, ctx.lights, irr, ctx.bvh, eta(), ctx.c2, ip, size, level);
                         traced = rays;
                         d
                     })

@@ -52,7 +52,7 @@ pub struct Inputs<'a> {
     pub streams: u32,
     /// Clusters per point's cut (≥ 1).
     pub cut: u32,
-    /// Clusters per deep cut (0: none).
+    /// Clusters of the first deep level (0: none; `SharedIrradiance::deep_ladder`).
     pub deep_cut: u32,
 }
 
@@ -64,10 +64,11 @@ pub struct SharedReport {
     pub cut: u32,
     pub mean_cut: f64,
     pub shadow_rays: u64,
-    /// Clusters per deep cut (0: none).
-    pub deep_cut: u32,
-    /// Points whose deep estimate some pixel needed (filled in after the frame).
-    pub deep_points: u64,
+    /// Clusters of each deep level.
+    pub deep_cuts: Vec<u32>,
+    /// Per deep level, the points whose deep estimate some pixel needed (filled in after the
+    /// frame).
+    pub deep_points: Vec<u64>,
     /// Points whose exact `E_i` some pixel needed (filled in after the frame).
     pub exact_points: u64,
 }
@@ -97,7 +98,7 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         points: n as u64,
         streams: s,
         cut: inp.cut,
-        deep_cut: inp.deep_cut,
+        deep_cuts: SharedIrradiance::deep_ladder(inp.deep_cut, inp.lights.vpls.len()),
         ..SharedReport::default()
     };
     let mut cut_total = 0u64;
@@ -142,8 +143,12 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         h,
         prefix,
         chroma,
-        deep_cut: inp.deep_cut,
-        deep: (0..n).map(|_| OnceLock::new()).collect(),
+        deep: report
+            .deep_cuts
+            .iter()
+            .map(|_| (0..n).map(|_| OnceLock::new()).collect())
+            .collect(),
+        deep_cuts: report.deep_cuts.clone(),
         exact: (0..n).map(|_| OnceLock::new()).collect(),
     };
     (table, report)

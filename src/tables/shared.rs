@@ -24,12 +24,12 @@ pub struct SharedIrradiance {
     /// (`[1, 1, 1]` for a point that saw no light): the colour weighting of the node's
     /// luminance bound, as the light trees' `chroma` is for VPL clusters.
     pub chroma: Vec<[f32; 3]>,
-    /// Clusters in the cut of a point's deep estimate (0: a leaf pair goes straight to the
-    /// exact `E_i`).
-    pub deep_cut: u32,
-    /// The deep estimate of `E_i` (`kernels::point_cut::deep_estimate`), made when a pixel
-    /// first needs it.
-    pub deep: Vec<OnceLock<DeepEstimate>>,
+    /// Clusters in the cut of each level of deep estimates, ascending ([`Self::deep_ladder`];
+    /// empty: a leaf pair goes straight to the exact `E_i`).
+    pub deep_cuts: Vec<u32>,
+    /// Per level, per point, the deep estimate of `E_i`
+    /// (`kernels::point_cut::deep_estimate`), made when a pixel first needs it.
+    pub deep: Vec<Vec<OnceLock<DeepEstimate>>>,
     /// `E_i` summed over every VPL (with visibility), made when a pixel first needs it.
     pub exact: Vec<OnceLock<[f64; 3]>>,
 }
@@ -45,6 +45,25 @@ pub struct DeepEstimate {
 }
 
 impl SharedIrradiance {
+    /// The cuts of the deep levels for a first cut of `first` clusters and `vpls` VPLs: `first`,
+    /// then 16 times the last while that is at most `vpls / 8` (a deep estimate costs up to one
+    /// ray per cluster, an exact gather one per VPL the point faces). Empty for `first = 0`.
+    #[must_use]
+    pub fn deep_ladder(first: u32, vpls: usize) -> Vec<u32> {
+        let mut cuts = Vec::new();
+        if first == 0 {
+            return cuts;
+        }
+        cuts.push(first);
+        while let Some(next) = cuts.last().and_then(|c| c.checked_mul(16)) {
+            if next as usize > vpls / 8 {
+                break;
+            }
+            cuts.push(next);
+        }
+        cuts
+    }
+
     /// Points in the table.
     #[must_use]
     pub fn len(&self) -> usize {
@@ -88,10 +107,12 @@ impl SharedIrradiance {
                 self.prefix.len()
             ));
         }
-        if self.deep.len() != n {
+        if self.deep.len() != self.deep_cuts.len() || self.deep.iter().any(|d| d.len() != n) {
             return Err(format!(
-                "shared irradiance: {} deep entries for {n} points",
-                self.deep.len()
+                "shared irradiance: {} deep levels of {:?} entries for {} cuts and {n} points",
+                self.deep.len(),
+                self.deep.iter().map(Vec::len).collect::<Vec<_>>(),
+                self.deep_cuts.len()
             ));
         }
         if self.chroma.len() != nodes {
@@ -119,5 +140,25 @@ impl SharedIrradiance {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SharedIrradiance;
+
+    #[test]
+    fn deep_ladder_grows_by_16_up_to_an_eighth_of_the_vpls() {
+        assert!(SharedIrradiance::deep_ladder(0, 1 << 20).is_empty());
+        assert_eq!(SharedIrradiance::deep_ladder(256, 16_384), vec![256]);
+        assert_eq!(SharedIrradiance::deep_ladder(256, 131_072), vec![256, 4096]);
+        assert_eq!(
+            SharedIrradiance::deep_ladder(256, 10_000_000),
+            vec![256, 4096, 65_536, 1_048_576]
+        );
+        // The first level is kept even above an eighth of the VPLs (the user asked for it).
+        assert_eq!(SharedIrradiance::deep_ladder(256, 100), vec![256]);
+        // No overflow at the top of u32.
+        assert_eq!(SharedIrradiance::deep_ladder(1 << 30, usize::MAX), vec![1 << 30]);
     }
 }

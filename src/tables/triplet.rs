@@ -19,11 +19,12 @@ pub enum Via {
     /// Through the frame's shared irradiance estimates (`tables::shared`): an (I, S) pair of
     /// the shared mode, whose `l` is [`NO_NODE`].
     Shared,
-    /// Through the deep estimate of its point's `E_i` (`tables::shared::DeepEstimate`): a
-    /// shared pair whose clusters are both leaves (one point, one shading row), so that it
-    /// cannot be split, and that was still too uncertain. Its variance is the deep estimate's
-    /// bound, not a sample variance.
-    SharedDeep,
+    /// Through the deep estimate of level `l` of its point's `E_i`
+    /// (`tables::shared::DeepEstimate`): a shared pair whose clusters are both leaves (one
+    /// point, one shading row), so that it cannot be split, and that was still too uncertain
+    /// (at level 0) or still too uncertain through level `l − 1`. Its variance is the deep
+    /// estimate's bound, not a sample variance.
+    SharedDeep(u8),
     /// Through the exact `E_i` of its point: a leaf pair still too uncertain through its
     /// deep estimate (or at once, without deep estimates).
     SharedExact,
@@ -308,8 +309,10 @@ pub struct TripletSettings {
     /// `sigma_floor` of the shared pairs (their bound is much tighter than a triplet's, so a
     /// floor at the same share of it guards less).
     pub shared_floor: f64,
-    /// Clusters in the cut of a point's deep estimate, which a leaf shared pair goes to
-    /// before the exact `E_i` (0: straight to the exact `E_i`).
+    /// Clusters in the cut of a point's first deep estimate, which a leaf shared pair goes to
+    /// before the exact `E_i`; each further level has 16 times as many clusters, as long as
+    /// that is at most an eighth of the VPLs (`SharedIrradiance::deep_ladder`). 0: straight
+    /// to the exact `E_i`.
     pub shared_deep_cut: u32,
 }
 
