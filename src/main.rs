@@ -436,6 +436,10 @@ struct TripletArgs {
     /// exact irradiance).
     #[arg(long, default_value_t = TripletSettings::default().shared_deep_cut, help_heading = "Triplet tuning")]
     shared_deep_cut: u32,
+    /// Every child of a diffuse pair draws all its samples fresh, instead of keeping those of
+    /// its parent's samples that fall in it.
+    #[arg(long, help_heading = "Triplet tuning")]
+    no_reuse: bool,
 }
 
 impl TripletArgs {
@@ -511,6 +515,7 @@ impl TripletArgs {
             shared_cut: self.shared_cut,
             shared_floor: self.shared_floor,
             shared_deep_cut: self.shared_deep_cut,
+            reuse_samples: !self.no_reuse,
         })
     }
 }

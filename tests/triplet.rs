@@ -836,6 +836,41 @@ fn triplet_shared_mode_reports_its_table_and_counts_its_rays() {
     );
 }
 
+/// A diffuse pair's children keep the parent's refinement samples that fall in them and draw
+/// only the rest (docs/design.md §2.3): fewer fresh samples and shadow rays, and the
+/// calibration of the calibration test above (0.90 within ε = 0.05) either way. Cornell 20²,
+/// mostly diffuse walls.
+#[test]
+fn triplet_diffuse_children_reuse_their_parents_samples() {
+    let world = load("cornell", SMALL, 0.05, 1);
+    let reference = reference_of(&world);
+    let on = render_with(&world, TripletSettings::default());
+    let off = render_with(
+        &world,
+        TripletSettings {
+            reuse_samples: false,
+            ..TripletSettings::default()
+        },
+    );
+    let (a, b) = (report(&on), report(&off));
+    eprintln!(
+        "cornell 20²: {} samples and {} rays with reuse, {} and {} without",
+        a.samples, a.shadow_rays, b.samples, b.shadow_rays
+    );
+    // Each split draws about n fresh samples instead of 2n; measured 0.71 of the samples
+    // (45,718 against 64,224) and 0.84 of the rays, translucent ones included.
+    assert!(
+        a.samples * 10 < b.samples * 8 && a.shadow_rays < b.shadow_rays,
+        "reuse should save samples and rays"
+    );
+    for (f, what) in [(&on, "with reuse"), (&off, "without reuse")] {
+        let (o, l) = within_epsilon(&f.film.rgb, &reference.film.rgb, 0.05);
+        let frac = o as f64 / l as f64;
+        eprintln!("cornell 20² {what}: {frac:.3} of lit pixels within ε = 0.05");
+        assert!(l > 100 && frac >= 0.90, "{what}: {o}/{l} within ε");
+    }
+}
+
 /// The default max_cut (100,000) is far above what a 20×20 render needs at ε = 0.02 (measured
 /// largest cut: ~2,800 on the bunny), so no pixel stops at it, and every pixel reports
 /// converged.

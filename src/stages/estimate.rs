@@ -16,7 +16,7 @@
 use crate::kernels::point_cut::quadratic_form;
 use crate::physics::luminance_f64;
 use crate::tables::film::Halves;
-use crate::tables::round::{NO_RAY, PixelState, RoundContext, RoundTable};
+use crate::tables::round::{KeptSample, NO_RAY, PixelState, RAY_VISIBLE, RoundContext, RoundTable};
 use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTable, Via};
 
 /// Runs the stage for pixel `px`'s new triplets.
@@ -33,6 +33,9 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
     };
     let floor = ctx.settings.sigma_floor * shrink;
     let shared_floor = ctx.settings.shared_floor * shrink;
+    // A diffuse sample's shadow ray was unoccluded: traced this round, or in an earlier one for
+    // a reused sample.
+    let seen = |ray: u32| ray == RAY_VISIBLE || (ray != NO_RAY && round.visible[ray as usize] != 0);
     let t = &mut px.triplets;
     if ctx.halves {
         px.halves.resize(t.len(), Halves::default());
@@ -108,11 +111,10 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                     }
                 }
                 None => {
-                    let ray = rows.ray[r];
-                    if ray == NO_RAY || round.visible[ray as usize] == 0 {
-                        [0.0; 3]
-                    } else {
+                    if seen(rows.ray[r]) {
                         val.h.map(f64::from)
+                    } else {
+                        [0.0; 3]
                     }
                 }
             };
@@ -141,6 +143,20 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             // A deep cut of leaves only is the exact sum: it leaves the heap like one.
             t.exact[j] = !(deep_var > 0.0);
             t.e[j] = deep_var.sqrt();
+        }
+        if pass == Pass::Refine && t.i[j] == NO_NODE && !summed {
+            // A sampled diffuse pair keeps its samples for its children (stages::samples).
+            let begin = px.kept.len() as u32;
+            px.kept.extend((b as usize..e as usize).map(|r| KeptSample {
+                k: rows.value[r].i,
+                row: rows.s[r],
+                value: rows.value[r],
+                visible: seen(rows.ray[r]),
+            }));
+            if px.kept_range.len() <= j {
+                px.kept_range.resize(j + 1, (0, 0));
+            }
+            px.kept_range[j] = (begin, px.kept.len() as u32);
         }
         if summed {
             t.est[j] = sum;

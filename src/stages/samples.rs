@@ -17,7 +17,7 @@ use crate::kernels::geometry::geometry_term;
 use crate::kernels::point_cut::deep_estimate;
 use crate::physics::per_unit_luminance;
 use crate::tables::cache::{BlockKey, PairCache, SampleValue, pixel_stream};
-use crate::tables::round::{Missing, NO_RAY, PixelState, RoundContext, RoundTable};
+use crate::tables::round::{Missing, NO_RAY, PixelState, RAY_VISIBLE, RoundContext, RoundTable};
 use crate::tables::tree::sample_in_range;
 use crate::tables::triplet::{NO_NODE, Pass, Tile, Via};
 
@@ -44,6 +44,7 @@ pub fn run(
     let pixel = px.pixel;
     let shared_pixel = if settings.share { u32::MAX } else { pixel };
     let mut got: Vec<SampleValue> = Vec::with_capacity(n as usize);
+    let mut reused_total = 0u64;
     let new = std::mem::take(&mut round.new);
     for &j in &new {
         let j = j as usize;
@@ -131,8 +132,9 @@ pub fn run(
                     NO_RAY
                 };
                 let h = if ray == NO_RAY { [0.0; 3] } else { h };
+                // `i` holds the VPL, so that a child can tell whether the sample falls in it.
                 let value = SampleValue {
-                    i: 0,
+                    i: k,
                     h,
                     vpl_half: v.half[ku],
                 };
@@ -149,8 +151,16 @@ pub fn run(
                     }
                 }
             } else {
+                // The parent's refinement samples that fall in this pair are samples of it
+                // too; only the rest are drawn fresh.
+                let reused = if pass == Pass::Refine && settings.reuse_samples {
+                    reuse_parent_samples(px, j, tile, (lb, le), round).min(n)
+                } else {
+                    0
+                };
+                reused_total += u64::from(reused);
                 let mut rng = pixel_stream(seed, pixel, l, NO_NODE, tt, m0);
-                for _ in 0..n {
+                for _ in reused..n {
                     let k = sample_in_range(&lights.prefix, lb, le, rng.next_f64());
                     let row = tile.sample_shading(s, rng.next_f64());
                     diffuse(round, k, row, 0.0);
@@ -159,8 +169,43 @@ pub fn run(
         }
         round.ranges.push((begin, round.rows.len() as u32));
     }
-    round.samples += (round.rows.len()) as u64;
+    // Reused samples cost no new work: only fresh ones are counted.
+    round.samples += round.rows.len() as u64 - reused_total;
     round.new = new;
+}
+
+/// Pushes the kept refinement samples of diffuse pair `j`'s parent that fall in `j` (VPL in
+/// `[lb, le)` after a light split, shading row in `j`'s node after a shading split) as rows
+/// of `j`, with their visibility, and returns how many.
+///
+/// **Why this is honest.** The parent drew each sample as a VPL `k ∝ lum Φ_k` over its light
+/// cluster and a row `s ∝ w_s` over its shading cluster. Given that it fell in the child, it
+/// is distributed as the child's own draw, and the samples that fell in one child are
+/// independent of those in the other. Which child split off is decided by the bounds, never by
+/// the samples' values. So a child's reused and fresh samples together are `n` independent
+/// draws of its own distribution, its mean and sample variance keep their meaning, and about
+/// half of a split's new samples and shadow rays are saved.
+fn reuse_parent_samples(px: &PixelState, j: usize, tile: &Tile, (lb, le): (u32, u32), round: &mut RoundTable) -> u32 {
+    let t = &px.triplets;
+    let p = t.parent[j];
+    let Some(&(b, e)) = px.kept_range.get(p as usize) else {
+        return 0;
+    };
+    let light_split = t.s[p as usize] == t.s[j];
+    let mut n = 0;
+    for ks in &px.kept[b as usize..e as usize] {
+        let inside = if light_split {
+            (lb..le).contains(&ks.k)
+        } else {
+            tile.shading_rows(t.s[j]).any(|row| row == ks.row)
+        };
+        if inside {
+            let ray = if ks.visible { RAY_VISIBLE } else { NO_RAY };
+            round.rows.push_row(ks.row, ks.value, ray, 0.0);
+            n += 1;
+        }
+    }
+    n
 }
 
 /// The sample rows of a shared pair (I, S) of pixel `pixel` (docs/design.md §2.8): `n` samples

@@ -23,6 +23,10 @@ use crate::tables::vpl::VplKind;
 /// Row marker: no shadow ray (the sample's value needs none, or is 0).
 pub const NO_RAY: u32 = u32::MAX;
 
+/// Row marker: a diffuse sample whose shadow ray was traced in an earlier round (a sample of
+/// the triplet's parent, reused) and found unoccluded.
+pub const RAY_VISIBLE: u32 = u32::MAX - 1;
+
 /// The stopping rule's constants.
 #[derive(Debug, Clone, Copy)]
 pub struct StopRule {
@@ -89,6 +93,11 @@ pub struct PixelState {
     pub halves: Vec<Halves>,
     /// Rounds run.
     pub rounds: u32,
+    /// The refinement samples of the pixel's sampled diffuse pairs, with their visibility, so
+    /// that a pair's children can reuse those that fall in them (`stages::samples`).
+    pub kept: Vec<KeptSample>,
+    /// Per triplet (by id), its range in `kept` (`(0, 0)` if none).
+    pub kept_range: Vec<(u32, u32)>,
     /// The final cut of the pixel refined before this one in its warm-start group, which
     /// the heap stage seeds this pixel's cut from when the shading trees have its shape
     /// (empty: seed from the roots).
@@ -103,9 +112,24 @@ impl PixelState {
         self.local = local;
         self.triplets.clear();
         self.halves.clear();
+        self.kept.clear();
+        self.kept_range.clear();
         self.cut = PixelCut::default();
         self.rounds = 0;
     }
+}
+
+/// One refinement sample of a diffuse pair, kept for its children.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct KeptSample {
+    /// The VPL drawn (tree order).
+    pub k: u32,
+    /// The shading row drawn.
+    pub row: u32,
+    /// `ρ/π · Φ/lum(Φ) · G` and the VPL's half.
+    pub value: SampleValue,
+    /// Its shadow ray was unoccluded.
+    pub visible: bool,
 }
 
 /// One pixel's final cut, written so that a neighbour can start from it: every triplet of the
@@ -297,7 +321,7 @@ impl RoundTable {
             .rows
             .ray
             .iter()
-            .find(|&&r| r != NO_RAY && r as usize >= self.rays.len())
+            .find(|&&r| r != NO_RAY && r != RAY_VISIBLE && r as usize >= self.rays.len())
         {
             return Err(format!("round: ray {r} beyond the {} rays", self.rays.len()));
         }

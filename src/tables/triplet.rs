@@ -314,6 +314,9 @@ pub struct TripletSettings {
     /// that is at most an eighth of the VPLs (`SharedIrradiance::deep_ladder`). 0: straight
     /// to the exact `E_i`.
     pub shared_deep_cut: u32,
+    /// A diffuse pair's children keep the parent's refinement samples that fall in them and
+    /// draw only the rest fresh (docs/design.md §2.3); off: every child draws all its samples.
+    pub reuse_samples: bool,
 }
 
 impl Default for TripletSettings {
@@ -335,6 +338,7 @@ impl Default for TripletSettings {
             shared_cut: 64,
             shared_floor: 0.4,
             shared_deep_cut: 256,
+            reuse_samples: true,
         }
     }
 }
