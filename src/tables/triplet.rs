@@ -297,8 +297,9 @@ pub struct TripletSettings {
     /// Diffuse pairs are the same in both modes. Measured 2026-12-18 (2-core AMD EPYC VM,
     /// BENCHMARKS.md, ε = 0.02): bunny-skimmilk-256 32.8 s wall against 68.4 s without it, with
     /// the same relMSE; room-skin-256 36.8 against 51.7; cornell-marble-256 56.4 against 31.5
-    /// (slower: a large table and many exact gathers). Calibration on every bench scene at
-    /// ε = 0.02 / 0.05 / 0.1: 0.959–0.997 (docs/tuning.md).
+    /// (slower: a large table and many exact gathers, which deep estimates later cut: 29.8 s in
+    /// the 2026-12-21 run). Calibration on every bench scene at ε = 0.02 / 0.05 / 0.1:
+    /// 0.955–0.997 (docs/tuning.md).
     pub shared: bool,
     /// Independent irradiance estimates per point in the shared mode (a sample of a pair draws
     /// one of them at random).
