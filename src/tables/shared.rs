@@ -48,6 +48,10 @@ impl SharedIrradiance {
     /// The cuts of the deep levels for a first cut of `first` clusters and `vpls` VPLs: `first`,
     /// then 16 times the last while that is at most `vpls / 8` (a deep estimate costs up to one
     /// ray per cluster, an exact gather one per VPL the point faces). Empty for `first = 0`.
+    /// A quarter instead of an eighth, which gives 16k-VPL scenes a level of 4,096, was
+    /// measured on cornell-marble-256 at ε = 0.02 (2026-12-22, one run each): 58.6 CPU s
+    /// against 58.1, with 1,596 rays per pixel against 1,912 and no exact gathers left: the
+    /// deep cuts' refinement ate what the rays saved.
     #[must_use]
     pub fn deep_ladder(first: u32, vpls: usize) -> Vec<u32> {
         let mut cuts = Vec::new();
