@@ -224,13 +224,29 @@ pub fn deep_estimate(
     (DeepEstimate { e: est.e[0], m: est.m }, est.rays)
 }
 
+/// A square occluder at y = 1 over x ∈ [−1, 0.5], z ∈ [−1, 1], as two triangles of object
+/// `object`: between a ceiling of VPLs at y = 2 and points on the floor it shadows part of the
+/// floor from part of the ceiling (the unit tests of this kernel and of stage `shared`).
+#[cfg(test)]
+pub(crate) fn occluder_square(object: u32) -> crate::tables::triangles::TriangleTable {
+    let mut tris = crate::tables::triangles::TriangleTable::default();
+    let (a, b, c, d) = (
+        Vec3::new(-1.0, 1.0, -1.0),
+        Vec3::new(0.5, 1.0, -1.0),
+        Vec3::new(0.5, 1.0, 1.0),
+        Vec3::new(-1.0, 1.0, 1.0),
+    );
+    tris.push(a, b, c, object);
+    tris.push(a, c, d, object);
+    tris
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::kernels::gather::gather_at;
     use crate::physics::luminance_f64;
     use crate::tables::tree::build_light_trees;
-    use crate::tables::triangles::TriangleTable;
     use crate::tables::vpl::VplTable;
 
     /// 300 surface VPLs of two colours on a ceiling at y = 2 facing down, and a square occluder
@@ -248,16 +264,7 @@ mod tests {
             };
             v.push(VplKind::Surface, p, Vec3::NEG_Y, -1.0, phi);
         }
-        let mut tris = TriangleTable::default();
-        let (a, b, c, d) = (
-            Vec3::new(-1.0, 1.0, -1.0),
-            Vec3::new(0.5, 1.0, -1.0),
-            Vec3::new(0.5, 1.0, 1.0),
-            Vec3::new(-1.0, 1.0, 1.0),
-        );
-        tris.push(a, b, c, 0);
-        tris.push(a, c, d, 0);
-        (build_light_trees(&v), Bvh::build(&tris, 6.0))
+        (build_light_trees(&v), Bvh::build(&occluder_square(0), 6.0))
     }
 
     fn floor_point(k: usize) -> Receiver {

@@ -191,7 +191,6 @@ mod tests {
     use crate::kernels::gather::gather_at;
     use crate::tables::irradiance::IrradianceTable;
     use crate::tables::tree::{build_irradiance_trees, build_light_trees};
-    use crate::tables::triangles::TriangleTable;
     use crate::tables::vpl::{VplKind, VplTable};
 
     /// 300 surface VPLs on a ceiling at y = 2 facing down, 40 points on the floor facing up,
@@ -210,16 +209,7 @@ mod tests {
             pts.push(p, Vec3::Y, 0.01, 0);
         }
         pts.ranges = vec![(0, 40), (40, 40)]; // object 0 holds the points, object 1 the occluder
-        let mut tris = TriangleTable::default();
-        let (a, b, c, d) = (
-            Vec3::new(-1.0, 1.0, -1.0),
-            Vec3::new(0.5, 1.0, -1.0),
-            Vec3::new(0.5, 1.0, 1.0),
-            Vec3::new(-1.0, 1.0, 1.0),
-        );
-        tris.push(a, b, c, 1);
-        tris.push(a, c, d, 1);
-        let bvh = Bvh::build(&tris, 6.0);
+        let bvh = Bvh::build(&point_cut::occluder_square(1), 6.0);
         let lights = build_light_trees(&v);
         let irr = build_irradiance_trees(&pts);
         let eta = [1.3f32, 1.0];
