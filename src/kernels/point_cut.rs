@@ -24,15 +24,12 @@ use glam::Vec3;
 use crate::kernels::bounds::{ft_bound, point_bound};
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
-use crate::physics::{fresnel_transmittance, per_unit_luminance};
+use crate::physics::{LUMINANCE_F64, fresnel_transmittance, per_unit_luminance};
 use crate::rng::{Rng, domain, hash_key};
 use crate::tables::bvh::{Bvh, NO_HINT};
 use crate::tables::shared::DeepEstimate;
 use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
 use crate::tables::vpl::VplKind;
-
-/// Luminance weights in f64, as `physics::luminance_f64` applies them.
-const L: [f64; 3] = [0.2126, 0.7152, 0.0722];
 
 /// The point a cut is made for.
 #[derive(Debug, Clone, Copy)]
@@ -42,6 +39,20 @@ pub struct Receiver {
     /// η of the point's object (the `F_t` of its surface).
     pub eta: f32,
     pub c2: f32,
+}
+
+impl Receiver {
+    /// Irradiance point `i` (tree order) of `irr`, on an object of index `eta`.
+    #[must_use]
+    pub fn irradiance_point(irr: &IrradianceTrees, i: u32, eta: f32, c2: f32) -> Self {
+        let iu = i as usize;
+        Self {
+            x: irr.points.position(iu),
+            n: irr.points.normal(iu),
+            eta,
+            c2,
+        }
+    }
 }
 
 /// One cluster of a point's cut.
@@ -176,7 +187,7 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
             }
         }
         let chroma = lights.chroma[c.node as usize];
-        let a: [f64; 3] = std::array::from_fn(|ch| c.u * L[ch] * f64::from(chroma[ch]));
+        let a: [f64; 3] = std::array::from_fn(|ch| c.u * LUMINANCE_F64[ch] * f64::from(chroma[ch]));
         m[0] += a[0] * a[0];
         m[1] += a[1] * a[1];
         m[2] += a[2] * a[2];
@@ -204,14 +215,7 @@ pub fn deep_estimate(
     size: u32,
     level: u8,
 ) -> (DeepEstimate, u64) {
-    let pts = &irr.points;
-    let iu = i as usize;
-    let at = Receiver {
-        x: pts.position(iu),
-        n: pts.normal(iu),
-        eta,
-        c2,
-    };
+    let at = Receiver::irradiance_point(irr, i, eta, c2);
     let mut cut = Vec::new();
     refine(lights, &at, size, &mut cut);
     let mut rng = [Rng::from_key(hash_key(&[
@@ -222,6 +226,21 @@ pub fn deep_estimate(
     ]))];
     let est = estimate(lights, bvh, &at, &cut, &mut rng);
     (DeepEstimate { e: est.e[0], m: est.m }, est.rays)
+}
+
+/// 300 surface VPLs on a ceiling at y = 2 facing down, at positions and powers drawn from
+/// `Rng::new(seed, 0, 0)`, VPL `k` of power `phi(k, w)` for a drawn `w` in [0.1, 1.1) (the unit
+/// tests of this kernel and of stage `shared`).
+#[cfg(test)]
+pub(crate) fn ceiling_vpls(seed: u64, phi: impl Fn(usize, f32) -> [f32; 3]) -> crate::tables::vpl::VplTable {
+    let mut r = Rng::new(seed, 0, 0);
+    let mut v = crate::tables::vpl::VplTable::default();
+    for k in 0..300 {
+        let p = Vec3::new(4.0 * r.next_f32() - 2.0, 2.0, 4.0 * r.next_f32() - 2.0);
+        let w = 0.1 + r.next_f32();
+        v.push(VplKind::Surface, p, Vec3::NEG_Y, -1.0, phi(k, w));
+    }
+    v
 }
 
 /// A square occluder at y = 1 over x ∈ [−1, 0.5], z ∈ [−1, 1], as two triangles of object
@@ -247,23 +266,17 @@ mod tests {
     use crate::kernels::gather::gather_at;
     use crate::physics::luminance_f64;
     use crate::tables::tree::build_light_trees;
-    use crate::tables::vpl::VplTable;
 
     /// 300 surface VPLs of two colours on a ceiling at y = 2 facing down, and a square occluder
     /// at y = 1 that shadows part of the floor from part of the ceiling.
     fn scene() -> (LightTrees, Bvh) {
-        let mut r = Rng::new(11, 0, 0);
-        let mut v = VplTable::default();
-        for k in 0..300 {
-            let p = Vec3::new(4.0 * r.next_f32() - 2.0, 2.0, 4.0 * r.next_f32() - 2.0);
-            let w = 0.1 + r.next_f32();
-            let phi = if k % 3 == 0 {
+        let v = ceiling_vpls(11, |k, w| {
+            if k % 3 == 0 {
                 [0.3 * w, 0.5 * w, w]
             } else {
                 [w, 0.7 * w, 0.4 * w]
-            };
-            v.push(VplKind::Surface, p, Vec3::NEG_Y, -1.0, phi);
-        }
+            }
+        });
         (build_light_trees(&v), Bvh::build(&occluder_square(0), 6.0))
     }
 

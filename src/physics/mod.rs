@@ -35,8 +35,11 @@ pub fn luminance(rgb: [f32; 3]) -> f32 {
 #[inline]
 #[must_use]
 pub fn luminance_f64(rgb: [f64; 3]) -> f64 {
-    0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]
+    LUMINANCE_F64[0] * rgb[0] + LUMINANCE_F64[1] * rgb[1] + LUMINANCE_F64[2] * rgb[2]
 }
+
+/// [`LUMINANCE`] as the f64 values of its decimal constants (what [`luminance_f64`] weighs by).
+pub const LUMINANCE_F64: [f64; 3] = [0.2126, 0.7152, 0.0722];
 
 /// `rgb / lum(rgb)` per channel: the colour of a VPL's sample weight `Φ_k / lum(Φ_k)`, whose
 /// luminance is one (docs/design.md §2.2), or `None` when the luminance is not `> 0`. The

@@ -32,7 +32,7 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::kernels::point_cut::{self, Cluster, Receiver};
+use crate::kernels::point_cut::{self, Cluster, CutEstimates, Receiver};
 use crate::physics::luminance_f64;
 use crate::rng::{Rng, domain, hash_key};
 use crate::tables::bvh::Bvh;
@@ -73,20 +73,13 @@ pub struct SharedReport {
     pub exact_points: u64,
 }
 
-/// One point's `streams` estimates.
-struct PointEstimates {
-    e: Vec<[f64; 3]>,
-    size: u32,
-    rays: u64,
-}
-
 /// Runs the stage.
 #[must_use]
 pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
     let pts = &inp.irr.points;
     let n = pts.len();
     let s = inp.streams.max(1);
-    let per_point: Vec<PointEstimates> = (0..n as u32)
+    let per_point: Vec<CutEstimates> = (0..n as u32)
         .into_par_iter()
         .map_init(Vec::new, |scratch, i| estimate_point(inp, i, s, scratch))
         .collect();
@@ -155,15 +148,9 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
 }
 
 /// The estimates of point `i` (module docs).
-fn estimate_point(inp: &Inputs<'_>, i: u32, s: u32, cut: &mut Vec<Cluster>) -> PointEstimates {
-    let pts = &inp.irr.points;
-    let iu = i as usize;
-    let at = Receiver {
-        x: pts.position(iu),
-        n: pts.normal(iu),
-        eta: inp.eta[pts.object[iu] as usize],
-        c2: inp.c2,
-    };
+fn estimate_point(inp: &Inputs<'_>, i: u32, s: u32, cut: &mut Vec<Cluster>) -> CutEstimates {
+    let eta = inp.eta[inp.irr.points.object[i as usize] as usize];
+    let at = Receiver::irradiance_point(inp.irr, i, eta, inp.c2);
     point_cut::refine(inp.lights, &at, inp.cut, cut);
     let mut rngs: Vec<Rng> = (0..s)
         .map(|q| {
@@ -175,12 +162,7 @@ fn estimate_point(inp: &Inputs<'_>, i: u32, s: u32, cut: &mut Vec<Cluster>) -> P
             ]))
         })
         .collect();
-    let est = point_cut::estimate(inp.lights, inp.bvh, &at, cut, &mut rngs);
-    PointEstimates {
-        e: est.e,
-        size: est.size,
-        rays: est.rays,
-    }
+    point_cut::estimate(inp.lights, inp.bvh, &at, cut, &mut rngs)
 }
 
 #[cfg(test)]
@@ -191,18 +173,11 @@ mod tests {
     use crate::kernels::gather::gather_at;
     use crate::tables::irradiance::IrradianceTable;
     use crate::tables::tree::{build_irradiance_trees, build_light_trees};
-    use crate::tables::vpl::{VplKind, VplTable};
 
     /// 300 surface VPLs on a ceiling at y = 2 facing down, 40 points on the floor facing up,
     /// and a square occluder at y = 1 that shadows part of the floor from part of the ceiling.
     fn scene(streams: u32, cut: u32) -> (SharedIrradiance, LightTrees, IrradianceTrees, Bvh) {
-        let mut r = Rng::new(5, 0, 0);
-        let mut v = VplTable::default();
-        for _ in 0..300 {
-            let p = Vec3::new(4.0 * r.next_f32() - 2.0, 2.0, 4.0 * r.next_f32() - 2.0);
-            let w = 0.1 + r.next_f32();
-            v.push(VplKind::Surface, p, Vec3::NEG_Y, -1.0, [w, 0.7 * w, 0.4 * w]);
-        }
+        let v = point_cut::ceiling_vpls(5, |_, w| [w, 0.7 * w, 0.4 * w]);
         let mut pts = IrradianceTable::default();
         for k in 0..40 {
             let p = Vec3::new(-1.9 + 0.1 * k as f32, 0.0, 0.05 * (k % 7) as f32);
