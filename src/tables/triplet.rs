@@ -302,7 +302,12 @@ pub struct TripletSettings {
     /// 0.955–0.997 (docs/tuning.md).
     pub shared: bool,
     /// Independent irradiance estimates per point in the shared mode (a sample of a pair draws
-    /// one of them at random).
+    /// one of them at random). 2, not the first value 4: the table's rays halve, and measured
+    /// 2026-12-22 (2-core AMD EPYC VM, one render each, CPU seconds, fraction of lit pixels
+    /// within ε) cornell-marble-256 at ε = 0.02 took 51.6 s against 58.6 with 0.990 within ε
+    /// both ways, room-skin-256 51.3 against 52–54 with 0.960 against 0.961, and the four
+    /// small bench scenes (seeds 1 and 2, ε = 0.02 / 0.05 / 0.1) 10–30% less CPU time with
+    /// the fraction within ε moving by at most 0.003 (0.955 lowest, both ways) (docs/tuning.md).
     pub shared_streams: u32,
     /// Clusters in each point's light cut in the shared mode (one shadow ray per cluster and
     /// estimate).
@@ -335,7 +340,7 @@ impl Default for TripletSettings {
             final_samples: 0,
             warm_group: 1,
             shared: true,
-            shared_streams: 4,
+            shared_streams: 2,
             shared_cut: 64,
             shared_floor: 0.4,
             shared_deep_cut: 256,
