@@ -837,7 +837,7 @@ fn triplet_shared_mode_reports_its_table_and_counts_its_rays() {
 }
 
 /// Leaf pairs climb the whole ladder: with a first deep cut of 1 cluster and 128 VPLs the
-/// levels are 1 and 16 clusters (`SharedIrradiance::deep_ladder`), then the exact E_i. At
+/// levels are 1, 2, 4, 8 and 16 clusters (`SharedIrradiance::deep_ladder`), then the exact E_i. At
 /// ε = 0.001 every level is used and the image still meets the reference as the default does
 /// (relMSE ≤ 1e-5, the tolerance of `triplet_at_epsilon_0_001_matches_reference_on_bunny`,
 /// whose reasons hold here too); at ε = 0.05 the calibration of the calibration test holds.
@@ -859,7 +859,7 @@ fn triplet_deep_levels_lead_to_the_exact_irradiance_and_keep_the_calibration() {
         "bunny 12² ε = 0.001: deep cuts {:?}, deep points {:?}, exact points {}",
         table.deep_cuts, table.deep_points, table.exact_points
     );
-    assert_eq!(table.deep_cuts, vec![1, 16]);
+    assert_eq!(table.deep_cuts, vec![1, 2, 4, 8, 16]);
     assert!(
         table.deep_points.iter().all(|&n| n > 0) && table.exact_points > 0,
         "every level and the exact E_i should be reached at ε = 0.001"
@@ -870,7 +870,7 @@ fn triplet_deep_levels_lead_to_the_exact_irradiance_and_keep_the_calibration() {
     let world = load("bunny", SMALL, 0.05, 2);
     let (f, r) = (render_with(&world, settings), reference_of(&world));
     let (o, l) = within_epsilon(&f.film.rgb, &r.film.rgb, 0.05);
-    eprintln!("bunny 20² ε = 0.05 with deep levels 1, 16: {o}/{l} within ε");
+    eprintln!("bunny 20² ε = 0.05 with deep levels 1 to 16: {o}/{l} within ε");
     assert!(l > 100 && o as f64 >= 0.90 * l as f64, "{o}/{l} within ε = 0.05");
 }
 

@@ -46,12 +46,19 @@ pub struct DeepEstimate {
 
 impl SharedIrradiance {
     /// The cuts of the deep levels for a first cut of `first` clusters and `vpls` VPLs: `first`,
-    /// then 16 times the last while that is at most `vpls / 8` (a deep estimate costs up to one
-    /// ray per cluster, an exact gather one per VPL the point faces). Empty for `first = 0`.
-    /// A quarter instead of an eighth, which gives 16k-VPL scenes a level of 4,096, was
-    /// measured on cornell-marble-256 at ε = 0.02 (2026-12-22, one run each): 58.6 CPU s
-    /// against 58.1, with 1,596 rays per pixel against 1,912 and no exact gathers left: the
-    /// deep cuts' refinement ate what the rays saved.
+    /// then twice the last while that is at most `vpls / 8` (a deep estimate costs up to one
+    /// ray and one refinement step per cluster, an exact gather one ray per VPL the point
+    /// faces). Empty for `first = 0`. A point climbs only as far as its pairs need, so small
+    /// steps waste little: a point that needs 600 clusters stops at 1,024, where steps of 16
+    /// sent it from 256 to the exact gather.
+    ///
+    /// Measured 2026-12-22 (2-core AMD EPYC VM, `farm-bench -n 3`, A/B in turn, ε = 0.02,
+    /// medians): cornell-marble-256 took 0.816× the CPU time with steps of 2 (levels 256 to
+    /// 2,048) as with steps of 16 (one level, 5,960 exact gathers; rays per pixel 1,640 →
+    /// 1,068, within ε 0.990 both ways); room-skin-256 1.02× (0.95–1.04 over the pairs). Before
+    /// that, one run each on cornell-marble-256: steps of 16 under a quarter of the VPLs (levels
+    /// 256 and 4,096) took 58.6 CPU s against 58.1, the 4,096 cuts' refinement eating what
+    /// the rays saved; steps of 4 (256 and 1,024) 50.5 against 59.5.
     #[must_use]
     pub fn deep_ladder(first: u32, vpls: usize) -> Vec<u32> {
         let mut cuts = Vec::new();
@@ -59,7 +66,7 @@ impl SharedIrradiance {
             return cuts;
         }
         cuts.push(first);
-        while let Some(next) = cuts.last().and_then(|c| c.checked_mul(16)) {
+        while let Some(next) = cuts.last().and_then(|c| c.checked_mul(2)) {
             if next as usize > vpls / 8 {
                 break;
             }
@@ -152,17 +159,18 @@ mod tests {
     use super::SharedIrradiance;
 
     #[test]
-    fn deep_ladder_grows_by_16_up_to_an_eighth_of_the_vpls() {
+    fn deep_ladder_doubles_up_to_an_eighth_of_the_vpls() {
         assert!(SharedIrradiance::deep_ladder(0, 1 << 20).is_empty());
-        assert_eq!(SharedIrradiance::deep_ladder(256, 16_384), vec![256]);
-        assert_eq!(SharedIrradiance::deep_ladder(256, 131_072), vec![256, 4096]);
+        assert_eq!(SharedIrradiance::deep_ladder(256, 16_384), vec![256, 512, 1024, 2048]);
+        assert_eq!(SharedIrradiance::deep_ladder(256, 16_383), vec![256, 512, 1024]);
         assert_eq!(
-            SharedIrradiance::deep_ladder(256, 10_000_000),
-            vec![256, 4096, 65_536, 1_048_576]
+            SharedIrradiance::deep_ladder(256, 131_072),
+            vec![256, 512, 1024, 2048, 4096, 8192, 16_384]
         );
+        assert_eq!(SharedIrradiance::deep_ladder(256, 10_000_000).last(), Some(&1_048_576));
         // The first level is kept even above an eighth of the VPLs (the user asked for it).
         assert_eq!(SharedIrradiance::deep_ladder(256, 100), vec![256]);
         // No overflow at the top of u32.
-        assert_eq!(SharedIrradiance::deep_ladder(1 << 30, usize::MAX), vec![1 << 30]);
+        assert_eq!(SharedIrradiance::deep_ladder(1 << 31, usize::MAX), vec![1 << 31]);
     }
 }

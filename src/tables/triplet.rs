@@ -316,7 +316,7 @@ pub struct TripletSettings {
     /// floor at the same share of it guards less).
     pub shared_floor: f64,
     /// Clusters in the cut of a point's first deep estimate, which a leaf shared pair goes to
-    /// before the exact `E_i`; each further level has 16 times as many clusters, as long as
+    /// before the exact `E_i`; each further level has twice as many clusters, as long as
     /// that is at most an eighth of the VPLs (`SharedIrradiance::deep_ladder`). 0: straight
     /// to the exact `E_i`.
     pub shared_deep_cut: u32,
