@@ -26,6 +26,9 @@ pub struct Scratch {
     g: Vec<f32>,
     cos: Vec<f32>,
     rd: Vec<[f32; 3]>,
+    /// The round's (light kind, object) groups and shared-pair objects.
+    keys: Vec<(u8, u32)>,
+    shared_objects: Vec<u32>,
 }
 
 /// Runs the stage over triplets `new` of `triplets`.
@@ -60,8 +63,10 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
     }
     // Geometric bounds in lanes, one group per (kind, object); a round's triplets come from
     // one pixel, which sees few objects, so the groups are found by a scan.
-    let mut keys: Vec<(u8, u32)> = Vec::new();
-    let mut shared_objects: Vec<u32> = Vec::new();
+    let mut keys = std::mem::take(&mut scratch.keys);
+    let mut shared_objects = std::mem::take(&mut scratch.shared_objects);
+    keys.clear();
+    shared_objects.clear();
     for &j in new {
         if triplets.via[j as usize] != Via::Lights {
             let o = triplets.object[j as usize];
@@ -81,7 +86,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
     // A_i Ê_i^(q) / w_i is its point's mean (one estimate can be up to `shared_streams` times
     // that): it sets the heap's order and the σ floor, as U_j does for a triplet, without
     // the light cluster's `I_L G^u` that bounds a triplet's.
-    for object in shared_objects {
+    for &object in &shared_objects {
         let (Some(dipole), Some(table)) = (ctx.dipole(object), ctx.shared) else {
             continue;
         };
@@ -110,7 +115,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
             triplets.e[j] = bound_e(triplets.weight[j], u, n);
         }
     }
-    for (kind, object) in keys {
+    for &(kind, object) in &keys {
         sc.ids.clear();
         sc.ids.extend(new.iter().copied().filter(|&j| {
             triplets.via[j as usize] == Via::Lights
@@ -170,4 +175,6 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
             }
         }
     }
+    sc.keys = keys;
+    sc.shared_objects = shared_objects;
 }

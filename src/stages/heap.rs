@@ -14,7 +14,7 @@ use crate::kernels::bounds::box_distance2;
 use crate::kernels::cut::{Clusters, triplet_bound};
 use crate::tables::round::{PixelState, RoundContext, RoundTable};
 use crate::tables::tree::{IrradianceTrees, LightTrees, NodeTable};
-use crate::tables::triplet::{NO_NODE, SplitRule, Tile, Via};
+use crate::tables::triplet::{NO_NODE, SplitRule, Tile, TripletTable, Via};
 use crate::tables::vpl::VplKind;
 
 /// A child triplet to create.
@@ -203,7 +203,6 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
     let (lights, irr) = (ctx.lights, ctx.irr);
     let divisor = ctx.settings.pop_divisor.max(1) as usize;
     let pops = (cut.heap.len() / divisor).max(1);
-    let mut kids_out: Vec<Child> = Vec::with_capacity(2 * pops);
     for n in 0..pops {
         // Each split adds one triplet to the cut (two children for one parent), and this
         // round's 2n children join it only in `estimate`: count them here.
@@ -244,7 +243,9 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
             Some(kids) => {
                 px.triplets.split[j] = true;
                 cut.refined += 1;
-                kids_out.extend(kids);
+                for k in kids {
+                    round.new.push(push_child(&mut px.triplets, &k));
+                }
             }
             None if matches!(c.via, Via::Shared | Via::SharedDeep(_)) => {
                 // One point and one shading row: the clusters cannot be split further, so the
@@ -261,14 +262,15 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
                 };
                 px.triplets.split[j] = true;
                 cut.refined += 1;
-                kids_out.push(Child {
+                let k = Child {
                     via: if next < levels {
                         Via::SharedDeep(next as u8)
                     } else {
                         Via::SharedExact
                     },
                     ..c
-                });
+                };
+                round.new.push(push_child(&mut px.triplets, &k));
             }
             None => {
                 // All three clusters are leaves: such a triplet is summed exactly and never
@@ -280,10 +282,9 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
             }
         }
     }
-    for c in kids_out {
-        round.new.push(
-            px.triplets
-                .push_child(c.kind, c.via, c.l, c.i, c.s, c.s_root, c.object, c.parent),
-        );
-    }
+}
+
+/// Appends child `c` to the pixel's triplets and returns its id.
+fn push_child(triplets: &mut TripletTable, c: &Child) -> u32 {
+    triplets.push_child(c.kind, c.via, c.l, c.i, c.s, c.s_root, c.object, c.parent)
 }

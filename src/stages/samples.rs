@@ -43,7 +43,7 @@ pub fn run(
     let t = &px.triplets;
     let pixel = px.pixel;
     let shared_pixel = if settings.share { u32::MAX } else { pixel };
-    let mut got: Vec<SampleValue> = Vec::with_capacity(n as usize);
+    let mut got = std::mem::take(&mut round.got);
     let mut reused_total = 0u64;
     let new = std::mem::take(&mut round.new);
     for &j in &new {
@@ -172,6 +172,7 @@ pub fn run(
     // Reused samples cost no new work: only fresh ones are counted.
     round.samples += round.rows.len() as u64 - reused_total;
     round.new = new;
+    round.got = got;
 }
 
 /// Pushes the kept refinement samples of diffuse pair `j`'s parent that fall in `j` (VPL in

@@ -289,6 +289,8 @@ pub struct RoundTable {
     /// Counters of the round, for the report.
     pub samples: u64,
     pub rays_traced: u64,
+    /// The samples stage's buffer for one cache block (kept so that a round allocates nothing).
+    pub got: Vec<SampleValue>,
 }
 
 impl RoundTable {
