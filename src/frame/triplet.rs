@@ -330,11 +330,7 @@ pub(super) fn render_triplet(
     if let Some((table, r)) = &ts.shared {
         let mut r = r.clone();
         r.exact_points = table.exact.iter().filter(|e| e.get().is_some()).count() as u64;
-        r.deep_points = table
-            .deep
-            .iter()
-            .map(|level| level.iter().filter(|e| e.get().is_some()).count() as u64)
-            .collect();
+        r.deep_points = table.deep_made();
         // The frame's rays: the pixels' and the table's.
         report.shadow_rays += r.shadow_rays;
         report.shared = Some(r);

@@ -68,11 +68,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         let summed = exact || deep;
         let (mut deep_point, mut deep_r, mut deep_var) = (u32::MAX, [0.0f64; 3], 0.0f64);
         let deep_flush = |point: u32, r: &mut [f64; 3], var: &mut f64| {
-            if let Some(d) = ctx
-                .shared
-                .and_then(|t| t.deep.get(deep_level?)?.get(point as usize))
-                .and_then(|d| d.get())
-            {
+            if let Some(d) = ctx.shared.and_then(|t| t.deep_estimate(deep_level?, point as usize)) {
                 *var += quadratic_form(&d.m, *r) / 4.0;
             }
             *r = [0.0; 3];

@@ -239,13 +239,14 @@ fn shared_rows(
             let eta = || ctx.dipole(pts.object[iu]).map_or(1.0, |d| d.eta);
             let e = if let Via::SharedDeep(level) = via {
                 let l = usize::from(level);
-                table.deep[l][iu]
+                table
+                    .deep_slot(l, iu)
                     .get_or_init(|| {
                         let size = table.deep_cuts[l];
                         let (d, rays) =
                             deep_estimate(ctx.seed, ctx.lights, irr, ctx.bvh, eta(), ctx.c2, ip, size, level);
                         traced = rays;
-                        d
+                        Box::new(d)
                     })
                     .e
             } else {

@@ -136,11 +136,7 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         h,
         prefix,
         chroma,
-        deep: report
-            .deep_cuts
-            .iter()
-            .map(|_| (0..n).map(|_| OnceLock::new()).collect())
-            .collect(),
+        deep: SharedIrradiance::empty_deep_levels(report.deep_cuts.len()),
         deep_cuts: report.deep_cuts.clone(),
         exact: (0..n).map(|_| OnceLock::new()).collect(),
     };

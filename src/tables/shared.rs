@@ -28,11 +28,18 @@ pub struct SharedIrradiance {
     /// empty: a leaf pair goes straight to the exact `E_i`).
     pub deep_cuts: Vec<u32>,
     /// Per level, per point, the deep estimate of `E_i`
-    /// (`kernels::point_cut::deep_estimate`), made when a pixel first needs it.
-    pub deep: Vec<Vec<OnceLock<DeepEstimate>>>,
+    /// (`kernels::point_cut::deep_estimate`), made when a pixel first needs it. A level's
+    /// slots are allocated when a pixel first needs one of them, and each estimate is boxed:
+    /// with levels that double there can be a dozen or more, most slots stay empty, and an
+    /// empty slot costs 16 bytes instead of the estimate's 80 (a million points over 17
+    /// levels would otherwise hold 1.4 GB of empty slots).
+    pub deep: Vec<DeepLevel>,
     /// `E_i` summed over every VPL (with visibility), made when a pixel first needs it.
     pub exact: Vec<OnceLock<[f64; 3]>>,
 }
+
+/// One level of deep estimates: a slot per point, allocated on first use.
+pub type DeepLevel = OnceLock<Vec<OnceLock<Box<DeepEstimate>>>>;
 
 /// One estimate of a point's irradiance over a deep cut, and the bound of its variance
 /// (`kernels::point_cut`, module docs).
@@ -81,6 +88,42 @@ impl SharedIrradiance {
         self.exact.len()
     }
 
+    /// Empty slots for the deep levels of [`Self::deep_cuts`] (none allocated yet).
+    #[must_use]
+    pub fn empty_deep_levels(levels: usize) -> Vec<DeepLevel> {
+        (0..levels).map(|_| OnceLock::new()).collect()
+    }
+
+    /// The slot of point `i`'s deep estimate at `level` (allocating the level's slots the first
+    /// time any is asked for).
+    ///
+    /// # Panics
+    /// If `level` or `i` is out of range.
+    #[must_use]
+    pub fn deep_slot(&self, level: usize, i: usize) -> &OnceLock<Box<DeepEstimate>> {
+        let n = self.len();
+        &self.deep[level].get_or_init(|| (0..n).map(|_| OnceLock::new()).collect())[i]
+    }
+
+    /// Point `i`'s deep estimate at `level`, if a pixel has made it.
+    #[must_use]
+    pub fn deep_estimate(&self, level: usize, i: usize) -> Option<&DeepEstimate> {
+        self.deep.get(level)?.get()?.get(i)?.get().map(|b| &**b)
+    }
+
+    /// Deep estimates made per level.
+    #[must_use]
+    pub fn deep_made(&self) -> Vec<u64> {
+        self.deep
+            .iter()
+            .map(|level| {
+                level
+                    .get()
+                    .map_or(0, |s| s.iter().filter(|e| e.get().is_some()).count() as u64)
+            })
+            .collect()
+    }
+
     #[must_use]
     pub fn is_empty(&self) -> bool {
         self.exact.is_empty()
@@ -118,11 +161,12 @@ impl SharedIrradiance {
                 self.prefix.len()
             ));
         }
-        if self.deep.len() != self.deep_cuts.len() || self.deep.iter().any(|d| d.len() != n) {
+        let level_len = |d: &DeepLevel| d.get().map_or(n, Vec::len);
+        if self.deep.len() != self.deep_cuts.len() || self.deep.iter().any(|d| level_len(d) != n) {
             return Err(format!(
                 "shared irradiance: {} deep levels of {:?} entries for {} cuts and {n} points",
                 self.deep.len(),
-                self.deep.iter().map(Vec::len).collect::<Vec<_>>(),
+                self.deep.iter().map(level_len).collect::<Vec<_>>(),
                 self.deep_cuts.len()
             ));
         }
