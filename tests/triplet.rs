@@ -773,7 +773,8 @@ fn triplet_stats_count_cache_lookups_when_translucent_pixels_exist() {
 /// it, counts its rays in the frame's total, and its translucent samples never touch the (L, I)
 /// cache; far fewer samples per pixel than the plain form for the same calibration (the
 /// calibration tests above run both forms). Bunny 20², ε = 0.02: measured 289 against
-/// 2,760 samples per pixel; the bar is 2×.
+/// 2,760 samples per pixel, and 263 against 2,746 with two estimates per point (2026-12-22);
+/// the bar is 2×.
 #[test]
 fn triplet_shared_mode_reports_its_table_and_counts_its_rays() {
     let world = load("bunny", SMALL, 0.02, 1);
@@ -896,7 +897,8 @@ fn triplet_diffuse_children_reuse_their_parents_samples() {
         a.samples, a.shadow_rays, b.samples, b.shadow_rays
     );
     // Each split draws about n fresh samples instead of 2n; measured 0.71 of the samples
-    // (45,718 against 64,224) and 0.84 of the rays, translucent ones included.
+    // (45,718 against 64,224) and 0.84 of the rays, translucent ones included (0.81 since the
+    // shared table holds two estimates per point, 2026-12-22).
     assert!(
         a.samples * 10 < b.samples * 8 && a.shadow_rays < b.shadow_rays,
         "reuse should save samples and rays"
