@@ -1,6 +1,12 @@
 //! Stage profiling (docs/design.md §9 item 5): every stage runs through [`Profiler::stage`], which
 //! records calls, wall time and rows in/out under the stage's name.
 //!
+//! The five stages of the triplet method's rounds run ~10⁷ times a frame, for about a
+//! microsecond each, so the clock itself was a cost there (3.6% of a room-skin-256 frame):
+//! they are timed in one round in eight and each timed round counts eight times over
+//! (`frame::triplet`, `TIME_EVERY`). Their seconds are then estimates from ~10⁶ timed rounds;
+//! their calls and rows are exact.
+//!
 //! For the trace, a stage that runs its items on rayon workers asks for [`workers`] on the
 //! calling thread and runs each item through [`Workers::run`]; every worker that took part
 //! then gets one span per stage call on its own track (from its first item's start to its last
@@ -38,7 +44,8 @@ impl LocalProfile {
     /// Adds one call of stage `name` that took `dt`.
     #[inline]
     pub fn add(&mut self, name: &'static str, dt: Duration, rows_in: usize, rows_out: usize) {
-        let s = match self.rows.iter().position(|r| r.0 == name) {
+        // Names are string literals: the pointer test finds them without a string compare.
+        let s = match self.rows.iter().position(|r| std::ptr::eq(r.0, name) || r.0 == name) {
             Some(k) => &mut self.rows[k].1,
             None => {
                 self.rows.push((name, StageStats::default()));

@@ -3,7 +3,7 @@
 //! `trees`) and every pixel refined by its rounds of heap → bounds → samples → visibility →
 //! estimate, and the tile's film rows.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -379,9 +379,54 @@ pub(super) struct PixelResult {
     rounds: u32,
 }
 
+/// One round in this many is timed by [`RoundClock`]. A 256² frame runs ~10⁷ rounds of
+/// about a microsecond each, and reading the clock seven times a round took 3.6% of a
+/// room-skin-256 frame (`perf`, 2026-12-22). With one round in 8 timed, a stage's total is
+/// an estimate from ~10⁶ timed rounds; its calls and rows are still exact counts.
+const TIME_EVERY: u32 = 8;
+
+/// The clock of a pixel's rounds: reads the time only in the rounds it times, and then counts
+/// each lap `TIME_EVERY` times over, so that the stage totals estimate the whole frame.
+struct RoundClock {
+    /// Rounds until the next timed one (0: this round is timed).
+    left: u32,
+}
+
+impl RoundClock {
+    fn new(pixel: u32) -> Self {
+        Self {
+            left: pixel % TIME_EVERY,
+        }
+    }
+
+    /// The time now if this round is timed.
+    #[inline]
+    fn start(&self) -> Option<Instant> {
+        (self.left == 0).then(Instant::now)
+    }
+
+    /// The time now and the lap since `from`, scaled to stand for the untimed rounds; zero in
+    /// an untimed round.
+    #[inline]
+    fn lap(&self, from: Option<Instant>) -> (Option<Instant>, Duration) {
+        match from {
+            Some(t) => {
+                let now = Instant::now();
+                (Some(now), (now - t) * TIME_EVERY)
+            }
+            None => (None, Duration::ZERO),
+        }
+    }
+
+    fn next_round(&mut self) {
+        self.left = self.left.checked_sub(1).unwrap_or(TIME_EVERY - 1);
+    }
+}
+
 /// The rounds of one pixel: heap → bounds → samples → visibility → estimate until its
-/// stopping test passes (then the optional final pass), each stage timed into the worker's
-/// totals. Pixel `p` of the tile that starts at image pixel `first`.
+/// stopping test passes (then the optional final pass), each stage counted into the worker's
+/// totals and timed in one round of [`TIME_EVERY`]. Pixel `p` of the tile that starts at
+/// image pixel `first`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn refine_pixel(
     ctx: &RoundContext<'_>,
@@ -406,14 +451,17 @@ pub(super) fn refine_pixel(
     round.rays_traced = 0;
     let mut pass = Pass::Refine;
     let mut next_check = 0;
+    // Rounds are timed one in `TIME_EVERY` (module docs of `profile`): which ones are offset by
+    // the pixel, so that no round index (the seeding round, say) is favoured over the frame.
+    let mut clock = RoundClock::new(px.pixel);
     loop {
         round.clear();
-        let t0 = Instant::now();
+        let t0 = clock.start();
         match pass {
             Pass::Refine => {
                 stages::heap::run(ctx, tile, px, round);
-                let t1 = Instant::now();
-                profile.add("heap", t1 - t0, px.cut.heap.len(), round.new.len());
+                let t1 = clock.lap(t0);
+                profile.add("heap", t1.1, px.cut.heap.len(), round.new.len());
                 if round.new.is_empty() {
                     if ctx.settings.final_samples == 0 || px.cut.heap.is_empty() {
                         break;
@@ -425,23 +473,24 @@ pub(super) fn refine_pixel(
                 } else {
                     px.rounds += 1;
                     stages::bounds::run(ctx, tile, &mut px.triplets, &round.new, bounds);
-                    profile.add("bounds", t1.elapsed(), round.new.len(), round.new.len());
+                    profile.add("bounds", clock.lap(t1.0).1, round.new.len(), round.new.len());
                 }
             }
             Pass::Final => break,
         }
-        let t2 = Instant::now();
+        let t2 = clock.start();
         stages::samples::run(ctx, tile, albedo, px, cache, round, pass);
-        let t3 = Instant::now();
-        profile.add("samples", t3 - t2, round.new.len(), round.rows.len());
+        let t3 = clock.lap(t2);
+        profile.add("samples", t3.1, round.new.len(), round.rows.len());
         stages::visibility::run(ctx, cache, round, visibility);
-        let t4 = Instant::now();
-        profile.add("visibility", t4 - t3, round.missing.len(), round.rays.len());
+        let t4 = clock.lap(t3.0);
+        profile.add("visibility", t4.1, round.missing.len(), round.rays.len());
         if validate {
             check(true, "round", round.validate())?;
         }
         stages::estimate::run(ctx, tile, px, round, pass);
-        profile.add("estimate", t4.elapsed(), round.rows.len(), round.new.len());
+        profile.add("estimate", clock.lap(t4.0).1, round.rows.len(), round.new.len());
+        clock.next_round();
         if validate {
             check(true, "triplets", px.triplets.validate())?;
         }
