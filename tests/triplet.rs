@@ -1082,3 +1082,59 @@ fn triplet_with_zero_samples_is_rejected_or_still_converges() {
         );
     }
 }
+
+/// The shared irradiance table serves translucent pixels only: a window with none skips it,
+/// and its pixels are what the whole render gives them, bit for bit; a window that holds the
+/// bunny builds it. (The bunny fills the middle of the frame, so its top row sees only walls.)
+#[test]
+fn triplet_window_without_translucent_pixels_skips_the_shared_table() {
+    use tricut::tables::film::Window;
+    let world = load("bunny", SMALL_SPP4, 0.05, 1);
+    let (w, h) = (world.render.width, world.render.height);
+    let full = render_with(&world, TripletSettings::default());
+    assert!(report(&full).shared.is_some(), "the whole frame builds the table");
+    let part = |win: Window| {
+        render(
+            &world,
+            &FrameOptions {
+                progress: false,
+                validate: true,
+                crop: Some(win),
+                memory_limit: None,
+                triplet: TripletSettings::default(),
+                prepared: None,
+                halves: false,
+            },
+        )
+        .expect("render a window")
+    };
+    let top = Window {
+        x0: 0,
+        y0: 0,
+        x1: w,
+        y1: 1,
+    };
+    let middle = Window {
+        x0: w / 4,
+        y0: h / 4,
+        x1: 3 * w / 4,
+        y1: 3 * h / 4,
+    };
+    let t = part(top);
+    assert!(
+        t.stats.counts.shading_translucent > 0,
+        "the frame has translucent points, so the window's skip is the window's own"
+    );
+    assert!(report(&t).shared.is_none(), "a row of walls built the table");
+    for p in 0..w {
+        let (a, b) = (t.film.rgb[p as usize], full.film.rgb[p as usize]);
+        assert!(
+            a.map(f64::to_bits) == b.map(f64::to_bits),
+            "pixel {p}: {a:?} without the table, {b:?} with it"
+        );
+    }
+    assert!(
+        report(&part(middle)).shared.is_some(),
+        "the bunny's window skipped the table"
+    );
+}

@@ -28,7 +28,7 @@ pub use self::triplet::TripletReport;
 
 use self::cost::{PROBE_PIXELS, probe_triplet};
 use self::options::{check, progress_bar};
-use self::prepare::{bands, exact_irradiance, prepare_tables};
+use self::prepare::{bands, exact_irradiance, prepare_tables, window_sees_translucent};
 use self::triplet::{prepare_shared, prepare_triplet, render_triplet};
 use crate::error::{Error, Result};
 use crate::interrupt::check as interrupted;
@@ -131,6 +131,15 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
     // The points' half-set weights are in the table when the frame made it with `halves`, or
     // when the prepared file that holds it was made so (otherwise they are 0).
     let points_halves = opts.halves && (irr.is_empty() || irr.half.iter().any(|h| *h != 0.0));
+    // The triplet method's shared table serves translucent pixels only: a window without one
+    // skips it (the image is the same bit for bit).
+    let needs_table = || {
+        if window == Window::full(w, h) {
+            counts.shading_translucent > 0
+        } else {
+            window_sees_translucent(world, &bvh, &window)
+        }
+    };
     let mut triplet_report = None;
     let mut jb_report = None;
     let mut setup = None;
@@ -155,7 +164,7 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
             // reference and the plain form (on Cornell, 262k points for 16k pixels, it is not).
             let guess = cost::shared_rays_guess(irr.len(), &opts.triplet) * cost::CORE_S_PER_SHARED_RAY;
             let mut best = (plain, plain_probe);
-            if guess > 0.0 && guess < plain.triplet_core_seconds.min(plain.reference_core_seconds) {
+            if guess > 0.0 && guess < plain.triplet_core_seconds.min(plain.reference_core_seconds) && needs_table() {
                 let rays = prepare_shared(world, opts, &prof, &bvh, &mut ts)? as f64;
                 let p = probe(&ts)?;
                 interrupted()?;
@@ -280,7 +289,9 @@ pub fn render(world: &World, opts: &FrameOptions) -> Result<Frame> {
                 Some(ts) => ts,
                 None => {
                     let mut ts = prepare_triplet(world, opts, &prof, vpls, irr, &vpl_report)?;
-                    prepare_shared(world, opts, &prof, &bvh, &mut ts)?;
+                    if needs_table() {
+                        prepare_shared(world, opts, &prof, &bvh, &mut ts)?;
+                    }
                     ts
                 }
             };

@@ -10,6 +10,7 @@ use crate::profile::Profiler;
 use crate::scene::{JbIrradiance, Method, World};
 use crate::stages;
 use crate::tables::bvh::Bvh;
+use crate::tables::film::Window;
 use crate::tables::shading::{ShadingKind, ShadingTable, VisiblePoints};
 
 /// How the E_i of `world`'s method is computed: `Some(None)` the exact gather (reference,
@@ -176,6 +177,20 @@ pub(super) fn bands(world: &World, tile_pixels: u32) -> Vec<(u32, u32)> {
     (0..h.div_ceil(rows))
         .map(|b| (b * rows * w, (rows.min(h - b * rows)) * w))
         .collect()
+}
+
+/// Whether a shading point of `window` is translucent: only then does a triplet frame need
+/// the shared irradiance table (a window of walls only, as a farm's plan makes them, would
+/// pay for the table of every irradiance point and never read it). Stage `shading` over the
+/// window's rows, which costs about one ray per shading point.
+pub(super) fn window_sees_translucent(world: &World, bvh: &Bvh, window: &Window) -> bool {
+    let w = world.render.width;
+    let span = window.x1 - window.x0;
+    (window.y0..window.y1).any(|y| {
+        stages::shading::run(world, bvh, y * w + window.x0, span)
+            .kind
+            .contains(&ShadingKind::Translucent)
+    })
 }
 
 fn count_shading(t: &ShadingTable, c: &mut Counts) {
