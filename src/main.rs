@@ -405,6 +405,9 @@ struct TripletArgs {
     /// Pixels per tile (bands of whole rows; internal: bounds memory).
     #[arg(long, default_value_t = TripletSettings::default().tile_pixels, help_heading = "Triplet tuning", hide_short_help = true)]
     tile_pixels: u32,
+    /// Levels a diffuse pair's split descends at once (1 = binary, at most 5).
+    #[arg(long, default_value_t = TripletSettings::default().split_depth, help_heading = "Triplet tuning", hide_short_help = true)]
+    split_depth: u32,
     /// Each round pops max(1, cut size / POP_DIVISOR) triplets per pixel (internal).
     #[arg(long, default_value_t = TripletSettings::default().pop_divisor, help_heading = "Triplet tuning", hide_short_help = true)]
     pop_divisor: u32,
@@ -498,6 +501,13 @@ impl TripletArgs {
         if self.tile_pixels == 0 || self.pop_divisor == 0 {
             return Err(Error::usage("--tile-pixels and --pop-divisor must be at least 1"));
         }
+        let max_depth = tricut::stages::heap::MAX_SPLIT_DEPTH;
+        if !(1..=max_depth).contains(&self.split_depth) {
+            return Err(Error::usage(format!(
+                "--split-depth {}: must be 1 to {max_depth}",
+                self.split_depth
+            )));
+        }
         Ok(TripletSettings {
             samples: self.samples,
             sigma_floor: self.sigma_floor,
@@ -516,6 +526,7 @@ impl TripletArgs {
             shared_floor: self.shared_floor,
             shared_deep_cut: self.shared_deep_cut,
             reuse_samples: !self.no_reuse,
+            split_depth: self.split_depth,
         })
     }
 }

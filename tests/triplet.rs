@@ -877,37 +877,52 @@ fn triplet_deep_levels_lead_to_the_exact_irradiance_and_keep_the_calibration() {
 
 /// A diffuse pair's children keep the parent's refinement samples that fall in them and draw
 /// only the rest (docs/design.md §2.3): fewer fresh samples and shadow rays, and the
-/// calibration of the calibration test above (0.90 within ε = 0.05) either way. Cornell 20²,
-/// mostly diffuse walls.
+/// calibration of the calibration test above (0.90 within ε = 0.05) either way, for the binary
+/// split and for the default split of three levels. Cornell 20², mostly diffuse walls.
 #[test]
 fn triplet_diffuse_children_reuse_their_parents_samples() {
     let world = load("cornell", SMALL, 0.05, 1);
     let reference = reference_of(&world);
-    let on = render_with(&world, TripletSettings::default());
-    let off = render_with(
-        &world,
-        TripletSettings {
-            reuse_samples: false,
+    for depth in [1, TripletSettings::default().split_depth] {
+        let base = TripletSettings {
+            split_depth: depth,
             ..TripletSettings::default()
-        },
-    );
-    let (a, b) = (report(&on), report(&off));
-    eprintln!(
-        "cornell 20²: {} samples and {} rays with reuse, {} and {} without",
-        a.samples, a.shadow_rays, b.samples, b.shadow_rays
-    );
-    // Each split draws about n fresh samples instead of 2n; measured 0.71 of the samples
-    // (45,718 against 64,224) and 0.84 of the rays, translucent ones included (0.81 since the
-    // shared table holds two estimates per point, 2026-12-22).
-    assert!(
-        a.samples * 10 < b.samples * 8 && a.shadow_rays < b.shadow_rays,
-        "reuse should save samples and rays"
-    );
-    for (f, what) in [(&on, "with reuse"), (&off, "without reuse")] {
-        let (o, l) = within_epsilon(&f.film.rgb, &reference.film.rgb, 0.05);
-        let frac = o as f64 / l as f64;
-        eprintln!("cornell 20² {what}: {frac:.3} of lit pixels within ε = 0.05");
-        assert!(l > 100 && frac >= 0.90, "{what}: {o}/{l} within ε");
+        };
+        let on = render_with(&world, base.clone());
+        let off = render_with(
+            &world,
+            TripletSettings {
+                reuse_samples: false,
+                ..base
+            },
+        );
+        let (a, b) = (report(&on), report(&off));
+        eprintln!(
+            "cornell 20², split depth {depth}: {} samples and {} rays with reuse, {} and {} without",
+            a.samples, a.shadow_rays, b.samples, b.shadow_rays
+        );
+        // A binary split draws about n fresh samples instead of 2n: measured 0.71 of the
+        // samples (45,718 against 64,224) and 0.84 of the rays, translucent ones included
+        // (0.81 since the shared table holds two estimates per point, 2026-12-22). Three levels
+        // at once share the parent's n samples among up to eight descendants, so reuse saves
+        // less there (0.976 of the samples, 2026-12-22), but it must still save.
+        if depth == 1 {
+            assert!(
+                a.samples * 10 < b.samples * 8 && a.shadow_rays < b.shadow_rays,
+                "depth 1: reuse should save a fifth of the samples, and rays"
+            );
+        } else {
+            assert!(
+                a.samples < b.samples && a.shadow_rays < b.shadow_rays,
+                "depth {depth}: reuse should save samples and rays"
+            );
+        }
+        for (f, what) in [(&on, "with reuse"), (&off, "without reuse")] {
+            let (o, l) = within_epsilon(&f.film.rgb, &reference.film.rgb, 0.05);
+            let frac = o as f64 / l as f64;
+            eprintln!("cornell 20², split depth {depth}, {what}: {frac:.3} of lit pixels within ε = 0.05");
+            assert!(l > 100 && frac >= 0.90, "depth {depth}, {what}: {o}/{l} within ε");
+        }
     }
 }
 

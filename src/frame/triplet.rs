@@ -104,10 +104,19 @@ pub(super) fn prepare_triplet(
     vpl_report: &stages::vpls::VplReport,
 ) -> Result<TripletSetup> {
     let settings = &opts.triplet;
-    if settings.samples == 0 || !(settings.sigma_floor >= 0.0) || settings.tile_pixels == 0 {
+    let depths = 1..=stages::heap::MAX_SPLIT_DEPTH;
+    if settings.samples == 0
+        || !(settings.sigma_floor >= 0.0)
+        || settings.tile_pixels == 0
+        || !depths.contains(&settings.split_depth)
+    {
         return Err(Error::usage(format!(
-            "triplet settings: samples = {} must be >= 1, sigma_floor = {} >= 0, tile_pixels = {} >= 1",
-            settings.samples, settings.sigma_floor, settings.tile_pixels
+            "triplet settings: samples = {} must be >= 1, sigma_floor = {} >= 0, tile_pixels = {} >= 1, split_depth = {} in 1..={}",
+            settings.samples,
+            settings.sigma_floor,
+            settings.tile_pixels,
+            settings.split_depth,
+            stages::heap::MAX_SPLIT_DEPTH
         )));
     }
     let (lights, irr_trees) = prof.stage("trees", vpls.len() + irr.len(), || {

@@ -203,10 +203,12 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
     let (lights, irr) = (ctx.lights, ctx.irr);
     let divisor = ctx.settings.pop_divisor.max(1) as usize;
     let pops = (cut.heap.len() / divisor).max(1);
-    for n in 0..pops {
-        // Each split adds one triplet to the cut (two children for one parent), and this
-        // round's 2n children join it only in `estimate`: count them here.
-        if cut.size() + 2 * n + 1 > ctx.max_cut {
+    // The most children one pop can make.
+    let split_depth_max = ctx.settings.split_depth.clamp(1, MAX_SPLIT_DEPTH);
+    for _ in 0..pops {
+        // A pop takes one triplet out of the cut and adds at most 2^depth children, which
+        // join it only in `estimate`: count this round's children here.
+        if cut.size() + round.new.len() + (1 << split_depth_max) - 1 > ctx.max_cut {
             cut.done = true;
             cut.at_limit = true;
             break;
@@ -243,8 +245,22 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
             Some(kids) => {
                 px.triplets.split[j] = true;
                 cut.refined += 1;
-                for k in kids {
-                    round.new.push(push_child(&mut px.triplets, &k));
+                // A diffuse pair's split goes `split_depth` levels down the chosen tree at once
+                // (TripletSettings::split_depth); the descendants are the children's children
+                // in the same dimension, in depth-first order, each with the popped triplet as
+                // its parent (so it reuses the parent's samples that fall in it).
+                let w = which.expect("children come from a split");
+                let depth = split_depth(ctx, &c);
+                let mut stack: arrayvec::ArrayVec<(Child, u32), { MAX_SPLIT_DEPTH as usize + 1 }> =
+                    kids.into_iter().rev().map(|k| (k, 1)).collect();
+                while let Some((k, d)) = stack.pop() {
+                    match (d < depth).then(|| children_of(&k, w, lights, irr, tile)).flatten() {
+                        Some([a, b]) => {
+                            stack.push((b, d + 1));
+                            stack.push((a, d + 1));
+                        }
+                        None => round.new.push(push_child(&mut px.triplets, &k)),
+                    }
                 }
             }
             None if matches!(c.via, Via::Shared | Via::SharedDeep(_)) => {
@@ -281,6 +297,20 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
                 break;
             }
         }
+    }
+}
+
+/// The deepest split [`TripletSettings::split_depth`] may ask for (32 children).
+///
+/// [`TripletSettings::split_depth`]: crate::tables::triplet::TripletSettings::split_depth
+pub const MAX_SPLIT_DEPTH: u32 = 5;
+
+/// Levels the split of `c` descends: `split_depth` for a diffuse pair, 1 for the others.
+fn split_depth(ctx: &RoundContext<'_>, c: &Child) -> u32 {
+    if c.i == NO_NODE && c.via == Via::Lights {
+        ctx.settings.split_depth.clamp(1, MAX_SPLIT_DEPTH)
+    } else {
+        1
     }
 }
 

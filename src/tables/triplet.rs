@@ -291,6 +291,20 @@ pub struct TripletSettings {
     /// beyond its own needs. At bunny-skimmilk-large 128², ε = 0.02, the whole-cut variant
     /// took 113 CPU-s against 107 from the roots.
     pub warm_group: u32,
+    /// Levels a diffuse pair's split descends at once (1 to
+    /// [`MAX_SPLIT_DEPTH`](crate::stages::heap::MAX_SPLIT_DEPTH), 1 being the binary split):
+    /// the popped pair is replaced by its `2^d` descendants in the split dimension, each
+    /// drawing on the samples of the popped pair that fall in it. A round's pops then make
+    /// several times the children, so a pixel needs fewer rounds, and every round has a fixed
+    /// cost in the heap, bounds and estimate stages (about 0.9 µs on the stage timers); the
+    /// price is that a pair whose children would have stopped is cut finer than it needed,
+    /// which costs samples and lowers the error. Measured 2026-12-22 (2-core AMD EPYC VM,
+    /// ε = 0.02, `farm-bench -n 3`/`-n 5` A/B of CPU time, 3 against 1): room-skin-256 0.875
+    /// (0.866–0.910), relMSE 1.14e-4 → 1.02e-4, within ε 0.960 → 0.969; cornell-marble-256
+    /// 1.00 (0.97–1.17), rounds 6.4 M → 1.8 M, fresh samples +51%; bunny-skimmilk-256 0.95
+    /// (0.81–1.10). Depth 2 gave 0.93 on room-skin-256; 4 made 45% more triplets than 3 on its
+    /// top rows. Translucent and shared pairs keep the binary split.
+    pub split_depth: u32,
     /// The shared mode (docs/design.md §2.8), on by default: the light reaching translucent
     /// objects is estimated once per irradiance point for the whole frame (stage `shared`),
     /// and each pixel refines (I, S) pairs over those estimates instead of (L, I, S) triplets.
@@ -339,6 +353,7 @@ impl Default for TripletSettings {
             dark_floor: 1e-3,
             final_samples: 0,
             warm_group: 1,
+            split_depth: 3,
             shared: true,
             shared_streams: 2,
             shared_cut: 64,
