@@ -100,12 +100,17 @@ fn shapes(t: &mut Table) -> &mut Vec<Value> {
 
 /// Renders with the invariant checks on.
 fn render_with(world: &World, triplet: TripletSettings) -> Frame {
+    render_window(world, triplet, None)
+}
+
+/// [`render_with`] of window `crop` (`None`: the whole frame).
+fn render_window(world: &World, triplet: TripletSettings, crop: Option<tricut::tables::film::Window>) -> Frame {
     render(
         world,
         &FrameOptions {
             progress: false,
             validate: true,
-            crop: None,
+            crop,
             memory_limit: None,
             triplet,
             prepared: None,
@@ -642,19 +647,7 @@ fn triplet_crop_windows_with_warm_start_match_full_render_bit_for_bit() {
         ];
         let mut merged = vec![[f64::NAN; 3]; (w * h) as usize];
         for win in windows {
-            let part = render(
-                &world,
-                &FrameOptions {
-                    progress: false,
-                    validate: true,
-                    crop: Some(win),
-                    memory_limit: None,
-                    triplet: settings.clone(),
-                    prepared: None,
-                    halves: false,
-                },
-            )
-            .expect("render a window");
+            let part = render_window(&world, settings.clone(), Some(win));
             for p in 0..(w * h) {
                 if win.contains(p, w) {
                     merged[p as usize] = part.film.rgb[p as usize];
@@ -1108,21 +1101,7 @@ fn triplet_window_without_translucent_pixels_skips_the_shared_table() {
     let (w, h) = (world.render.width, world.render.height);
     let full = render_with(&world, TripletSettings::default());
     assert!(report(&full).shared.is_some(), "the whole frame builds the table");
-    let part = |win: Window| {
-        render(
-            &world,
-            &FrameOptions {
-                progress: false,
-                validate: true,
-                crop: Some(win),
-                memory_limit: None,
-                triplet: TripletSettings::default(),
-                prepared: None,
-                halves: false,
-            },
-        )
-        .expect("render a window")
-    };
+    let part = |win: Window| render_window(&world, TripletSettings::default(), Some(win));
     let top = Window {
         x0: 0,
         y0: 0,
