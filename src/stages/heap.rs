@@ -203,12 +203,12 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
     let (lights, irr) = (ctx.lights, ctx.irr);
     let divisor = ctx.settings.pop_divisor.max(1) as usize;
     let pops = (cut.heap.len() / divisor).max(1);
-    // The most children one pop can make.
-    let split_depth_max = ctx.settings.split_depth.clamp(1, MAX_SPLIT_DEPTH);
+    // The most children one pop can make (a diffuse pair's split is the deepest).
+    let most_children = 1usize << diffuse_split_depth(ctx);
     for _ in 0..pops {
-        // A pop takes one triplet out of the cut and adds at most 2^depth children, which
-        // join it only in `estimate`: count this round's children here.
-        if cut.size() + round.new.len() + (1 << split_depth_max) - 1 > ctx.max_cut {
+        // A pop takes one triplet out of the cut and adds at most `most_children`, which join
+        // it only in `estimate`: count this round's children here.
+        if cut.size() + round.new.len() + most_children - 1 > ctx.max_cut {
             cut.done = true;
             cut.at_limit = true;
             break;
@@ -305,10 +305,17 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut
 /// [`TripletSettings::split_depth`]: crate::tables::triplet::TripletSettings::split_depth
 pub const MAX_SPLIT_DEPTH: u32 = 5;
 
-/// Levels the split of `c` descends: `split_depth` for a diffuse pair, 1 for the others.
+/// Levels a diffuse pair's split descends: `split_depth`, kept within 1..=[`MAX_SPLIT_DEPTH`]
+/// (the frame refuses other values; the clamp only guards the split's fixed-size stack).
+fn diffuse_split_depth(ctx: &RoundContext<'_>) -> u32 {
+    ctx.settings.split_depth.clamp(1, MAX_SPLIT_DEPTH)
+}
+
+/// Levels the split of `c` descends: [`diffuse_split_depth`] for a diffuse pair, 1 for the
+/// others.
 fn split_depth(ctx: &RoundContext<'_>, c: &Child) -> u32 {
     if c.i == NO_NODE && c.via == Via::Lights {
-        ctx.settings.split_depth.clamp(1, MAX_SPLIT_DEPTH)
+        diffuse_split_depth(ctx)
     } else {
         1
     }
