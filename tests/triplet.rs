@@ -896,9 +896,10 @@ fn triplet_diffuse_children_reuse_their_parents_samples() {
         );
         // A binary split draws about n fresh samples instead of 2n: measured 0.71 of the
         // samples (45,718 against 64,224) and 0.84 of the rays, translucent ones included
-        // (0.81 since the shared table holds two estimates per point, 2026-12-22). Three levels
-        // at once share the parent's n samples among up to eight descendants, so reuse saves
-        // less there (0.976 of the samples, 2026-12-22), but it must still save.
+        // (0.81 since the shared table holds two estimates per point, 2026-12-22; 0.68 and
+        // 0.78 with pairs sampled in two strata). Three levels at once share the parent's n
+        // samples among up to eight descendants, so reuse saves less there (0.976 of the
+        // samples, 2026-12-22; 0.96 with strata), but it must still save.
         if depth == 1 {
             assert!(
                 a.samples * 10 < b.samples * 8 && a.shadow_rays < b.shadow_rays,
@@ -915,6 +916,43 @@ fn triplet_diffuse_children_reuse_their_parents_samples() {
             let frac = o as f64 / l as f64;
             eprintln!("cornell 20², split depth {depth}, {what}: {frac:.3} of lit pixels within ε = 0.05");
             assert!(l > 100 && frac >= 0.90, "depth {depth}, {what}: {o}/{l} within ε");
+        }
+    }
+}
+
+/// Diffuse and shared pairs sampled in two strata (`stratum_samples`, docs/design.md §2.3)
+/// keep the calibration of the calibration test above (0.90 within ε = 0.05), as do the
+/// unstratified draws (`stratum_samples` 0) and the fewest samples per stratum that leave a
+/// sample variance (2): Cornell 20² (diffuse walls) and the bunny 20² (shared pairs), seeds 1
+/// and 2. Strata change which samples are drawn, so the images must differ too.
+#[test]
+fn triplet_stratified_pairs_keep_the_calibration() {
+    for name in ["cornell", "bunny"] {
+        for seed in 1..=2 {
+            let world = load(name, SMALL, 0.05, seed);
+            let reference = reference_of(&world);
+            let mut images = Vec::new();
+            for per in [TripletSettings::default().stratum_samples, 2, 0] {
+                let f = render_with(
+                    &world,
+                    TripletSettings {
+                        stratum_samples: per,
+                        ..TripletSettings::default()
+                    },
+                );
+                let (o, l) = within_epsilon(&f.film.rgb, &reference.film.rgb, 0.05);
+                let frac = o as f64 / l as f64;
+                eprintln!("{name} seed {seed}, {per} samples per stratum: {frac:.3} of lit pixels within ε = 0.05");
+                assert!(
+                    l > 100 && frac >= 0.90,
+                    "{name} seed {seed}, {per} per stratum: {o}/{l} within ε"
+                );
+                images.push(f.film.rgb);
+            }
+            assert!(
+                images[0] != images[2],
+                "{name} seed {seed}: strata must change the draws"
+            );
         }
     }
 }

@@ -88,3 +88,59 @@ pub fn bound_e(weight: f64, u: f64, n: u32) -> f64 {
     let e = weight * u / (2.0 * f64::from(n.max(1)).sqrt());
     if e.is_finite() { e } else { f64::MAX }
 }
+
+/// `e_j` of a stratified pair (`RoundContext::pair_strata`): `per` samples from each of two
+/// strata holding shares `q0` and `1 − q0` of the weight, every value in [0, U], so the
+/// estimate `A W I Σ_c q_c mean_c` has a standard deviation of at most
+/// `A W I U/2 · sqrt((q0² + q1²) / per)` (Popoviciu per stratum). For `q0 = 1/2` that is
+/// [`bound_e`] of `2 per` samples; finite like it.
+#[inline]
+#[must_use]
+pub fn bound_e_strata(weight: f64, u: f64, q0: f64, per: u32) -> f64 {
+    let q1 = 1.0 - q0;
+    let e = weight * u / 2.0 * ((q0 * q0 + q1 * q1) / f64::from(per.max(1))).sqrt();
+    if e.is_finite() { e } else { f64::MAX }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{bound_e, bound_e_strata};
+
+    /// Two strata of equal weight with `per` samples each are `2 per` samples for the bound,
+    /// and an empty or single-valued share leaves one stratum of `per` samples.
+    #[test]
+    fn stratified_bound_of_equal_halves_is_the_bound_of_all_their_samples() {
+        for per in [2, 3, 5] {
+            let (a, b) = (bound_e_strata(3.0, 0.7, 0.5, per), bound_e(3.0, 0.7, 2 * per));
+            assert!((a - b).abs() <= 1e-15 * b, "per {per}: {a} against {b}");
+            let one = bound_e_strata(3.0, 0.7, 1.0, per);
+            assert!((one - bound_e(3.0, 0.7, per)).abs() <= 1e-15 * one);
+        }
+        assert_eq!(bound_e_strata(1e300, 1e300, 0.5, 3), f64::MAX);
+    }
+
+    /// The stratified estimate `Σ_c q_c mean_c` of values in [0, U] has a standard deviation
+    /// no larger than the bound, with equality for the worst case, 0 or U at even odds in
+    /// each stratum: checked over a grid of shares and two-point distributions (the extreme
+    /// ones for a bounded variance), with the variance in closed form.
+    #[test]
+    fn stratified_bound_holds_for_every_two_point_distribution() {
+        let (u, per) = (2.0, 3);
+        for q0 in [0.01, 0.2, 0.5, 0.77, 0.99] {
+            let bound = bound_e_strata(1.0, u, q0, per);
+            let mut worst = 0.0f64;
+            for p0 in (0..=10).map(|k| f64::from(k) / 10.0) {
+                for p1 in (0..=10).map(|k| f64::from(k) / 10.0) {
+                    let q1 = 1.0 - q0;
+                    let var = (q0 * q0 * u * u * p0 * (1.0 - p0) + q1 * q1 * u * u * p1 * (1.0 - p1)) / f64::from(per);
+                    assert!(var.sqrt() <= bound * (1.0 + 1e-12), "q0 {q0}, p {p0} {p1}");
+                    worst = worst.max(var.sqrt());
+                }
+            }
+            assert!(
+                (worst - bound).abs() <= 1e-12 * bound,
+                "q0 {q0}: worst {worst}, bound {bound}"
+            );
+        }
+    }
+}

@@ -11,9 +11,9 @@
 //! they give the same bits as the scalar kernels of `kernels::cut`).
 
 use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_rgb_bounds_batch};
-use crate::kernels::cut::{bound_e, bound_u_rgb};
+use crate::kernels::cut::{bound_e, bound_e_strata, bound_u_rgb};
 use crate::tables::round::RoundContext;
-use crate::tables::triplet::{NO_NODE, Tile, TripletTable, Via};
+use crate::tables::triplet::{NO_NODE, Pass, Tile, TripletTable, Via};
 use crate::tables::vpl::VplKind;
 
 /// Scratch columns of the stage (a worker's, reused from round to round).
@@ -59,7 +59,13 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
             * u64::from(if i == NO_NODE { 1 } else { irr.nodes.count(i) })
             * u64::from(tile.trees.nodes.count(s));
         triplets.weight[j] = a * w * lights.nodes.weight[l as usize];
-        triplets.exact[j] = combos <= u64::from(n);
+        // A stratified diffuse pair draws `2 per` samples: summed exactly when that is no
+        // cheaper, or when `samples` would be no cheaper (so a budget of every combination
+        // still sums every pair exactly).
+        let n_j = ctx
+            .pair_strata(Via::Lights, l, i, Pass::Refine)
+            .map_or(n, |(_, _, per)| n.max(2 * per));
+        triplets.exact[j] = combos <= u64::from(n_j);
     }
     // Geometric bounds in lanes, one group per (kind, object); a round's triplets come from
     // one pixel, which sees few objects, so the groups are found by a scan.
@@ -112,7 +118,10 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
                 0.0
             };
             triplets.bound[j] = u;
-            triplets.e[j] = bound_e(triplets.weight[j], u, n);
+            triplets.e[j] = match ctx.pair_strata(Via::Shared, NO_NODE, triplets.i[j], Pass::Refine) {
+                Some((_, q0, per)) => bound_e_strata(triplets.weight[j], u, q0, per),
+                None => bound_e(triplets.weight[j], u, n),
+            };
         }
     }
     for &(kind, object) in &keys {
@@ -147,7 +156,10 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
                 let chroma = lights.chroma[triplets.l[j] as usize];
                 let u = bound_u_rgb(tile.rho_max(triplets.s[j]), chroma, [sc.g[k], 1.0]);
                 triplets.bound[j] = u;
-                triplets.e[j] = bound_e(triplets.weight[j], u, n);
+                triplets.e[j] = match ctx.pair_strata(Via::Lights, triplets.l[j], NO_NODE, Pass::Refine) {
+                    Some((_, q0, per)) => bound_e_strata(triplets.weight[j], u, q0, per),
+                    None => bound_e(triplets.weight[j], u, n),
+                };
             }
         } else {
             let Some(dipole) = ctx.dipole(object) else { continue };

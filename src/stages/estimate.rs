@@ -2,7 +2,9 @@
 //! pixel's sums and its stopping test (docs/design.md §2.3–2.4).
 //!
 //! `f = R_d(|x_i − x_s|) · H(k, i)` for a translucent sample and `ρ/π · Φ_k/lum(Φ_k) · G · V`
-//! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)`; `σ̂_j = max(sample std of the mean,
+//! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)` (a pair sampled in two strata weighs each
+//! stratum's mean by its share, `q₀ mean₀ + q₁ mean₁`, and its variance likewise);
+//! `σ̂_j = max(sample std of the mean,
 //! floor · e_j)` (floor = sigma_floor, shrinking as 1/sqrt(cut size) past `floor_cut`) — never the sample variance alone, which lets a pixel whose few samples
 //! all missed stop black. Exactly summed triplets have σ = 0. The pixel's `Î_p` and `Σ σ̂_j²`
 //! are kept running (children added here, popped parents taken out by `heap`) only to say
@@ -73,14 +75,26 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             }
             *r = [0.0; 3];
         };
-        let mut sum = [0.0f64; 3];
-        let mut lum_sum = 0.0f64;
-        let mut lum_sq = 0.0f64;
-        // Half-set differences (stages::discretisation): per split, Σ sign·f and Σ (sign·f)².
-        let mut half_sum = [0.0f64; 2];
-        let mut half_sq = [0.0f64; 2];
+        // A stratified pair (stages::samples) sums each child of its stratified cluster
+        // apart: stratum 1 holds the VPLs (or points) from `mid` on, with weight 1 − q0.
+        let strata = if summed {
+            None
+        } else {
+            ctx.pair_strata(t.via[j], t.l[j], t.i[j], pass)
+        };
+        let (mid, q) = strata.map_or((u32::MAX, [1.0, 0.0]), |(mid, q0, _)| (mid, [q0, 1.0 - q0]));
+        let mut sum = [[0.0f64; 3]; 2];
+        let mut count = [0.0f64; 2];
+        let mut lum_sum = [0.0f64; 2];
+        let mut lum_sq = [0.0f64; 2];
+        // Half-set differences (stages::discretisation): per stratum and split, Σ sign·f and
+        // Σ (sign·f)².
+        let mut half_sum = [[0.0f64; 2]; 2];
+        let mut half_sq = [[0.0f64; 2]; 2];
         for r in b as usize..e as usize {
             let val = rows.value[r];
+            let st = usize::from(val.i >= mid);
+            count[st] += 1.0;
             let fw = if summed { rows.exact_weight[r] } else { 1.0 };
             // f in f64: R_d · H scales as 1/length⁴ and left f32 range (∞) for a scene
             // 1e-10 units across; each factor is f32-safe.
@@ -115,11 +129,11 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                 }
             };
             for c in 0..3 {
-                sum[c] += fw * f[c];
+                sum[st][c] += fw * f[c];
             }
             let l = luminance_f64(f);
-            lum_sum += l;
-            lum_sq += l * l;
+            lum_sum[st] += l;
+            lum_sq[st] += l * l;
             if ctx.halves && l != 0.0 {
                 // The point's half-set weight, as the reference weighs it; a diffuse sample
                 // has no point.
@@ -129,8 +143,8 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                 };
                 for (s, sign) in [point, f64::from(val.vpl_half)].into_iter().enumerate() {
                     let v = sign * l;
-                    half_sum[s] += fw * v;
-                    half_sq[s] += v * v;
+                    half_sum[st][s] += fw * v;
+                    half_sq[st][s] += v * v;
                 }
             }
         }
@@ -155,40 +169,40 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             px.kept_range[j] = (begin, px.kept.len() as u32);
         }
         if summed {
-            t.est[j] = sum;
+            t.est[j] = sum[0];
             t.var[j] = if deep { deep_var } else { 0.0 };
             if let Some(h) = px.halves.get_mut(j) {
                 *h = Halves {
-                    d: half_sum,
+                    d: half_sum[0],
                     var: [0.0; 2],
                 };
             }
             continue;
         }
-        let n = f64::from(e - b);
         let w = t.weight[j];
+        // Per stratum: the weighted mean, and the variance of its mean from the sample
+        // variance (0 from one sample: for the halves the pixel's mean square then keeps that
+        // triplet's noise, an overstatement).
+        let mean_var = |n: f64, s: f64, sq: f64| {
+            if n > 1.0 {
+                ((sq - s * s / n) / (n - 1.0)).max(0.0) / n
+            } else {
+                0.0
+            }
+        };
+        let strata_sum = |f: &dyn Fn(usize) -> f64| (0..2).filter(|&c| count[c] > 0.0).map(f).sum::<f64>();
         if let Some(h) = px.halves.get_mut(j) {
-            // The mean's variance from the signed values' sample variance (0 from one sample:
-            // the pixel's mean square then keeps that triplet's noise, an overstatement).
-            let var = |s: usize| {
-                if n > 1.0 {
-                    w * w * ((half_sq[s] - half_sum[s] * half_sum[s] / n) / (n - 1.0)).max(0.0) / n
-                } else {
-                    0.0
-                }
-            };
+            let d = |s: usize| strata_sum(&|c| w * q[c] * half_sum[c][s] / count[c]);
+            let var =
+                |s: usize| w * w * strata_sum(&|c| q[c] * q[c] * mean_var(count[c], half_sum[c][s], half_sq[c][s]));
             *h = Halves {
-                d: half_sum.map(|s| w * s / n),
+                d: [d(0), d(1)],
                 var: [var(0), var(1)],
             };
         }
-        t.est[j] = sum.map(|s| w * s / n);
-        let var_f = if n > 1.0 {
-            ((lum_sq - lum_sum * lum_sum / n) / (n - 1.0)).max(0.0)
-        } else {
-            0.0
-        };
-        let sd = w * (var_f / n).sqrt();
+        t.est[j] = std::array::from_fn(|ch| strata_sum(&|c| w * q[c] * sum[c][ch] / count[c]));
+        let var_mean = strata_sum(&|c| q[c] * q[c] * mean_var(count[c], lum_sum[c], lum_sq[c]));
+        let sd = w * var_mean.sqrt();
         // A shared pair of one point and one shading row has no R_d to miss: its only noise
         // is the point's estimates', which their spread measures, so no floor.
         let sigma = match t.via[j] {

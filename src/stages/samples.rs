@@ -8,6 +8,8 @@
 //! (k, i) of its clusters. Diffuse pairs (L, S) have nothing to share (the shadow ray starts at
 //! the shading point): their (k, s) samples come from the pixel's stream, their value
 //! `ρ/π · Φ_k/lum(Φ_k) · G` is computed here once, and their rays go into the round's batch.
+//! Diffuse and shared pairs draw `stratum_samples` from each child of their light (or
+//! irradiance) cluster where it has two (`RoundContext::pair_strata`, §2.3).
 //!
 //! Reads: the round context, the tile, the pixel's new triplets, the cache. Writes: the round
 //! table's sample rows and ranges, the blocks the cache did not have, and the diffuse rays.
@@ -55,7 +57,7 @@ pub fn run(
         }
         let (l, i, s, tt) = (t.l[j], t.i[j], t.s[j], t.stream(j));
         if t.via[j] != Via::Lights {
-            shared_rows(ctx, tile, t.via[j], pixel, i, s, tt, (m0, n), round);
+            shared_rows(ctx, tile, t.via[j], pixel, i, s, tt, (m0, n), pass, round);
             round.ranges.push((begin, round.rows.len() as u32));
             continue;
         }
@@ -152,18 +154,28 @@ pub fn run(
                 }
             } else {
                 // The parent's refinement samples that fall in this pair are samples of it
-                // too; only the rest are drawn fresh.
-                let reused = if pass == Pass::Refine && settings.reuse_samples {
-                    reuse_parent_samples(px, j, tile, (lb, le), round).min(n)
+                // too; only the rest are drawn fresh. Stratified, each child of the light
+                // cluster gets half of them: its reused ones first, then fresh draws from it.
+                let strata = ctx.pair_strata(Via::Lights, l, NO_NODE, pass);
+                let (mid, per) = strata.map_or((le, n), |(mid, _, per)| (mid, per));
+                let reuse = pass == Pass::Refine && settings.reuse_samples;
+                let reused = if reuse {
+                    reuse_parent_samples(px, j, tile, (lb, le), mid, per, round)
                 } else {
-                    0
+                    [0, 0]
                 };
-                reused_total += u64::from(reused);
+                reused_total += u64::from(reused[0] + reused[1]);
                 let mut rng = pixel_stream(seed, pixel, l, NO_NODE, tt, m0);
-                for _ in reused..n {
-                    let k = sample_in_range(&lights.prefix, lb, le, rng.next_f64());
-                    let row = tile.sample_shading(s, rng.next_f64());
-                    diffuse(round, k, row, 0.0);
+                let ranges = [(lb, mid), (mid, le)];
+                for (c, &(cb, ce)) in ranges.iter().enumerate() {
+                    if cb == ce {
+                        continue;
+                    }
+                    for _ in reused[c]..per {
+                        let k = sample_in_range(&lights.prefix, cb, ce, rng.next_f64());
+                        let row = tile.sample_shading(s, rng.next_f64());
+                        diffuse(round, k, row, 0.0);
+                    }
                 }
             }
         }
@@ -177,33 +189,45 @@ pub fn run(
 
 /// Pushes the kept refinement samples of diffuse pair `j`'s parent that fall in `j` (VPL in
 /// `[lb, le)` after a light split, shading row in `j`'s node after a shading split) as rows
-/// of `j`, with their visibility, and returns how many.
+/// of `j`, with their visibility, at most `per` of them in each stratum (VPL below `mid` or
+/// not; `mid = le` for an unstratified pair), and returns how many per stratum.
 ///
 /// **Why this is honest.** The parent drew each sample as a VPL `k ∝ lum Φ_k` over its light
-/// cluster and a row `s ∝ w_s` over its shading cluster. Given that it fell in the child, it
-/// is distributed as the child's own draw, and the samples that fell in one child are
-/// independent of those in the other. Which child split off is decided by the bounds, never by
-/// the samples' values. So a child's reused and fresh samples together are `n` independent
+/// cluster (or over one child of it, stratified) and a row `s ∝ w_s` over its shading cluster.
+/// Given that it fell in `j`'s stratum, it is distributed as that stratum's own draw: the
+/// parent's strata are children of its light node, and `j`'s light node and strata lie inside
+/// one of them or equal them. Samples in different strata of `j` are independent. Which child
+/// split off is decided by the bounds, and which reused samples are kept by their order,
+/// never by their values. So a stratum's reused and fresh samples together are independent
 /// draws of its own distribution, its mean and sample variance keep their meaning, and about
 /// half of a split's new samples and shadow rays are saved.
-fn reuse_parent_samples(px: &PixelState, j: usize, tile: &Tile, (lb, le): (u32, u32), round: &mut RoundTable) -> u32 {
+fn reuse_parent_samples(
+    px: &PixelState,
+    j: usize,
+    tile: &Tile,
+    (lb, le): (u32, u32),
+    mid: u32,
+    per: u32,
+    round: &mut RoundTable,
+) -> [u32; 2] {
     let t = &px.triplets;
     let p = t.parent[j];
     let Some(&(b, e)) = px.kept_range.get(p as usize) else {
-        return 0;
+        return [0, 0];
     };
     let light_split = t.s[p as usize] == t.s[j];
-    let mut n = 0;
+    let mut n = [0, 0];
     for ks in &px.kept[b as usize..e as usize] {
         let inside = if light_split {
             (lb..le).contains(&ks.k)
         } else {
             tile.shading_rows(t.s[j]).any(|row| row == ks.row)
         };
-        if inside {
+        let c = usize::from(ks.k >= mid);
+        if inside && n[c] < per {
             let ray = if ks.visible { RAY_VISIBLE } else { NO_RAY };
             round.rows.push_row(ks.row, ks.value, ray, 0.0);
-            n += 1;
+            n[c] += 1;
         }
     }
     n
@@ -225,6 +249,7 @@ fn shared_rows(
     s: u32,
     tt: u32,
     (m0, n): (u32, u32),
+    pass: Pass,
     round: &mut RoundTable,
 ) {
     let Some(table) = ctx.shared else { return };
@@ -283,15 +308,24 @@ fn shared_rows(
     }
     let streams = table.streams;
     let mut rng = pixel_stream(ctx.seed, pixel, NO_NODE, i, tt, m0);
-    for _ in 0..n {
-        let row = tile.sample_shading(s, rng.next_f64());
-        let ip = sample_in_range(&table.prefix, ib, ie, rng.next_f64());
-        let q = ((rng.next_f64() * f64::from(streams)) as u32).min(streams - 1);
-        let value = SampleValue {
-            i: ip,
-            h: table.h(ip, q),
-            vpl_half: 0,
-        };
-        round.rows.push_row(row, value, NO_RAY, 0.0);
+    // Stratified: `per` draws from each child of I (`RoundContext::pair_strata`).
+    let (mid, per) = ctx
+        .pair_strata(Via::Shared, NO_NODE, i, pass)
+        .map_or((ie, n), |(mid, _, per)| (mid, per));
+    for (cb, ce) in [(ib, mid), (mid, ie)] {
+        if cb == ce {
+            continue;
+        }
+        for _ in 0..per {
+            let row = tile.sample_shading(s, rng.next_f64());
+            let ip = sample_in_range(&table.prefix, cb, ce, rng.next_f64());
+            let q = ((rng.next_f64() * f64::from(streams)) as u32).min(streams - 1);
+            let value = SampleValue {
+                i: ip,
+                h: table.h(ip, q),
+                vpl_half: 0,
+            };
+            round.rows.push_row(row, value, NO_RAY, 0.0);
+        }
     }
 }

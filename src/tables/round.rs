@@ -15,9 +15,9 @@ use crate::tables::bvh::{Bvh, ShadowRays};
 use crate::tables::cache::{BlockKey, SampleValue};
 use crate::tables::film::Halves;
 use crate::tables::shared::SharedIrradiance;
-use crate::tables::tree::{IrradianceTrees, LightTrees};
+use crate::tables::tree::{IrradianceTrees, LightTrees, node_strata};
 use crate::tables::tree::{NodeId, ShadingTrees};
-use crate::tables::triplet::{PixelCut, TripletSettings, TripletTable, Via};
+use crate::tables::triplet::{NO_NODE, Pass, PixelCut, TripletSettings, TripletTable, Via};
 use crate::tables::vpl::VplKind;
 
 /// Row marker: no shadow ray (the sample's value needs none, or is 0).
@@ -76,6 +76,31 @@ impl RoundContext<'_> {
     #[must_use]
     pub fn dipole(&self, o: u32) -> Option<&Dipole> {
         self.dipoles.get(o as usize).and_then(Option::as_ref)
+    }
+
+    /// The strata of a sampled pair in `pass`, as `(mid, q0, per)`, `per` samples from each
+    /// child of one of its clusters (`tables::tree::node_strata`): a diffuse pair's light
+    /// cluster (VPLs by `lum Φ`), a shared pair's irradiance cluster (points by the table's
+    /// weights). In the refinement `per` is `TripletSettings::stratum_samples`, in the final
+    /// pass half of `final_samples`. `None` — a translucent triplet, a leaf, or `per` below 2,
+    /// which leaves no sample variance per stratum — draws the pass's samples from the whole
+    /// cluster.
+    #[inline]
+    #[must_use]
+    pub fn pair_strata(&self, via: Via, l: u32, i: u32, pass: Pass) -> Option<(u32, f64, u32)> {
+        let per = match pass {
+            Pass::Refine => self.settings.stratum_samples,
+            Pass::Final => self.settings.final_samples / 2,
+        };
+        if per < 2 {
+            return None;
+        }
+        let (mid, q0) = match via {
+            Via::Lights if i == NO_NODE => node_strata(&self.lights.nodes, &self.lights.prefix, l)?,
+            Via::Shared => node_strata(&self.irr.nodes, &self.shared?.prefix, i)?,
+            _ => return None,
+        };
+        Some((mid, q0, per))
     }
 }
 

@@ -337,6 +337,10 @@ pub struct TripletSettings {
     /// A diffuse pair's children keep the parent's refinement samples that fall in them and
     /// draw only the rest fresh (docs/design.md §2.3); off: every child draws all its samples.
     pub reuse_samples: bool,
+    /// Samples a sampled diffuse pair draws from each child of its light cluster in the
+    /// refinement (stratified, docs/design.md §2.3), instead of `samples` from the whole
+    /// cluster; 0 turns it off. The final pass stratifies its `final_samples` in halves.
+    pub stratum_samples: u32,
 }
 
 impl Default for TripletSettings {
@@ -360,6 +364,7 @@ impl Default for TripletSettings {
             shared_floor: 0.4,
             shared_deep_cut: 256,
             reuse_samples: true,
+            stratum_samples: 3,
         }
     }
 }

@@ -40,7 +40,7 @@ use super::irradiance::IrradianceTable;
 use super::vpl::VplTable;
 
 pub use self::build::{build_irradiance_trees, build_light_trees, build_shading_trees};
-pub use self::sample::{point_probability, sample_in_range};
+pub use self::sample::{node_strata, point_probability, sample_in_range};
 
 /// A child link of a [`NodeTable`]: the id of a node, or [`NodeId::NONE`] (the children of a
 /// leaf). Node ids are `u32` indices into the table's columns; a link stores the index itself,

@@ -40,3 +40,18 @@ pub fn point_probability(prefix: &[f64], begin: u32, end: u32, j: u32) -> f64 {
     debug_assert!(begin <= j && j < end, "point_probability: {j} outside {begin}..{end}");
     (prefix[j as usize + 1] - prefix[j as usize]) / (prefix[end as usize] - prefix[begin as usize])
 }
+
+/// The two strata of a node's samples: its children, as `(mid, q0)` with the left child
+/// `[begin, mid)` and the right `[mid, end)` in tree order and `q0` the left child's share of
+/// the node's weight in `prefix` (the weights its points are drawn by). `None` for a leaf, or
+/// where a child has no weight (every draw then falls in the other: nothing to stratify).
+#[inline]
+#[must_use]
+pub fn node_strata(nodes: &super::NodeTable, prefix: &[f64], node: u32) -> Option<(u32, f64)> {
+    let (left, _) = nodes.children(node)?;
+    let (b, e) = (nodes.begin[node as usize], nodes.end[node as usize]);
+    let mid = nodes.end[left as usize];
+    let w0 = prefix[mid as usize] - prefix[b as usize];
+    let w = prefix[e as usize] - prefix[b as usize];
+    (w0 > 0.0 && w0 < w).then(|| (mid, w0 / w))
+}

@@ -318,3 +318,41 @@ fn sample_in_range_extreme_u_skips_zero_weights() {
 fn sample_in_range_empty_range_panics() {
     let _ = sample_in_range(&[0.0, 1.0, 2.0, 3.0], 3, 3, 0.5);
 }
+
+#[test]
+fn node_strata_split_at_the_left_child_with_its_share_of_the_weight() {
+    let t = build_light_trees(&random_vpls(7, 300));
+    let mut inner = 0;
+    for node in 0..t.nodes.len() as u32 {
+        let got = node_strata(&t.nodes, &t.prefix, node);
+        let Some((left, right)) = t.nodes.children(node) else {
+            assert_eq!(got, None, "leaf {node}");
+            continue;
+        };
+        inner += 1;
+        let (mid, q0) = got.expect("an inner node of positive weights has two strata");
+        let (b, e) = (t.nodes.begin[node as usize], t.nodes.end[node as usize]);
+        assert_eq!(mid, t.nodes.end[left as usize]);
+        assert_eq!(mid, t.nodes.begin[right as usize]);
+        assert!(b < mid && mid < e);
+        let share = (t.prefix[mid as usize] - t.prefix[b as usize]) / (t.prefix[e as usize] - t.prefix[b as usize]);
+        assert_eq!(q0, share);
+        assert!(q0 > 0.0 && q0 < 1.0);
+    }
+    assert!(inner > 100);
+    // A child without weight is never drawn: nothing to stratify.
+    let nodes = &t.nodes;
+    let root = t.roots.iter().flatten().copied().next().unwrap();
+    let (left, _) = nodes.children(root).unwrap();
+    let mut prefix = t.prefix.clone();
+    let (b, mid) = (nodes.begin[root as usize] as usize, nodes.end[left as usize] as usize);
+    let base = prefix[b];
+    for p in &mut prefix[b + 1..=mid] {
+        *p = base;
+    }
+    let shift = t.prefix[mid] - base;
+    for p in &mut prefix[mid + 1..] {
+        *p -= shift;
+    }
+    assert_eq!(node_strata(nodes, &prefix, root), None);
+}
