@@ -408,8 +408,8 @@ struct TripletArgs {
     /// Levels a diffuse pair's split descends at once (1 = binary, at most 5).
     #[arg(long, default_value_t = TripletSettings::default().split_depth, help_heading = "Triplet tuning", hide_short_help = true)]
     split_depth: u32,
-    /// Samples a sampled diffuse pair draws from each child of its light cluster, instead of
-    /// --samples from the whole cluster (0 = off).
+    /// Samples a sampled diffuse (or shared) pair draws from each child of its light (or
+    /// irradiance) cluster, instead of --samples from the whole cluster (0 = off).
     #[arg(long, default_value_t = TripletSettings::default().stratum_samples, help_heading = "Triplet tuning", hide_short_help = true)]
     stratum_samples: u32,
     /// Each round pops max(1, cut size / POP_DIVISOR) triplets per pixel (internal).
