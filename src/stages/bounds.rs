@@ -118,10 +118,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
                 0.0
             };
             triplets.bound[j] = u;
-            triplets.e[j] = match ctx.pair_strata(Via::Shared, NO_NODE, triplets.i[j], Pass::Refine) {
-                Some((_, q0, per)) => bound_e_strata(triplets.weight[j], u, q0, per),
-                None => bound_e(triplets.weight[j], u, n),
-            };
+            triplets.e[j] = pair_e(ctx, triplets, j, u, n);
         }
     }
     for &(kind, object) in &keys {
@@ -156,10 +153,7 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
                 let chroma = lights.chroma[triplets.l[j] as usize];
                 let u = bound_u_rgb(tile.rho_max(triplets.s[j]), chroma, [sc.g[k], 1.0]);
                 triplets.bound[j] = u;
-                triplets.e[j] = match ctx.pair_strata(Via::Lights, triplets.l[j], NO_NODE, Pass::Refine) {
-                    Some((_, q0, per)) => bound_e_strata(triplets.weight[j], u, q0, per),
-                    None => bound_e(triplets.weight[j], u, n),
-                };
+                triplets.e[j] = pair_e(ctx, triplets, j, u, n);
             }
         } else {
             let Some(dipole) = ctx.dipole(object) else { continue };
@@ -189,4 +183,13 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
     }
     sc.keys = keys;
     sc.shared_objects = shared_objects;
+}
+
+/// `e_j` of pair `j` (shared or diffuse) of bound `u`: the stratified bound where the pair is
+/// sampled in two strata (`RoundContext::pair_strata`), else that of `n` samples.
+fn pair_e(ctx: &RoundContext<'_>, triplets: &TripletTable, j: usize, u: f64, n: u32) -> f64 {
+    match ctx.pair_strata(triplets.via[j], triplets.l[j], triplets.i[j], Pass::Refine) {
+        Some((_, q0, per)) => bound_e_strata(triplets.weight[j], u, q0, per),
+        None => bound_e(triplets.weight[j], u, n),
+    }
 }
