@@ -447,6 +447,13 @@ struct TripletArgs {
     /// its parent's samples that fall in it.
     #[arg(long, help_heading = "Triplet tuning")]
     no_reuse: bool,
+    /// A sampled shared pair's variance leaves out the noise of the shared table's estimates,
+    /// which every pixel reading them shares.
+    #[arg(long, help_heading = "Triplet tuning")]
+    no_table_variance: bool,
+    /// The least share of the table noise's bound that a shared pair's variance counts.
+    #[arg(long, default_value_t = TripletSettings::default().table_floor, help_heading = "Triplet tuning")]
+    table_floor: f64,
 }
 
 impl TripletArgs {
@@ -482,6 +489,12 @@ impl TripletArgs {
             return Err(Error::usage(format!(
                 "--shared-floor {}: must be a number >= 0",
                 self.shared_floor
+            )));
+        }
+        if !(self.table_floor.is_finite() && self.table_floor >= 0.0) {
+            return Err(Error::usage(format!(
+                "--table-floor {}: must be a number >= 0",
+                self.table_floor
             )));
         }
         if !(self.dark_floor.is_finite() && self.dark_floor >= 0.0) {
@@ -530,6 +543,8 @@ impl TripletArgs {
             shared_floor: self.shared_floor,
             shared_deep_cut: self.shared_deep_cut,
             reuse_samples: !self.no_reuse,
+            table_variance: !self.no_table_variance,
+            table_floor: self.table_floor,
             split_depth: self.split_depth,
             stratum_samples: self.stratum_samples,
         })

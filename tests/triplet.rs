@@ -957,6 +957,45 @@ fn triplet_stratified_pairs_keep_the_calibration() {
     }
 }
 
+/// The shared table's own noise is part of a shared pair's variance (docs/design.md §2.8):
+/// every pixel reads the same estimates, so their error is common to a pixel's samples and
+/// no sample spread shows it. With a table of 4 clusters per point (its estimates are very
+/// noisy), measured 2026-12-22 on the bunny 20² at ε = 0.05: 0.93–0.97 of lit pixels within
+/// ε over seeds 1–3 with the table term, 0.60–0.68 without it. So the calibration test's 0.90
+/// must hold with it, and leaving it out must lose pixels in every seed.
+#[test]
+fn triplet_shared_pairs_count_the_table_noise() {
+    for seed in 1..=3 {
+        let world = load("bunny", SMALL, 0.05, seed);
+        let reference = reference_of(&world);
+        let frac = |table_variance: bool| {
+            let f = render_with(
+                &world,
+                TripletSettings {
+                    shared_cut: 4,
+                    table_variance,
+                    ..TripletSettings::default()
+                },
+            );
+            let (o, l) = within_epsilon(&f.film.rgb, &reference.film.rgb, 0.05);
+            assert!(l > 100, "seed {seed}: {l} lit pixels");
+            o as f64 / l as f64
+        };
+        let (with, without) = (frac(true), frac(false));
+        eprintln!(
+            "bunny 20², table of 4 clusters, seed {seed}: {with:.3} within ε = 0.05 with the table term, {without:.3} without"
+        );
+        assert!(
+            with >= 0.90,
+            "seed {seed}: {with:.3} within ε with the table's noise counted"
+        );
+        assert!(
+            without < with,
+            "seed {seed}: the table term should be what keeps the calibration"
+        );
+    }
+}
+
 /// The default max_cut (100,000) is far above what a 20×20 render needs at ε = 0.02 (measured
 /// largest cut: ~2,800 on the bunny), so no pixel stops at it, and every pixel reports
 /// converged.

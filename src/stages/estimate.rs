@@ -91,6 +91,15 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         // Σ (sign·f)².
         let mut half_sum = [[0.0f64; 2]; 2];
         let mut half_sq = [[0.0f64; 2]; 2];
+        // A sampled shared pair: per stratum, Σ w_i V_i(R) over its draws, V_i(R) the
+        // variance that point i's table noise adds at the sample's R_d
+        // (`SharedIrradiance::table_variance`).
+        let table_var = match t.via[j] {
+            Via::Shared if ctx.settings.table_variance => ctx.shared,
+            _ => None,
+        };
+        let table_floor = ctx.settings.table_floor;
+        let mut tv_sum = [0.0f64; 2];
         for r in b as usize..e as usize {
             let val = rows.value[r];
             let st = usize::from(val.i >= mid);
@@ -108,6 +117,9 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
                         // The near-field kernel: R_d, integrated over the point's own area within
                         // two spacings of it (physics::dipole), as the reference sums it.
                         let rd = d.rd_point(r2, pts.kernel_area[val.i as usize]);
+                        if let Some(tab) = table_var {
+                            tv_sum[st] += tab.weight(val.i) * tab.table_variance(val.i, rd, table_floor);
+                        }
                         if deep {
                             if val.i != deep_point {
                                 deep_flush(deep_point, &mut deep_r, &mut deep_var);
@@ -203,13 +215,22 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         t.est[j] = std::array::from_fn(|ch| strata_sum(&|c| w * q[c] * sum[c][ch] / count[c]));
         let var_mean = strata_sum(&|c| q[c] * q[c] * mean_var(count[c], lum_sum[c], lum_sq[c]));
         let sd = w * var_mean.sqrt();
+        // The table's noise (docs/design.md §2.8): the pair's mean given the table is
+        // Σ_i W_S A_i R_i Ē_i, whose variance over the table, Σ_i W_S² w_i² V_i, no sample
+        // spread of this pair shows. Each draw (i ∝ w_i within its stratum, Φ_c = q_c Φ_I)
+        // gives the unbiased term W_S² w_i V_i Φ_c, and W_S Φ_I = w.
+        let table = table_var.map_or(0.0, |tab| {
+            let node = t.i[j] as usize;
+            let phi = tab.phi(ctx.irr.nodes.begin[node], ctx.irr.nodes.end[node]);
+            w * w * strata_sum(&|c| q[c] * tv_sum[c] / count[c]) / phi
+        });
         // A shared pair of one point and one shading row has no R_d to miss: its only noise
         // is the point's estimates', which their spread measures, so no floor.
         let sigma = match t.via[j] {
             Via::Shared => sd.max(shared_floor * t.e[j]),
             Via::Lights | Via::SharedDeep(_) | Via::SharedExact => sd.max(floor * t.e[j]),
         };
-        t.var[j] = sigma * sigma;
+        t.var[j] = sigma * sigma + table;
     }
     let cut = &mut px.cut;
     if pass == Pass::Final {

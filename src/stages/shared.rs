@@ -95,6 +95,7 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         ..SharedReport::default()
     };
     let mut cut_total = 0u64;
+    let mut m = Vec::with_capacity(n);
     for (i, p) in per_point.iter().enumerate() {
         let area = inp.irr.prefix[i + 1] - inp.irr.prefix[i];
         let mean: [f64; 3] = std::array::from_fn(|c| p.e.iter().map(|e| e[c]).sum::<f64>() / f64::from(s));
@@ -110,6 +111,13 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
             h.push(v.map(|c| if c.is_finite() { c } else { 0.0 }));
         }
         prefix.push(prefix[i] + w);
+        // The bound of one estimate's variance, on h's scale, over the streams' mean.
+        let scale = if w > 0.0 {
+            (area / w) * (area / w) / f64::from(s)
+        } else {
+            0.0
+        };
+        m.push(p.m.map(|v| v * scale).map(|v| if v.is_finite() { v } else { f64::MAX }));
         point_chroma.push(if lum_mean > 0.0 {
             mean.map(|c| (c / lum_mean) as f32)
         } else {
@@ -135,6 +143,7 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
         streams: s,
         h,
         prefix,
+        m,
         chroma,
         deep: SharedIrradiance::empty_deep_levels(report.deep_cuts.len()),
         deep_cuts: report.deep_cuts.clone(),

@@ -8,6 +8,9 @@
 
 use std::sync::OnceLock;
 
+use crate::kernels::point_cut::quadratic_form;
+use crate::physics::luminance_f64;
+
 /// The table (tree order of the irradiance trees).
 #[derive(Debug, Default)]
 pub struct SharedIrradiance {
@@ -20,6 +23,11 @@ pub struct SharedIrradiance {
     /// `prefix[i] = Σ_{j<i} w_j`, `len = points + 1`: the sampling weights
     /// `w_i = A_i · lum(Ē_i)`, `Ē_i` the mean of the point's estimates.
     pub prefix: Vec<f64>,
+    /// Per point, the bound of the variance of the mean of its estimates, on the scale of
+    /// `h`: `Rᵀ m_i R / 4` bounds the variance of `lum(R ⊙ h̄_i)`, `h̄_i` the mean of the
+    /// point's `h` (`M` of its cut, `kernels::point_cut`, times `(A_i/w_i)²/streams`;
+    /// packed like `M`).
+    pub m: Vec<[f64; 6]>,
     /// Per irradiance-tree node, the largest `Ē_c / lum(Ē)` per channel over its points
     /// (`[1, 1, 1]` for a point that saw no light): the colour weighting of the node's
     /// luminance bound, as the light trees' `chroma` is for VPL clusters.
@@ -150,6 +158,35 @@ impl SharedIrradiance {
         self.h[(i * self.streams + q) as usize]
     }
 
+    /// The variance that point `i`'s table noise adds to a sampled shared pair, per unit of
+    /// its sampling weight, at the pair's `R_d` `r` (docs/design.md §2.8): the variance of
+    /// `lum(r ⊙ h̄_i)` over the table's randomness, estimated from the spread of the point's
+    /// estimates (unbiased; 0 with one estimate), but at least `floor²` times its bound
+    /// `rᵀ m_i r / 4`, which also covers bright VPLs that none of the estimates drew.
+    #[inline]
+    #[must_use]
+    pub fn table_variance(&self, i: u32, r: [f32; 3], floor: f64) -> f64 {
+        let q = self.streams as usize;
+        let r = r.map(f64::from);
+        let bound = if floor > 0.0 {
+            floor * floor * quadratic_form(&self.m[i as usize], r) / 4.0
+        } else {
+            0.0
+        };
+        if q < 2 {
+            return bound;
+        }
+        let (mut sum, mut sq) = (0.0f64, 0.0f64);
+        for h in &self.h[i as usize * q..(i as usize + 1) * q] {
+            let y = luminance_f64(std::array::from_fn(|c| r[c] * f64::from(h[c])));
+            sum += y;
+            sq += y * y;
+        }
+        let qf = q as f64;
+        let spread = ((sq - sum * sum / qf) / (qf - 1.0)).max(0.0) / qf;
+        spread.max(bound)
+    }
+
     /// Checks the lengths and that every value is finite and ≥ 0.
     pub fn validate(&self, points: usize, nodes: usize) -> Result<(), String> {
         let n = self.len();
@@ -168,6 +205,22 @@ impl SharedIrradiance {
                 self.deep.len(),
                 self.deep.iter().map(level_len).collect::<Vec<_>>(),
                 self.deep_cuts.len()
+            ));
+        }
+        if self.m.len() != n {
+            return Err(format!(
+                "shared irradiance: {} variance bounds for {n} points",
+                self.m.len()
+            ));
+        }
+        if let Some(i) = self
+            .m
+            .iter()
+            .position(|m| !m.iter().all(|v| v.is_finite()) || m[..3].iter().any(|v| *v < 0.0))
+        {
+            return Err(format!(
+                "shared irradiance: variance bound of point {i} is {:?}",
+                self.m[i]
             ));
         }
         if self.chroma.len() != nodes {
@@ -201,6 +254,33 @@ impl SharedIrradiance {
 #[cfg(test)]
 mod tests {
     use super::SharedIrradiance;
+
+    /// The spread term is the unbiased variance of the mean of the point's estimates, the
+    /// bound term `floor² rᵀ m r / 4`, and the larger of the two counts.
+    #[test]
+    fn table_variance_is_the_spread_of_the_mean_or_the_floor_of_its_bound() {
+        let lum = |v: [f64; 3]| crate::physics::luminance_f64(v);
+        let table = SharedIrradiance {
+            streams: 2,
+            h: vec![[1.0, 2.0, 3.0], [3.0, 2.0, 1.0], [0.5, 0.5, 0.5], [0.5, 0.5, 0.5]],
+            prefix: vec![0.0, 1.0, 2.0],
+            m: vec![[4.0, 0.0, 0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 1.0, 0.0, 0.0, 0.0]],
+            ..SharedIrradiance::default()
+        };
+        let r = [1.0f32, 0.5, 0.25];
+        // Point 0: y = lum(r ⊙ h) per estimate; the mean of two has variance (y0 − y1)²/4.
+        let y0 = lum([1.0, 1.0, 0.75]);
+        let y1 = lum([3.0, 1.0, 0.25]);
+        let spread = (y0 - y1) * (y0 - y1) / 4.0;
+        assert!((table.table_variance(0, r, 0.0) - spread).abs() <= 1e-12 * spread);
+        // The bound at floor 1: rᵀ m r / 4 = 4 · 1 / 4 = 1, above the spread (0.09).
+        assert!(spread < 1.0);
+        assert!((table.table_variance(0, r, 1.0) - 1.0).abs() < 1e-12);
+        // Equal estimates: no spread, only the floor's share of the bound.
+        assert_eq!(table.table_variance(1, r, 0.0), 0.0);
+        let b = 0.01 * (1.0 + 0.25 + 0.0625) / 4.0;
+        assert!((table.table_variance(1, r, 0.1) - b).abs() < 1e-15);
+    }
 
     #[test]
     fn deep_ladder_doubles_up_to_an_eighth_of_the_vpls() {

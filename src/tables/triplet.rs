@@ -337,6 +337,14 @@ pub struct TripletSettings {
     /// A diffuse pair's children keep the parent's refinement samples that fall in them and
     /// draw only the rest fresh (docs/design.md §2.3); off: every child draws all its samples.
     pub reuse_samples: bool,
+    /// A sampled shared pair's variance carries the table's own noise (docs/design.md §2.8):
+    /// the noise of the points' estimates, which every pixel reading them shares and which no
+    /// pair's sample spread shows. Off: the pair's variance is its sample variance alone.
+    pub table_variance: bool,
+    /// The least share of the table noise's bound (as a standard deviation) that the table
+    /// term of `table_variance` counts, as `shared_floor` is for a pair's sample spread: it
+    /// covers a bright VPL that none of a point's estimates drew.
+    pub table_floor: f64,
     /// Samples a sampled diffuse pair draws from each child of its light cluster in the
     /// refinement (stratified, docs/design.md §2.3), instead of `samples` from the whole
     /// cluster; 0 turns it off. The final pass stratifies its `final_samples` in halves.
@@ -364,6 +372,8 @@ impl Default for TripletSettings {
             shared_floor: 0.4,
             shared_deep_cut: 256,
             reuse_samples: true,
+            table_variance: true,
+            table_floor: 0.1,
             stratum_samples: 3,
         }
     }
