@@ -79,17 +79,6 @@ pub struct CutEstimates {
     pub rays: u64,
 }
 
-/// `Rᵀ M R` of a packed symmetric `M` ([`CutEstimates::m`]).
-#[inline]
-#[must_use]
-pub fn quadratic_form(m: &[f64; 6], r: [f64; 3]) -> f64 {
-    let q = m[0] * r[0] * r[0]
-        + m[1] * r[1] * r[1]
-        + m[2] * r[2] * r[2]
-        + 2.0 * (m[3] * r[0] * r[1] + m[4] * r[0] * r[2] + m[5] * r[1] * r[2]);
-    q.max(0.0)
-}
-
 /// Refines the cut of `size` clusters for `at` into `cut` (module docs).
 pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Cluster>) {
     let nodes = &lights.nodes;
@@ -265,6 +254,7 @@ mod tests {
     use super::*;
     use crate::kernels::gather::gather_at;
     use crate::physics::luminance_f64;
+    use crate::tables::shared::quadratic_form;
     use crate::tables::tree::build_light_trees;
 
     /// 300 surface VPLs of two colours on a ceiling at y = 2 facing down, and a square occluder

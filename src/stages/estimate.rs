@@ -15,10 +15,10 @@
 //! Reads: the round context, the tile's shading points, the round's sample rows and
 //! visibility. Writes: the new triplets' `est` and `var`, the pixel's cut.
 
-use crate::kernels::point_cut::quadratic_form;
 use crate::physics::luminance_f64;
 use crate::tables::film::Halves;
 use crate::tables::round::{KeptSample, NO_RAY, PixelState, RAY_VISIBLE, RoundContext, RoundTable};
+use crate::tables::shared::quadratic_form;
 use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTable, Via};
 
 /// Runs the stage for pixel `px`'s new triplets.

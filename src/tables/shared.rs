@@ -8,8 +8,20 @@
 
 use std::sync::OnceLock;
 
-use crate::kernels::point_cut::quadratic_form;
 use crate::physics::luminance_f64;
+
+/// `Rᵀ M R` of a packed symmetric `M`, `[m00, m11, m22, m01, m02, m12]`: the layout in which
+/// the cuts of `kernels::point_cut` give `M` and [`DeepEstimate::m`] and
+/// [`SharedIrradiance::m`] store it.
+#[inline]
+#[must_use]
+pub fn quadratic_form(m: &[f64; 6], r: [f64; 3]) -> f64 {
+    let q = m[0] * r[0] * r[0]
+        + m[1] * r[1] * r[1]
+        + m[2] * r[2] * r[2]
+        + 2.0 * (m[3] * r[0] * r[1] + m[4] * r[0] * r[2] + m[5] * r[1] * r[2]);
+    q.max(0.0)
+}
 
 /// The table (tree order of the irradiance trees).
 #[derive(Debug, Default)]
