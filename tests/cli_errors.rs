@@ -799,6 +799,7 @@ fn bad_flag_values_are_usage_errors_naming_the_flag() {
         (&["--exposure", "0"], "--exposure 0"),
         (&["--samples", "0"], "--samples 0"),
         (&["--sigma-floor", "nan"], "--sigma-floor NaN"),
+        (&["--table-floor", "nan"], "--table-floor NaN"),
         (&["--tile-pixels", "0"], "--tile-pixels"),
     ]
     .into_iter()
