@@ -13,9 +13,13 @@
 
 use std::mem::size_of;
 
+use std::sync::OnceLock;
+
 use crate::error::{Error, Result};
+use crate::kernels::point_cut::CutEstimates;
 use crate::scene::{Method, World};
 use crate::tables::cache::{BlockKey, SampleValue};
+use crate::tables::shared::{DeepEstimate, SharedIrradiance};
 use crate::tables::triplet::{CutEntry, PixelCut, TripletSettings};
 
 /// The limit when `/proc/meminfo` cannot be read (not Linux, or a sandbox without `/proc`).
@@ -83,6 +87,28 @@ pub const TRIPLET_ROW_BYTES: u64 = 5 * 4 + 2 + 4 * 8 + 3 * 8 + size_of::<CutEntr
 /// in a table that doubles when 7/8 full (so at worst 7/16 full).
 pub const CACHE_ENTRY_BYTES: u64 = (size_of::<SampleValue>() + (size_of::<BlockKey>() + 8 + 1) * 16 / 7) as u64;
 
+/// Bytes per irradiance point of the shared mode's table (`tables::shared`, docs/design.md
+/// §2.8) at `streams` estimates per point and `levels` deep levels. While it is built: the
+/// point's cut estimates (`CutEstimates`, its `streams` RGB f64 estimates and an allowance of
+/// 16 for their allocation). Then: its estimates `h` (`streams` × 3 × f32), its prefix (f64),
+/// its variance bound `m` (6 × f64), the colours of its two tree nodes (2 × 3 × f32), its
+/// exact-irradiance slot, one deep-estimate slot per level, and one boxed deep estimate (an
+/// allowance: on room-skin-256, 38% of the points needed one at the first level and 7% at the
+/// second, 2026-12-22).
+#[must_use]
+pub fn shared_point_bytes(streams: u32, levels: usize) -> u64 {
+    let streams = u64::from(streams);
+    let build = size_of::<CutEstimates>() as u64 + streams * 24 + 16;
+    let table = streams * 12 + 8 + 48 + 2 * 12 + size_of::<OnceLock<[f64; 3]>>() as u64;
+    let deep = (levels as u64) * size_of::<OnceLock<Box<DeepEstimate>>>() as u64
+        + if levels > 0 {
+            size_of::<DeepEstimate>() as u64 + 16
+        } else {
+            0
+        };
+    build + table + deep
+}
+
 /// The memory a render is estimated to need, as named parts.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MemoryEstimate {
@@ -127,6 +153,7 @@ fn mul(factors: &[u64]) -> u64 {
 /// | triplet: one tile's shading table, weights and trees | `P_t·spp · (SHADING_ROW_BYTES · SHADING_BUILD_FACTOR + 8 + TREE_BYTES_PER_LEAF)` |
 /// | triplet: one tile's pixel cuts | `P_t · size_of::<PixelCut>()` |
 /// | triplet: the sample cache, full | `cache_capacity · CACHE_ENTRY_BYTES` |
+/// | triplet, shared mode: the shared table | `I · shared_point_bytes(shared_streams, deep levels)` (0 without translucent shapes) |
 ///
 /// The culling pass keeps a position for every shading point that is translucent; the
 /// estimate assumes all are (an upper bound: without a probe the fraction is unknown). The
@@ -196,7 +223,21 @@ pub fn estimate(world: &World, settings: &TripletSettings) -> MemoryEstimate {
                 format!("sample cache of {} entries", settings.cache_capacity),
                 mul(&[settings.cache_capacity as u64, CACHE_ENTRY_BYTES]),
             ));
-            let triplet: u64 = parts.iter().rev().take(3).map(|p| p.1).fold(0, u64::saturating_add);
+            let mut triplet_parts = 3;
+            if settings.shared && irradiance > 0 {
+                let levels = SharedIrradiance::deep_ladder(settings.shared_deep_cut, world.vpls.count as usize).len();
+                parts.push((
+                    format!("shared table of {irradiance} irradiance points"),
+                    mul(&[irradiance, shared_point_bytes(settings.shared_streams, levels)]),
+                ));
+                triplet_parts += 1;
+            }
+            let triplet: u64 = parts
+                .iter()
+                .rev()
+                .take(triplet_parts)
+                .map(|p| p.1)
+                .fold(0, u64::saturating_add);
             if method == Method::Auto && reference_table > triplet {
                 parts.push((
                     format!(
@@ -447,6 +488,32 @@ mod tests {
         assert_eq!(part(&e, "cuts"), 200 * size_of::<PixelCut>() as u64);
         assert_eq!(part(&e, "sample cache"), 1000 * CACHE_ENTRY_BYTES);
         assert!(!e.parts.iter().any(|(n, _)| n.starts_with("shading table")));
+        // The shared mode's table: one deep level at 1000 VPLs (256, then 512 > 1000 / 8).
+        let points = u64::from(w.irradiance_count);
+        assert_eq!(part(&e, "shared table"), points * shared_point_bytes(2, 1));
+        let off = estimate(
+            &w,
+            &TripletSettings {
+                shared: false,
+                ..settings
+            },
+        );
+        assert!(!off.parts.iter().any(|(n, _)| n.starts_with("shared table")));
+        assert_eq!(e.total() - off.total(), points * shared_point_bytes(2, 1));
+    }
+
+    /// Every field that the shared table holds per point is in its bytes: four streams add
+    /// two more RGB f64 estimates while it is built and two RGB f32 in it; a deep level adds
+    /// one slot.
+    #[test]
+    fn shared_point_bytes_grow_with_streams_and_levels() {
+        assert_eq!(shared_point_bytes(4, 1) - shared_point_bytes(2, 1), 2 * 24 + 2 * 12);
+        assert_eq!(
+            shared_point_bytes(2, 3) - shared_point_bytes(2, 1),
+            2 * size_of::<OnceLock<Box<DeepEstimate>>>() as u64
+        );
+        // No deep levels: no slots and no boxed estimate.
+        assert!(shared_point_bytes(2, 0) < shared_point_bytes(2, 1) - size_of::<DeepEstimate>() as u64);
     }
 
     #[test]
