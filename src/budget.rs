@@ -12,7 +12,6 @@
 //! with the cuts and is not known up front; [`check_triplet_rows`] checks it as it grows.
 
 use std::mem::size_of;
-
 use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
@@ -208,6 +207,7 @@ pub fn estimate(world: &World, settings: &TripletSettings) -> MemoryEstimate {
     match method {
         Method::Reference | Method::JensenBuhler => {}
         Method::Triplet | Method::Auto => {
+            let first = parts.len();
             parts.push((
                 format!("tile of {tile_points} shading points"),
                 mul(&[
@@ -223,21 +223,14 @@ pub fn estimate(world: &World, settings: &TripletSettings) -> MemoryEstimate {
                 format!("sample cache of {} entries", settings.cache_capacity),
                 mul(&[settings.cache_capacity as u64, CACHE_ENTRY_BYTES]),
             ));
-            let mut triplet_parts = 3;
             if settings.shared && irradiance > 0 {
                 let levels = SharedIrradiance::deep_ladder(settings.shared_deep_cut, world.vpls.count as usize).len();
                 parts.push((
                     format!("shared table of {irradiance} irradiance points"),
                     mul(&[irradiance, shared_point_bytes(settings.shared_streams, levels)]),
                 ));
-                triplet_parts += 1;
             }
-            let triplet: u64 = parts
-                .iter()
-                .rev()
-                .take(triplet_parts)
-                .map(|p| p.1)
-                .fold(0, u64::saturating_add);
+            let triplet: u64 = parts[first..].iter().map(|p| p.1).fold(0, u64::saturating_add);
             if method == Method::Auto && reference_table > triplet {
                 parts.push((
                     format!(

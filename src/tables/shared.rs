@@ -170,8 +170,8 @@ impl SharedIrradiance {
         self.h[(i * self.streams + q) as usize]
     }
 
-    /// The variance that point `i`'s table noise adds to a sampled shared pair, per unit of
-    /// its sampling weight, at the pair's `R_d` `r` (docs/design.md §2.8): the variance of
+    /// `V_i` at the pair's `R_d` `r` (docs/design.md §2.8; point `i`'s table noise adds
+    /// `W_S² w_i² V_i` to a sampled shared pair over it): the variance of
     /// `lum(r ⊙ h̄_i)` over the table's randomness, estimated from the spread of the point's
     /// estimates (unbiased; 0 with one estimate), but at least `floor²` times its bound
     /// `rᵀ m_i r / 4`, which also covers bright VPLs that none of the estimates drew.
