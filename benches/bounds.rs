@@ -1,11 +1,16 @@
 //! Bench group `bounds`: the cluster-bound kernels of the `bounds` stage,
 //! `kernels::bounds::pair_bounds_batch` (per VPL kind) and `rd_bounds_batch`, against the scalar
-//! `pair_bound` / `rd_bound` loop they replaced, writing into the same output columns.
+//! `pair_bound` / `rd_bound` loop they replaced, writing into the same output columns; and
+//! `point_bounds_batch`, the lane kernel of a point's light cut (`kernels::point_cut::refine`),
+//! in its batches of 8 light nodes against one receiver point, against the scalar
+//! `point_bound` it replaced.
 //!
 //! Input: cluster trees over 4096 random points each — one light tree per VPL kind, and two
 //! irradiance trees (receivers, and the shading side of R_d^u) — and 2^16 node pairs drawn
 //! uniformly over the node tables, as in the figures of `kernels/bounds.rs` (which used 2^20
-//! pairs). The two forms give the same bits (checked once here). Throughput is in node pairs.
+//! pairs). The point benches take the pairs' light nodes in runs of 8, each run against the
+//! receiver point of the run's first receiver node (its box centre and cone axis). The two
+//! forms give the same bits (checked once here). Throughput is in node pairs.
 
 mod common;
 
@@ -13,7 +18,9 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
-use tricut::kernels::bounds::{pair_bound, pair_bounds_batch, rd_bound, rd_bounds_batch};
+use tricut::kernels::bounds::{
+    LANES, pair_bound, pair_bounds_batch, point_bound, point_bounds_batch, rd_bound, rd_bounds_batch,
+};
 use tricut::physics::{Dipole, find_preset};
 use tricut::rng::Rng;
 use tricut::tables::tree::{IrradianceTrees, LightTrees, build_irradiance_trees, build_light_trees};
@@ -87,6 +94,34 @@ impl Inputs {
         }
     }
 
+    /// The receiver point of run `r` of [`LANES`] pairs (module docs).
+    fn point(&self, run: usize) -> ([f32; 3], [f32; 3]) {
+        let (t, node) = (&self.irr.nodes, self.r_ids[run * LANES]);
+        let (lo, hi) = (t.box_min(node), t.box_max(node));
+        (std::array::from_fn(|c| 0.5 * (lo[c] + hi[c])), t.axis(node))
+    }
+
+    fn point_batch(&mut self, light: usize) {
+        let (kind, t) = &self.lights[light];
+        for run in 0..PAIRS / LANES {
+            let at = self.point(run);
+            let span = run * LANES..(run + 1) * LANES;
+            let (g, cos) = (&mut self.g[span.clone()], &mut self.cos[span.clone()]);
+            point_bounds_batch(*kind, &t.nodes, &self.l_ids[span], at, C2, g, cos);
+        }
+    }
+
+    fn point_scalar(&mut self, light: usize) {
+        let (kind, t) = &self.lights[light];
+        for run in 0..PAIRS / LANES {
+            let (x, n) = self.point(run);
+            for k in run * LANES..(run + 1) * LANES {
+                let b = point_bound(*kind, &t.nodes, self.l_ids[k], x, n, C2);
+                (self.g[k], self.cos[k]) = (b.g, b.cos_recv);
+            }
+        }
+    }
+
     fn rd_batch(&mut self) {
         let (i, s) = (&self.irr.nodes, &self.shade.nodes);
         rd_bounds_batch(&self.dipole, i, &self.r_ids, s, &self.s_ids, &mut self.rd);
@@ -121,6 +156,14 @@ fn bounds(c: &mut Criterion) {
             "pair bounds of {:?}: batch != scalar",
             inputs.lights[light].0
         );
+        inputs.point_batch(light);
+        let batch = inputs.outputs();
+        inputs.point_scalar(light);
+        assert!(
+            batch == inputs.outputs(),
+            "point bounds of {:?}: batch != scalar",
+            inputs.lights[light].0
+        );
     }
     inputs.rd_batch();
     let batch = inputs.outputs();
@@ -130,8 +173,8 @@ fn bounds(c: &mut Criterion) {
     let mut g = c.benchmark_group("bounds");
     g.throughput(Throughput::Elements(PAIRS as u64));
     // A batch takes 1.4–4.5 ms: flat sampling (linear sampling's 465 batches need up to 2 s),
-    // 30 samples in 1 s are 220+ batches. 8 benches of 0.3 s warm-up, 1 s measurement and
-    // ~0.5 s analysis: the group runs ~15 s (24 s with 0.5 s + 1.5 s).
+    // 30 samples in 1 s are 220+ batches. 14 benches of 0.3 s warm-up, 1 s measurement and
+    // ~0.5 s analysis: the group runs ~25 s.
     g.sample_size(30).sampling_mode(SamplingMode::Flat);
     g.warm_up_time(Duration::from_millis(300));
     g.measurement_time(Duration::from_secs(1));
@@ -142,6 +185,12 @@ fn bounds(c: &mut Criterion) {
         });
         g.bench_function(format!("pair/{name}/scalar"), |b| {
             b.iter(|| black_box(&mut inputs).pair_scalar(light));
+        });
+        g.bench_function(format!("point/{name}/batch"), |b| {
+            b.iter(|| black_box(&mut inputs).point_batch(light));
+        });
+        g.bench_function(format!("point/{name}/scalar"), |b| {
+            b.iter(|| black_box(&mut inputs).point_scalar(light));
         });
     }
     g.bench_function("rd/batch", |b| b.iter(|| black_box(&mut inputs).rd_batch()));

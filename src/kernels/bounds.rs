@@ -328,6 +328,69 @@ fn pair_lanes(
     }
 }
 
+/// [`point_bound`] over a list of light nodes of one kind, against one receiver point `x`
+/// (normal `n`): `g_out[k], cos_out[k]` for light node `l_ids[k]`, bit-identical to the
+/// scalar form. The light columns are gathered into lanes as in [`pair_bounds_batch`], the
+/// receiver is the same degenerate cone in every lane, and the same cores run over them.
+///
+/// # Panics
+/// If the three slices do not have one length.
+pub fn point_bounds_batch(
+    kind: VplKind,
+    light: &NodeTable,
+    l_ids: &[u32],
+    (x, n): ([f32; 3], [f32; 3]),
+    c2: f32,
+    g_out: &mut [f32],
+    cos_out: &mut [f32],
+) {
+    let m = l_ids.len();
+    assert!(
+        g_out.len() == m && cos_out.len() == m,
+        "point_bounds_batch: slices of {m}, {}, {} rows",
+        g_out.len(),
+        cos_out.len()
+    );
+    debug_assert!(c2 > 0.0, "point_bounds_batch: c² = {c2} must be > 0");
+    let rc = NodeCone {
+        min: x,
+        max: x,
+        axis: n,
+        cos_half: 1.0,
+    };
+    let out = (g_out, cos_out);
+    match kind {
+        VplKind::Surface => point_lanes(light, l_ids, &rc, out, |l, r| surface_core(l, r, c2)),
+        VplKind::Point => point_lanes(light, l_ids, &rc, out, |l, r| point_core(l, r, c2)),
+        // A closure for the reason given in `pair_bounds_batch`.
+        #[allow(clippy::redundant_closure)]
+        VplKind::Directional => point_lanes(light, l_ids, &rc, out, |l, r| directional_core(l, r)),
+    }
+}
+
+/// The lane loop of [`point_bounds_batch`], one instance per kind, as [`pair_lanes`].
+#[inline(never)]
+fn point_lanes(
+    light: &NodeTable,
+    l_ids: &[u32],
+    rc: &NodeCone,
+    (g_out, cos_out): (&mut [f32], &mut [f32]),
+    core: impl Fn(&NodeCone, &NodeCone) -> (f32, f32),
+) {
+    let n = l_ids.len();
+    for start in (0..n).step_by(LANES) {
+        let m = LANES.min(n - start);
+        let lt = Lanes::gather(light, &l_ids[start..start + m]);
+        let mut g = [0.0f32; LANES];
+        let mut c = [0.0f32; LANES];
+        for k in 0..LANES {
+            (g[k], c[k]) = core(&lt.lane(k), rc);
+        }
+        g_out[start..start + m].copy_from_slice(&g[..m]);
+        cos_out[start..start + m].copy_from_slice(&c[..m]);
+    }
+}
+
 /// [`rd_bound`] over id lists: `out[k]` for `(i_ids[k], s_ids[k])`, bit-identical to the
 /// scalar form. Verified vectorised like [`pair_bounds_batch`] (packed SSE, the dipole's
 /// branch-free `exp_neg` included; figures there).

@@ -21,7 +21,9 @@ use std::collections::BinaryHeap;
 
 use glam::Vec3;
 
-use crate::kernels::bounds::{ft_bound, point_bound};
+use arrayvec::ArrayVec;
+
+use crate::kernels::bounds::{LANES, ft_bound, point_bound, point_bounds_batch};
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
 use crate::physics::{LUMINANCE_F64, fresnel_transmittance, per_unit_luminance};
@@ -79,13 +81,29 @@ pub struct CutEstimates {
     pub rays: u64,
 }
 
+/// Clusters split together in one step of [`refine`]: their children's bounds are one batch
+/// of the lane kernel (`kernels::bounds::point_bounds_batch`, two children per split).
+pub const SPLITS_PER_STEP: usize = LANES / 2;
+
+/// Clusters in the cut per split of a step of [`refine`]: a step splits at most one cluster
+/// per 8 in the cut, so a cut under 16 is strictly greedy and steps of [`SPLITS_PER_STEP`]
+/// start at 32 clusters.
+const STEP_CUT_PER_SPLIT: usize = 8;
+
 /// Refines the cut of `size` clusters for `at` into `cut` (module docs).
+///
+/// Each step pops the [`SPLITS_PER_STEP`] clusters of largest `U_C` (or as many as the cut
+/// still needs, or fewer while the cut is small: [`STEP_CUT_PER_SPLIT`]) and splits them
+/// together, so the bounds of their children run in lanes, at 0.4–0.55 of the scalar kernel's
+/// time per bound (`cargo bench --bench bounds`, the `point` rows). The cut is greedy in
+/// steps, not cluster by cluster, so it can differ from the strictly greedy cut where a child
+/// outranks a cluster popped in the same step; like that one, it is a function of the point
+/// and the trees alone.
 pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Cluster>) {
     let nodes = &lights.nodes;
     let (x, n) = (at.x.to_array(), at.n.to_array());
-    let bound = |kind: VplKind, node: u32| -> f64 {
-        let b = point_bound(kind, nodes, node, x, n, at.c2);
-        let u = nodes.weight[node as usize] * f64::from(b.g) * f64::from(ft_bound(at.eta, b.cos_recv));
+    let u_of = |node: u32, g: f32, cos_recv: f32| -> f64 {
+        let u = nodes.weight[node as usize] * f64::from(g) * f64::from(ft_bound(at.eta, cos_recv));
         if u.is_finite() && u > 0.0 { u } else { 0.0 }
     };
     cut.clear();
@@ -93,8 +111,7 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
     let mut heap: BinaryHeap<(u64, Reverse<u32>, u32)> = BinaryHeap::new();
     // Clusters in the cut (a split removes one and adds up to two).
     let mut live = 0u32;
-    let add = |cut: &mut Vec<Cluster>, heap: &mut BinaryHeap<_>, kind, node: u32, live: &mut u32| {
-        let u = bound(kind, node);
+    let add = |cut: &mut Vec<Cluster>, heap: &mut BinaryHeap<_>, kind, node: u32, u: f64, live: &mut u32| {
         if u == 0.0 {
             return; // every member's G or F_t is 0: the cluster gives exactly nothing
         }
@@ -112,17 +129,54 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
     };
     for kind in VplKind::ALL {
         if let Some(root) = lights.roots[kind as usize] {
-            add(cut, &mut heap, kind, root, &mut live);
+            let b = point_bound(kind, nodes, root, x, n, at.c2);
+            add(cut, &mut heap, kind, root, u_of(root, b.g, b.cos_recv), &mut live);
         }
     }
-    while live < size.max(1) {
-        let Some((_, _, idx)) = heap.pop() else { break };
-        let c = cut[idx as usize];
-        cut[idx as usize].live = false;
-        live -= 1;
-        let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
-        add(cut, &mut heap, c.kind, l, &mut live);
-        add(cut, &mut heap, c.kind, r, &mut live);
+    let target = size.max(1);
+    let mut popped = ArrayVec::<u32, SPLITS_PER_STEP>::new();
+    let (mut ids, mut g, mut cos) = ([0u32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    while live < target {
+        // A split adds at most one cluster, so `target − live` splits cannot overshoot. A
+        // small cut is refined one split at a time, as strictly greedy as before: there a
+        // step's pops would be a large part of the cut (a 4-cluster cut would be the root's
+        // four grandchildren, whatever their bounds).
+        let want = ((target - live) as usize)
+            .min(SPLITS_PER_STEP)
+            .min((live as usize / STEP_CUT_PER_SPLIT).max(1));
+        popped.clear();
+        while popped.len() < want {
+            let Some((_, _, idx)) = heap.pop() else { break };
+            popped.push(idx);
+        }
+        if popped.is_empty() {
+            break;
+        }
+        for &idx in &popped {
+            cut[idx as usize].live = false;
+            live -= 1;
+        }
+        // One batch per light kind among the popped (the kernel's core is per kind), in the
+        // kinds' order and, within a kind, in pop order.
+        for kind in VplKind::ALL {
+            let mut m = 0;
+            for &idx in &popped {
+                let c = cut[idx as usize];
+                if c.kind == kind {
+                    let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
+                    ids[m] = l;
+                    ids[m + 1] = r;
+                    m += 2;
+                }
+            }
+            if m == 0 {
+                continue;
+            }
+            point_bounds_batch(kind, nodes, &ids[..m], (x, n), at.c2, &mut g[..m], &mut cos[..m]);
+            for k in 0..m {
+                add(cut, &mut heap, kind, ids[k], u_of(ids[k], g[k], cos[k]), &mut live);
+            }
+        }
     }
 }
 

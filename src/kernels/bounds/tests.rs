@@ -411,6 +411,30 @@ fn batches_equal_scalar_bit_for_bit() {
 }
 
 #[test]
+fn point_batch_equals_scalar_bit_for_bit() {
+    // Random receiver points (some far off, where the clamp and the distance terms differ)
+    // against lists of light nodes of every length around the lane width.
+    let mut r = Rng::new(8, 0, 0);
+    for kind in VplKind::ALL {
+        let lt = lights(&mut r, kind, 40, 0.0);
+        let pts = cloud(&mut r, 12, 0.0);
+        for (p, nrm) in pts.pos.iter().zip(&pts.nrm) {
+            for n in [0usize, 1, 2, 7, 8, 9, 33] {
+                let l_ids: Vec<u32> = (0..n).map(|_| r.below(lt.nodes.len() as u32)).collect();
+                let (mut g, mut c) = (vec![0.0; n], vec![0.0; n]);
+                let (x, nn) = (p.to_array(), nrm.to_array());
+                point_bounds_batch(kind, &lt.nodes, &l_ids, (x, nn), 0.01, &mut g, &mut c);
+                for k in 0..n {
+                    let b = point_bound(kind, &lt.nodes, l_ids[k], x, nn, 0.01);
+                    assert_eq!(g[k].to_bits(), b.g.to_bits(), "{kind:?} node {}", l_ids[k]);
+                    assert_eq!(c[k].to_bits(), b.cos_recv.to_bits(), "{kind:?} node {}", l_ids[k]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
 #[should_panic(expected = "pair_bounds_batch: slices of 2, 1, 2, 2 rows")]
 fn pair_bounds_batch_length_mismatch_panics() {
     let t = NodeTable::default();
