@@ -348,12 +348,14 @@ mod tests {
         // sqrt(2/399) ≈ 7% for light tails: 1.3× the bound is 4 such errors. A bound that left
         // out a cluster, its colour or the square of U_C falls below the spread at the
         // half-shadowed points.
+        // Cuts of 16 clusters are refined one split at a time; cuts of 48 in steps of several
+        // splits (`refine`): the bound must hold for both.
         let (lights, bvh) = scene();
         let mut tight = 0;
-        for k in 0..40 {
+        for (k, size) in (0..40).flat_map(|k| [(k, 16), (k, 48)]) {
             let at = floor_point(k);
-            let est = estimates(&lights, &bvh, &at, 16, 400);
-            assert_eq!(est.size, 16);
+            let est = estimates(&lights, &bvh, &at, size, 400);
+            assert_eq!(est.size, size);
             for r in [[1.0, 1.0, 1.0], [1.0, 0.3, 0.05], [0.05, 0.3, 1.0]] {
                 let y: Vec<f64> = est
                     .e
@@ -365,7 +367,7 @@ mod tests {
                 let bound = quadratic_form(&est.m, r) / 4.0;
                 assert!(
                     var <= 1.3 * bound,
-                    "point {k}, R {r:?}: spread {var:.3e} above the bound {bound:.3e}"
+                    "point {k}, {size} clusters, R {r:?}: spread {var:.3e} above the bound {bound:.3e}"
                 );
                 if var > 0.1 * bound {
                     tight += 1;
@@ -377,6 +379,102 @@ mod tests {
             tight > 0,
             "the bound is never within 10× of the spread: the test shows nothing"
         );
+    }
+
+    /// The strictly greedy cut (one split at a time, scalar bounds): the nodes of its live
+    /// clusters, sorted.
+    fn greedy_nodes(lights: &LightTrees, at: &Receiver, size: u32) -> Vec<u32> {
+        let nodes = &lights.nodes;
+        let u = |kind, node: u32| {
+            let b = point_bound(kind, nodes, node, at.x.to_array(), at.n.to_array(), at.c2);
+            let u = nodes.weight[node as usize] * f64::from(b.g) * f64::from(ft_bound(at.eta, b.cos_recv));
+            if u.is_finite() && u > 0.0 { u } else { 0.0 }
+        };
+        let mut live: Vec<(VplKind, u32, f64)> = VplKind::ALL
+            .iter()
+            .filter_map(|&k| lights.roots[k as usize].map(|r| (k, r, u(k, r))))
+            .filter(|c| c.2 > 0.0)
+            .collect();
+        while (live.len() as u32) < size {
+            // The inner cluster of largest bound, the smallest node on ties.
+            let Some(p) = (0..live.len())
+                .filter(|&c| !nodes.is_leaf(live[c].1))
+                .max_by(|&a, &b| live[a].2.total_cmp(&live[b].2).then(live[b].1.cmp(&live[a].1)))
+            else {
+                break;
+            };
+            let (kind, node, _) = live.swap_remove(p);
+            let (l, r) = nodes.children(node).unwrap();
+            live.extend([l, r].into_iter().map(|c| (kind, c, u(kind, c))).filter(|c| c.2 > 0.0));
+        }
+        let mut v: Vec<u32> = live.iter().map(|c| c.1).collect();
+        v.sort_unstable();
+        v
+    }
+
+    #[test]
+    fn stepped_cuts_partition_the_lights_and_small_ones_are_greedy() {
+        // Every cut's live clusters are disjoint, hold the asked-for number of clusters (or
+        // every leaf), and with the dropped clusters (bound 0) cover every VPL once; below 16
+        // clusters the cut is the strictly greedy one.
+        let (lights, _) = scene();
+        let nodes = &lights.nodes;
+        // Floor points, and the same points tilted 80° toward +x, which have part of the
+        // ceiling behind them (clusters of bound 0, dropped).
+        let tilted = |k| Receiver {
+            n: Vec3::new(1.0, 0.18, 0.0).normalize(),
+            ..floor_point(k)
+        };
+        let mut dropped = 0;
+        for (k, at) in (0..20).flat_map(|k| [(k, floor_point(k)), (k, tilted(k))]) {
+            for size in [1, 2, 3, 5, 8, 15, 16, 17, 40, 64, 200, 299, 300, 1000] {
+                let mut cut = Vec::new();
+                refine(&lights, &at, size, &mut cut);
+                let mut live: Vec<(u32, u32)> = cut
+                    .iter()
+                    .filter(|c| c.live)
+                    .map(|c| (nodes.begin[c.node as usize], nodes.end[c.node as usize]))
+                    .collect();
+                live.sort_unstable();
+                assert!(
+                    live.windows(2).all(|w| w[0].1 <= w[1].0),
+                    "point {k}, size {size}: overlapping clusters"
+                );
+                let leaves = live.iter().all(|&(b, e)| e - b == 1);
+                assert!(
+                    live.len() as u32 == size || (leaves && (live.len() as u32) < size),
+                    "point {k}, size {size}: {} clusters",
+                    live.len()
+                );
+                // A VPL outside every live cluster was in a dropped one (bound 0), so it must
+                // give the point nothing: no light is lost between the steps.
+                let v = &lights.vpls;
+                for q in 0..v.len() as u32 {
+                    if live.iter().any(|&(b, e)| (b..e).contains(&q)) {
+                        continue;
+                    }
+                    dropped += 1;
+                    let qu = q as usize;
+                    let (g, cos_r, _) = geometry_term(
+                        v.kind[qu],
+                        v.position(qu),
+                        v.normal(qu),
+                        v.cos_spot[qu],
+                        at.x,
+                        at.n,
+                        at.c2,
+                    );
+                    let f = g * fresnel_transmittance(at.eta, cos_r);
+                    assert!(f == 0.0, "point {k}, size {size}: VPL {q} (G F_t {f}) is in no cluster");
+                }
+                if size < 16 {
+                    let mut got: Vec<u32> = cut.iter().filter(|c| c.live).map(|c| c.node).collect();
+                    got.sort_unstable();
+                    assert_eq!(got, greedy_nodes(&lights, &at, size), "point {k}, size {size}");
+                }
+            }
+        }
+        assert!(dropped > 0, "no cluster was dropped: the coverage check shows nothing");
     }
 
     #[test]
