@@ -263,9 +263,11 @@ pub fn rd_rgb_bounds_batch(
 /// the directional instance stayed scalar. Measured (2-core Xeon VM, release, 2²⁰ random
 /// node pairs of trees over 4096 points, best of 5): surface 70 → 29 ms, point 47 → 23 ms,
 /// directional 51 → 23 ms, scalar `pair_bound` loop → batch; `rd_bounds_batch` 38 → 24 ms.
-/// Checked again 2026-12-22 (2-core AMD EPYC VM, `cargo bench --bench bounds`, 2¹⁶ pairs): the
-/// directional instance had become 8 out-of-line calls of its core (7.3 ms batched against
-/// 5.0 ms scalar); with the core in a closure it is packed again (2.2 ms against 5.6 ms).
+/// Checked again 2026-12-22 (2-core AMD EPYC VM, `cargo bench --bench bounds`, 2¹⁶ pairs): in
+/// the bench binary the directional instance had become 8 out-of-line calls of its core
+/// (7.3 ms batched against 5.0 ms scalar), while the `tricut` binary's instance was still
+/// packed (`objdump`); with the core in a closure both are packed (2.2 ms against 5.6 ms), so
+/// the inlining no longer rests on the optimiser's choice.
 ///
 /// # Panics
 /// If the four slices do not have one length.
@@ -294,9 +296,10 @@ pub fn pair_bounds_batch(
     match kind {
         VplKind::Surface => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| surface_core(l, r, c2)),
         VplKind::Point => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| point_core(l, r, c2)),
-        // A closure, not the function item: passed as `directional_core`, the core stayed an
-        // out-of-line call per lane (rustc 1.95), and the batch ran at 1.4× the scalar loop's
-        // time instead of 0.4× (`cargo bench --bench bounds`, 2026-12-22).
+        // A closure, not the function item: passed as `directional_core`, the core was left an
+        // out-of-line call per lane in the bench binary (rustc 1.95), and the batch ran at
+        // 1.4× the scalar loop's time instead of 0.4× (`cargo bench --bench bounds`,
+        // 2026-12-22; the `tricut` binary happened to inline it).
         #[allow(clippy::redundant_closure)]
         VplKind::Directional => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| directional_core(l, r)),
     }
