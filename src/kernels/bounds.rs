@@ -292,27 +292,29 @@ pub fn pair_bounds_batch(
         cos_out.len()
     );
     debug_assert!(c2 > 0.0, "pair_bounds_batch: c² = {c2} must be > 0");
+    let rt = |start: usize, m: usize| Lanes::gather(recv, &r_ids[start..start + m]);
     let out = (g_out, cos_out);
     match kind {
-        VplKind::Surface => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| surface_core(l, r, c2)),
-        VplKind::Point => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| point_core(l, r, c2)),
+        VplKind::Surface => pair_lanes(light, l_ids, rt, out, |l, r| surface_core(l, r, c2)),
+        VplKind::Point => pair_lanes(light, l_ids, rt, out, |l, r| point_core(l, r, c2)),
         // A closure, not the function item: passed as `directional_core`, the core was left an
         // out-of-line call per lane in the bench binary (rustc 1.95), and the batch ran at
         // 1.4× the scalar loop's time instead of 0.4× (`cargo bench --bench bounds`,
         // 2026-12-22; the `tricut` binary happened to inline it).
         #[allow(clippy::redundant_closure)]
-        VplKind::Directional => pair_lanes(light, l_ids, recv, r_ids, out, |l, r| directional_core(l, r)),
+        VplKind::Directional => pair_lanes(light, l_ids, rt, out, |l, r| directional_core(l, r)),
     }
 }
 
-/// The chunked lane loop of [`pair_bounds_batch`], one instance per kind (the kind is not
-/// matched inside the loop; `inline(never)` keeps each instance a named symbol in the asm).
+/// The chunked lane loop of [`pair_bounds_batch`] and [`point_bounds_batch`], one instance per
+/// kind and caller (the kind is not matched inside the loop; `inline(never)` keeps each
+/// instance a named symbol in the asm). `recv(start, m)` gives the receiver lanes of the chunk
+/// of `m` light nodes from `start`.
 #[inline(never)]
 fn pair_lanes(
     light: &NodeTable,
     l_ids: &[u32],
-    recv: &NodeTable,
-    r_ids: &[u32],
+    recv: impl Fn(usize, usize) -> Lanes,
     (g_out, cos_out): (&mut [f32], &mut [f32]),
     core: impl Fn(&NodeCone, &NodeCone) -> (f32, f32),
 ) {
@@ -320,7 +322,7 @@ fn pair_lanes(
     for start in (0..n).step_by(LANES) {
         let m = LANES.min(n - start);
         let lt = Lanes::gather(light, &l_ids[start..start + m]);
-        let rt = Lanes::gather(recv, &r_ids[start..start + m]);
+        let rt = recv(start, m);
         let mut g = [0.0f32; LANES];
         let mut c = [0.0f32; LANES];
         for k in 0..LANES {
@@ -334,7 +336,7 @@ fn pair_lanes(
 /// [`point_bound`] over a list of light nodes of one kind, against one receiver point `x`
 /// (normal `n`): `g_out[k], cos_out[k]` for light node `l_ids[k]`, bit-identical to the
 /// scalar form. The light columns are gathered into lanes as in [`pair_bounds_batch`], the
-/// receiver is the same degenerate cone in every lane, and the same cores run over them.
+/// receiver is the same degenerate cone in every lane, and the same lane loop runs.
 ///
 /// # Panics
 /// If the three slices do not have one length.
@@ -355,42 +357,21 @@ pub fn point_bounds_batch(
         cos_out.len()
     );
     debug_assert!(c2 > 0.0, "point_bounds_batch: c² = {c2} must be > 0");
-    let rc = NodeCone {
+    // The receiver point as a degenerate cone, the same in every lane.
+    let point = Lanes::splat(&NodeCone {
         min: x,
         max: x,
         axis: n,
         cos_half: 1.0,
-    };
+    });
+    let rt = |_: usize, _: usize| point.clone();
     let out = (g_out, cos_out);
     match kind {
-        VplKind::Surface => point_lanes(light, l_ids, &rc, out, |l, r| surface_core(l, r, c2)),
-        VplKind::Point => point_lanes(light, l_ids, &rc, out, |l, r| point_core(l, r, c2)),
+        VplKind::Surface => pair_lanes(light, l_ids, rt, out, |l, r| surface_core(l, r, c2)),
+        VplKind::Point => pair_lanes(light, l_ids, rt, out, |l, r| point_core(l, r, c2)),
         // A closure for the reason given in `pair_bounds_batch`.
         #[allow(clippy::redundant_closure)]
-        VplKind::Directional => point_lanes(light, l_ids, &rc, out, |l, r| directional_core(l, r)),
-    }
-}
-
-/// The lane loop of [`point_bounds_batch`], one instance per kind, as [`pair_lanes`].
-#[inline(never)]
-fn point_lanes(
-    light: &NodeTable,
-    l_ids: &[u32],
-    rc: &NodeCone,
-    (g_out, cos_out): (&mut [f32], &mut [f32]),
-    core: impl Fn(&NodeCone, &NodeCone) -> (f32, f32),
-) {
-    let n = l_ids.len();
-    for start in (0..n).step_by(LANES) {
-        let m = LANES.min(n - start);
-        let lt = Lanes::gather(light, &l_ids[start..start + m]);
-        let mut g = [0.0f32; LANES];
-        let mut c = [0.0f32; LANES];
-        for k in 0..LANES {
-            (g[k], c[k]) = core(&lt.lane(k), rc);
-        }
-        g_out[start..start + m].copy_from_slice(&g[..m]);
-        cos_out[start..start + m].copy_from_slice(&c[..m]);
+        VplKind::Directional => pair_lanes(light, l_ids, rt, out, |l, r| directional_core(l, r)),
     }
 }
 
@@ -461,6 +442,7 @@ impl NodeCone {
 
 /// Node columns gathered for [`LANES`] nodes, one array per column (so each column is a
 /// vector load in the lane loop).
+#[derive(Clone)]
 struct Lanes {
     min: [[f32; LANES]; 3],
     max: [[f32; LANES]; 3],
@@ -493,6 +475,17 @@ impl Lanes {
             l.cos_half[k] = t.cos_half[n];
         }
         l
+    }
+
+    /// One cone in every lane.
+    #[inline(always)]
+    fn splat(c: &NodeCone) -> Self {
+        Lanes {
+            min: c.min.map(|v| [v; LANES]),
+            max: c.max.map(|v| [v; LANES]),
+            axis: c.axis.map(|v| [v; LANES]),
+            cos_half: [c.cos_half; LANES],
+        }
     }
 
     #[inline(always)]
