@@ -293,7 +293,20 @@ pub fn pair_bounds_batch(
     );
     debug_assert!(c2 > 0.0, "pair_bounds_batch: c² = {c2} must be > 0");
     let rt = |start: usize, m: usize| Lanes::gather(recv, &r_ids[start..start + m]);
-    let out = (g_out, cos_out);
+    lanes_of_kind(kind, light, l_ids, rt, (g_out, cos_out), c2);
+}
+
+/// [`pair_lanes`] with the core of `kind`: the one dispatch of [`pair_bounds_batch`] and
+/// [`point_bounds_batch`].
+#[inline(always)]
+fn lanes_of_kind(
+    kind: VplKind,
+    light: &NodeTable,
+    l_ids: &[u32],
+    rt: impl Fn(usize, usize) -> Lanes,
+    out: (&mut [f32], &mut [f32]),
+    c2: f32,
+) {
     match kind {
         VplKind::Surface => pair_lanes(light, l_ids, rt, out, |l, r| surface_core(l, r, c2)),
         VplKind::Point => pair_lanes(light, l_ids, rt, out, |l, r| point_core(l, r, c2)),
@@ -365,14 +378,7 @@ pub fn point_bounds_batch(
         cos_half: 1.0,
     });
     let rt = |_: usize, _: usize| point.clone();
-    let out = (g_out, cos_out);
-    match kind {
-        VplKind::Surface => pair_lanes(light, l_ids, rt, out, |l, r| surface_core(l, r, c2)),
-        VplKind::Point => pair_lanes(light, l_ids, rt, out, |l, r| point_core(l, r, c2)),
-        // A closure for the reason given in `pair_bounds_batch`.
-        #[allow(clippy::redundant_closure)]
-        VplKind::Directional => pair_lanes(light, l_ids, rt, out, |l, r| directional_core(l, r)),
-    }
+    lanes_of_kind(kind, light, l_ids, rt, (g_out, cos_out), c2);
 }
 
 /// [`rd_bound`] over id lists: `out[k]` for `(i_ids[k], s_ids[k])`, bit-identical to the
