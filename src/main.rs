@@ -836,7 +836,7 @@ fn compare(args: &CompareArgs) -> Result<()> {
             &[("image", &args.image), ("reference", &args.reference)],
         )?;
     }
-    let image = tricut::output::exr::read_exr(&args.image)?;
+    let (image, header) = tricut::output::exr::read_exr_with_header(&args.image)?;
     let reference = tricut::output::exr::read_exr(&args.reference)?;
     let (iname, rname) = (args.image.display().to_string(), args.reference.display().to_string());
     let iv = metrics::ImageView {
@@ -852,16 +852,34 @@ fn compare(args: &CompareArgs) -> Result<()> {
         rgb: &reference.rgb,
     };
     let m = metrics::compare(&iv, &rv, &epsilons)?;
+    // A tricut render's own intervals: its relerr layer at the α in its header.
+    let relerr = image.channels.iter().find(|(n, _)| n == "relerr").map(|(_, v)| v);
+    let alpha = header.iter().find_map(|(n, v)| match v {
+        tricut::output::exr::HeaderValue::F64(a) if n == "tricut.alpha" => Some(*a),
+        _ => None,
+    });
+    let interval = match (relerr, alpha) {
+        (Some(relerr), Some(alpha)) => metrics::interval_check(&iv, &rv, relerr, alpha)?,
+        _ => None,
+    };
     if let Some(p) = &args.heatmap {
         let errors = metrics::relative_luminance_errors(&iv, &rv)?;
         let h = heatmap::draw(image.width, image.height, &errors);
         tricut::output::png::write_png_rgb8(p, h.width, h.height, &h.rgb8)?;
     }
     if args.json {
-        let text = serde_json::to_string_pretty(&m).map_err(|e| Error::usage(format!("JSON: {e}")))?;
+        let mut value = serde_json::to_value(&m).map_err(|e| Error::usage(format!("JSON: {e}")))?;
+        if let (Some(c), Some(obj)) = (interval, value.as_object_mut()) {
+            let c = serde_json::to_value(c).map_err(|e| Error::usage(format!("JSON: {e}")))?;
+            obj.insert("own_interval".into(), c);
+        }
+        let text = serde_json::to_string_pretty(&value).map_err(|e| Error::usage(format!("JSON: {e}")))?;
         println!("{text}");
     } else {
         print!("{}", metrics::describe(&m, &iname, &rname));
+        if let Some(c) = &interval {
+            print!("{}", metrics::describe_interval(c));
+        }
     }
     Ok(())
 }

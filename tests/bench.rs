@@ -136,6 +136,11 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
         assert!(r["samples"].as_u64().unwrap() > 0);
         let w = r["within_own"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&w));
+        // The pixels' own intervals, checked against the reference.
+        let own = &r["own_interval"];
+        assert!(own["pixels"].as_u64().unwrap() > 0, "{own}");
+        assert!((0.0..=1.0).contains(&own["within"].as_f64().unwrap()), "{own}");
+        assert!(own["rms_ratio"].as_f64().unwrap() > 0.0, "{own}");
         assert!(r["deterministic"].as_bool().unwrap());
         let stages = r["stages"].as_array().unwrap();
         assert!(stages.iter().any(|s| s["name"] == "estimate"), "{stages:?}");
@@ -153,6 +158,7 @@ fn bench_tiny_scene_writes_every_output_and_reuses_the_reference() {
         "](calibration.svg)",
         "## Calibration",
         "| slab | 0.02 | 0.95 |",
+        "| own interval | error/σ̂ (rms) |",
         "| slab | 0.05 | 0.95 |",
         "## Speed ratios",
         "both measured in this run",

@@ -316,3 +316,114 @@ fn cli_compare_bad_epsilon_is_a_usage_error() {
     assert_eq!(out.status.code(), Some(2), "{}", stderr_of(&out));
     assert!(stderr_of(&out).contains("--epsilon 0:"), "{}", stderr_of(&out));
 }
+
+/// An image whose pixel `p` is off by the relative error `err[p]`, and its gray reference.
+fn interval_pair(err: &[f64]) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+    let reference = vec![[0.5f32; 3]; err.len()];
+    let image = err.iter().map(|e| [(0.5 * (1.0 + e)) as f32; 3]).collect();
+    (image, reference)
+}
+
+#[test]
+fn interval_check_counts_pixels_inside_their_own_claim_and_the_rms_in_claimed_sigmas() {
+    use tricut::eval::metrics::interval_check;
+    // z at α = 0.95 is 1.959964; a half-width h claims σ = h / z. Errors of ±h/z (one claimed
+    // σ) are inside, errors of 2h (twice the half-width) outside.
+    let z = tricut::kernels::normal::normal_quantile(0.975);
+    let n = 100;
+    let h = 0.02f32;
+    let mut err = vec![0.0f64; n];
+    let mut half = vec![h; n];
+    // 90 pixels one claimed σ off (alternating sign), 6 pixels twice their half-width off.
+    for (p, e) in err.iter_mut().enumerate().take(90) {
+        *e = if p % 2 == 0 { 1.0 } else { -1.0 } * f64::from(h) / z;
+    }
+    for e in &mut err[90..96] {
+        *e = 2.0 * f64::from(h);
+    }
+    // Pixels that claim nothing are left out: exact (0), at a limit (≥ 1), whatever their error.
+    half[96] = 0.0;
+    half[97] = 1.0;
+    half[98] = 1e30;
+    err[96] = 0.3;
+    err[97] = 0.3;
+    err[98] = 0.3;
+    let (image, reference) = interval_pair(&err);
+    let c = interval_check(&view("i", 10, 10, &image), &view("r", 10, 10, &reference), &half, 0.95)
+        .unwrap()
+        .expect("pixels claim an interval");
+    assert_eq!(c.pixels, 97, "pixels 96..99 claim nothing");
+    // Within: the 90 one-σ pixels, pixel 99 (error 0), not the 6 at 2h.
+    assert!((c.within - 91.0 / 97.0).abs() < 1e-12, "{}", c.within);
+    // rms of error/σ: 90 of 1 (to f32 rounding of the image values), 6 of 2z, 1 of 0.
+    let want = ((90.0 + 6.0 * (2.0 * z).powi(2)) / 97.0).sqrt();
+    // 1e-5 relative: the image is f32, so each error is off by up to ~1e-7 / 0.01 relative.
+    assert!((c.rms_ratio - want).abs() < 1e-5 * want, "{} vs {want}", c.rms_ratio);
+    assert!((c.z - z).abs() < 1e-15);
+    // No pixel claims an interval: nothing to check.
+    let none = vec![0.0f32; n];
+    assert_eq!(
+        interval_check(&view("i", 10, 10, &image), &view("r", 10, 10, &reference), &none, 0.95).unwrap(),
+        None
+    );
+    // A layer of the wrong length and an α outside (0, 1) are errors naming the image.
+    let short = vec![h; 99];
+    let e = interval_check(
+        &view("img.exr", 10, 10, &image),
+        &view("r", 10, 10, &reference),
+        &short,
+        0.95,
+    )
+    .unwrap_err();
+    assert!(
+        e.message.contains("img.exr") && e.message.contains("99"),
+        "{}",
+        e.message
+    );
+    let e = interval_check(
+        &view("img.exr", 10, 10, &image),
+        &view("r", 10, 10, &reference),
+        &half,
+        1.0,
+    )
+    .unwrap_err();
+    assert!(e.message.contains("alpha"), "{}", e.message);
+}
+
+#[test]
+fn cli_compare_reports_the_own_interval_of_a_render_and_nothing_for_a_plain_image() {
+    use tricut::output::exr::{Aov, HeaderValue, write_exr_with_header};
+    let dir = TempDir::new("compare-interval");
+    let z = tricut::kernels::normal::normal_quantile(0.975);
+    // Every pixel off by half a claimed σ: all inside, rms 0.5.
+    let h = 0.04f32;
+    let err = vec![0.5 * f64::from(h) / z; 100];
+    let half = vec![h; 100];
+    let (image, reference) = interval_pair(&err);
+    let (a, b, c) = (dir.join("render.exr"), dir.join("ref.exr"), dir.join("plain.exr"));
+    let aovs = [Aov {
+        name: "relerr",
+        values: &half,
+    }];
+    let header = [("tricut.alpha".to_string(), HeaderValue::F64(0.95))];
+    write_exr_with_header(&a, 10, 10, &image, &aovs, &header).unwrap();
+    write_exr(&b, 10, 10, &reference, &[]).unwrap();
+    write_exr(&c, 10, 10, &image, &[]).unwrap();
+    let out = run_tricut(["compare".as_ref(), a.as_os_str(), b.as_os_str()]);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let text = stdout_of(&out);
+    assert!(text.contains("own interval 1.000000 of 100 lit pixels"), "{text}");
+    assert!(text.contains("error/sigma  0.5000 rms"), "{text}");
+    let out = run_tricut(["compare".as_ref(), a.as_os_str(), b.as_os_str(), "--json".as_ref()]);
+    let v: serde_json::Value = serde_json::from_str(&stdout_of(&out)).expect("valid JSON");
+    assert_eq!(v["own_interval"]["pixels"].as_u64(), Some(100));
+    // 1e-5: the f32 image values (see above).
+    assert!((v["own_interval"]["rms_ratio"].as_f64().unwrap() - 0.5).abs() < 1e-5);
+    // Without a relerr layer and an α there is no claim to check.
+    let out = run_tricut(["compare".as_ref(), c.as_os_str(), b.as_os_str()]);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    assert!(!stdout_of(&out).contains("own interval"));
+    let out = run_tricut(["compare".as_ref(), c.as_os_str(), b.as_os_str(), "--json".as_ref()]);
+    let v: serde_json::Value = serde_json::from_str(&stdout_of(&out)).expect("valid JSON");
+    assert!(v.get("own_interval").is_none());
+}

@@ -238,6 +238,80 @@ pub fn compare(image: &ImageView, reference: &ImageView, epsilons: &[f64]) -> Re
     })
 }
 
+/// How a triplet image's own per-pixel intervals (its `relerr` layer, the claimed half-width
+/// `z σ̂ / Î` of each pixel) hold against the reference.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IntervalCheck {
+    /// `z_{(1+α)/2}` of the render's α, which turns a half-width into a claimed `σ̂`.
+    pub z: f64,
+    /// Lit pixels with a claimed interval: a half-width above 0 (0 is an exactly summed pixel)
+    /// and below 1 (a pixel that stopped at its cut limit or on the dark floor claims nothing
+    /// relative).
+    pub pixels: usize,
+    /// Fraction of those whose relative error is within their own half-width: at least α
+    /// when the intervals are honest.
+    pub within: f64,
+    /// Root mean square of `error / σ̂` over those pixels: 1 when the claimed `σ̂` is the size
+    /// of the errors, below 1 when the intervals are wider than the errors need (the pixels
+    /// did more work than their ε asked for), above 1 when they are too narrow.
+    pub rms_ratio: f64,
+}
+
+/// Checks each pixel's own interval: `relerr` is the image's claimed relative half-width per
+/// pixel (`tricut render`'s `relerr` layer), `alpha` the confidence level it was rendered at.
+/// `None` when no lit pixel claims an interval (another method, or an image of exact pixels).
+///
+/// # Errors
+/// As [`compare`], and an input error when `relerr` has not one value per pixel or `alpha` is
+/// not in (0, 1).
+pub fn interval_check(
+    image: &ImageView,
+    reference: &ImageView,
+    relerr: &[f32],
+    alpha: f64,
+) -> Result<Option<IntervalCheck>> {
+    if relerr.len() != image.rgb.len() {
+        return Err(input_error(format!(
+            "{}: relerr layer has {} values for {} pixels",
+            image.name,
+            relerr.len(),
+            image.rgb.len()
+        )));
+    }
+    if !(alpha > 0.0 && alpha < 1.0) {
+        return Err(input_error(format!("{}: alpha = {alpha} is not in (0, 1)", image.name)));
+    }
+    let z = crate::kernels::normal::normal_quantile(0.5 * (1.0 + alpha));
+    let rel = relative_luminance_errors(image, reference)?;
+    let (mut pixels, mut within, mut sq) = (0usize, 0usize, 0.0f64);
+    for (e, &h) in rel.iter().zip(relerr) {
+        let (Some(e), h) = (*e, f64::from(h)) else { continue };
+        if !(h > 0.0 && h < 1.0) {
+            continue;
+        }
+        pixels += 1;
+        within += usize::from(e.abs() <= h);
+        let t = e / (h / z);
+        sq += t * t;
+    }
+    Ok((pixels > 0).then(|| IntervalCheck {
+        z,
+        pixels,
+        within: within as f64 / pixels as f64,
+        rms_ratio: (sq / pixels as f64).sqrt(),
+    }))
+}
+
+/// The lines `tricut compare` adds for an [`IntervalCheck`].
+#[must_use]
+pub fn describe_interval(c: &IntervalCheck) -> String {
+    format!(
+        "own interval {:.6} of {} lit pixels within their own claimed half-width (z = {:.4})\n\
+         error/sigma  {:.4} rms (1: the claimed sigma is the size of the errors; below 1 the intervals are wider than the errors need)\n",
+        c.within, c.pixels, c.z, c.rms_ratio
+    )
+}
+
 /// The text `tricut compare` prints.
 #[must_use]
 pub fn describe(m: &Metrics, image: &str, reference: &str) -> String {

@@ -22,7 +22,7 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
 /// The CSV header.
 pub const CSV_HEADER: &str = "run_id,date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,\
 sweep_size,method,knob_name,knob,reps,time_median_s,time_min_s,time_max_s,cpu_median_s,pixels,time_per_pixel_us,\
-samples_per_pixel,core_us_per_sample,shadow_rays_per_pixel,relmse,rmse,within_own_epsilon,within,max_rel_error,\
+samples_per_pixel,core_us_per_sample,shadow_rays_per_pixel,relmse,rmse,within_own_epsilon,own_interval_within,error_sigma_rms,within,max_rel_error,\
 bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,reference_cached,\
 ref_dense_points,ref_vs_dense_relmse,ref_vs_dense_within,ref_seeds,ref_seed_spread_relmse,ref_seed_spread_within";
 
@@ -80,6 +80,8 @@ pub fn csv(r: &BenchResults) -> String {
                 row.relmse.to_string(),
                 row.rmse.to_string(),
                 opt(row.within_own),
+                opt(row.own_interval.map(|c| c.within)),
+                opt(row.own_interval.map(|c| c.rms_ratio)),
                 within_cell(&r.epsilons, &row.within),
                 row.max_rel_error.to_string(),
                 row.bias_rel.to_string(),
@@ -433,10 +435,14 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     let _ = writeln!(
         s,
         "Fraction of lit pixels whose measured relative luminance error is within ε, for the triplet \
-         method run at that ε, against the confidence level α it was asked for. Rows below α are flagged.\n"
+         method run at that ε, against the confidence level α it was asked for. Rows below α are flagged. \
+         *Own interval* is the fraction of lit pixels whose error is within the pixel's own claimed \
+         half-width (its `relerr` layer, at most ε), and *error/σ̂* the root mean square of each pixel's \
+         error over its claimed σ̂: 1 when the claims are the size of the errors, below 1 when the \
+         intervals are wider than the errors need (the pixels did more work than ε asked for).\n"
     );
-    let _ = writeln!(s, "| scene | ε | α | within ε | |");
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
+    let _ = writeln!(s, "| scene | ε | α | within ε | | own interval | error/σ̂ (rms) |");
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- |");
     for sc in &r.scenes {
         for &eps in &r.epsilons {
             let row = rows(sc, "triplet").find(|r| r.knob == Some(eps));
@@ -445,7 +451,15 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
                 Some(w) => (pct(w), "**below α**".to_string()),
                 None => ("-".to_string(), "no lit pixel".to_string()),
             };
-            let _ = writeln!(s, "| {} | {eps} | {} | {w} | {flag} |", sc.name, sc.alpha);
+            let own = row.and_then(|r| r.own_interval);
+            let _ = writeln!(
+                s,
+                "| {} | {eps} | {} | {w} | {flag} | {} | {} |",
+                sc.name,
+                sc.alpha,
+                own.map_or_else(|| "-".to_string(), |c| pct(c.within)),
+                own.map_or_else(|| "-".to_string(), |c| format!("{:.3}", c.rms_ratio))
+            );
         }
     }
     let _ = writeln!(s);

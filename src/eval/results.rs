@@ -83,6 +83,9 @@ pub struct Row {
     pub rmse: f64,
     /// Fraction of lit pixels within the row's own ε (triplet only).
     pub within_own: Option<f64>,
+    /// How the pixels' own intervals (the `relerr` layer) hold against the reference
+    /// (triplet only): the fraction within them and the rms of error over claimed σ̂.
+    pub own_interval: Option<crate::eval::metrics::IntervalCheck>,
     /// Fractions of lit pixels within each ε of [`BenchResults::epsilons`] (the run's
     /// `--epsilons`, which the calibration table reads), in that order.
     pub within: Vec<f64>,

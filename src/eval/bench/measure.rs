@@ -199,7 +199,7 @@ fn measure(
 ) -> Result<Row> {
     let mut times = Vec::with_capacity(opts.reps as usize);
     let mut cpus = Vec::with_capacity(opts.reps as usize);
-    let mut first: Option<(Vec<[f32; 3]>, frame::FrameStats)> = None;
+    let mut first: Option<(Vec<[f32; 3]>, Vec<f32>, frame::FrameStats)> = None;
     let mut deterministic = true;
     for rep in 0..opts.reps {
         if rep > 0 && times.iter().sum::<f64>() >= opts.rep_budget {
@@ -221,8 +221,8 @@ fn measure(
         );
         let rgb = f.film.rgb_f32();
         match &first {
-            None => first = Some((rgb, f.stats)),
-            Some((r0, _)) => {
+            None => first = Some((rgb, f.film.relerr, f.stats)),
+            Some((r0, _, _)) => {
                 deterministic &= r0
                     .iter()
                     .flatten()
@@ -231,7 +231,7 @@ fn measure(
             }
         }
     }
-    let (rgb, stats) = first.expect("reps >= 1");
+    let (rgb, relerr, stats) = first.expect("reps >= 1");
     let own = (world.method.method == Method::Triplet).then_some(knob.1);
     let eps = epsilons_for(own, &opts.epsilons);
     let img = ImageView {
@@ -241,6 +241,11 @@ fn measure(
         rgb: &rgb,
     };
     let m = metrics::compare(&img, reference, &eps)?;
+    let own_interval = if own.is_some() {
+        metrics::interval_check(&img, reference, &relerr, world.method.alpha)?
+    } else {
+        None
+    };
     let cpu_median = cpus
         .iter()
         .copied()
@@ -264,6 +269,7 @@ fn measure(
         },
     );
     out.stages = stats.stages;
+    out.own_interval = own_interval;
     if opts.html.is_some() {
         out.image = Some(std::sync::Arc::new(rgb));
     }
@@ -303,6 +309,7 @@ fn row(
         relmse: m.relmse,
         rmse: m.rmse,
         within_own: own.and_then(|e| m.within_fraction(e)),
+        own_interval: None,
         within: calibration
             .iter()
             .map(|e| m.within_fraction(*e).unwrap_or(f64::NAN))
