@@ -88,7 +88,7 @@ pub const SPLITS_PER_STEP: usize = LANES / 2;
 /// Clusters in the cut per split of a step of [`refine`]: a step splits at most one cluster
 /// per 8 in the cut, so a cut under 16 is strictly greedy and steps of [`SPLITS_PER_STEP`]
 /// start at 32 clusters.
-const STEP_CUT_PER_SPLIT: usize = 8;
+pub const STEP_CUT_PER_SPLIT: usize = 8;
 
 /// Refines the cut of `size` clusters for `at` into `cut` (module docs).
 ///

@@ -11,7 +11,9 @@
 //! `U_C = I_C · G^u(C, x) · F_t^u(η, cos^u)`, with `I_C = Σ lum(Φ_k)` the node weight and
 //! `G^u`, `cos^u` from [`point_bound`] (the cluster bounds of `kernels::bounds` against the
 //! point as a zero-size receiver with a one-normal cone). A leaf is exact (error 0). The
-//! cluster with the largest `U_C` is replaced by its children until every `U_C ≤ ε · lum(Ê)`,
+//! clusters with the largest `U_C` are replaced by their children, in steps of up to four
+//! whose children's bounds run in one batch of the lane kernel (`Point::cut`), until every
+//! `U_C ≤ ε · lum(Ê)`,
 //! `Ê` the current total (Walter's relative criterion; ε = `LightcutSettings::error`, 0.02 by
 //! default), or the cut holds `max_cut` clusters (1000 by default, the point is then counted
 //! in [`LightcutReport::points_at_max_cut`]). A cluster with `U_C = 0` contributes exactly 0
@@ -42,9 +44,12 @@ use std::collections::BinaryHeap;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::kernels::bounds::{ft_bound, point_bound};
+use arrayvec::ArrayVec;
+
+use crate::kernels::bounds::{LANES, ft_bound, point_bound, point_bounds_batch};
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
+use crate::kernels::point_cut::{SPLITS_PER_STEP, STEP_CUT_PER_SPLIT};
 use crate::physics::{fresnel_transmittance, luminance_f64};
 use crate::rng::{Rng, hash_key};
 use crate::scene::{MaterialKind, World};
@@ -192,20 +197,18 @@ impl Point<'_> {
         if visible { f64::from(g * ft) } else { 0.0 }
     }
 
-    /// `U_C` of `node`: `I_C · G^u · F_t^u` (0 drops the cluster).
-    fn bound(&self, kind: VplKind, node: u32) -> f64 {
-        let nodes = &self.lights.nodes;
-        let b = point_bound(kind, nodes, node, self.x.to_array(), self.n.to_array(), self.c2);
-        let u = nodes.weight[node as usize] * f64::from(b.g) * f64::from(ft_bound(self.eta, b.cos_recv));
+    /// `U_C` of `node` from its `G^u` and receiver cosine bound: `I_C · G^u · F_t^u` (0
+    /// drops the cluster).
+    fn bound_of(&self, node: u32, g: f32, cos_recv: f32) -> f64 {
+        let u = self.lights.nodes.weight[node as usize] * f64::from(g) * f64::from(ft_bound(self.eta, cos_recv));
         // A NaN or negative bound cannot come from finite node data; treat it as "no light".
         if u.is_finite() && u > 0.0 { u } else { 0.0 }
     }
 
-    /// Adds `node` to the cut if its bound is nonzero; `parent` is the refined cluster's
-    /// `(representative, f)`, reused when the node shares it.
-    fn add(&self, s: &mut Scratch, out: &mut PointCut, kind: VplKind, node: u32, parent: Option<(u32, f64)>) {
+    /// Adds `node` of bound `u` to the cut if `u` is nonzero; `parent` is the refined
+    /// cluster's `(representative, f)`, reused when the node shares it.
+    fn add(&self, s: &mut Scratch, out: &mut PointCut, kind: VplKind, node: u32, u: f64, parent: Option<(u32, f64)>) {
         out.bounds += 1;
-        let u = self.bound(kind, node);
         if u == 0.0 {
             return;
         }
@@ -231,21 +234,33 @@ impl Point<'_> {
         }
     }
 
+    /// The point's cut (module docs), refined in steps: a step pops up to
+    /// [`SPLITS_PER_STEP`] clusters whose bound fails the criterion against the total before
+    /// the step (fewer while the cut is small, as `kernels::point_cut::refine` does, so that a
+    /// cut under 16 clusters is strictly greedy), and bounds their children in one batch of
+    /// the lane kernel per light kind.
     fn cut(&self, s: &mut Scratch, settings: &LightcutSettings) -> PointCut {
         s.cut.clear();
         s.heap.clear();
         let mut out = PointCut::default();
+        let (x, n) = (self.x.to_array(), self.n.to_array());
+        let nodes = &self.lights.nodes;
         for kind in VplKind::ALL {
             if let Some(root) = self.lights.roots[kind as usize] {
-                self.add(s, &mut out, kind, root, None);
+                let b = point_bound(kind, nodes, root, x, n, self.c2);
+                self.add(s, &mut out, kind, root, self.bound_of(root, b.g, b.cos_recv), None);
             }
         }
         let mut total: f64 = s.cut.iter().map(|c| c.lum).sum();
-        let nodes = &self.lights.nodes;
-        while let Some(&(bits, _, idx)) = s.heap.peek() {
-            // Walter's criterion, against the current total (rounding of the running total
-            // can leave it a hair below 0; the clamp keeps the test meaningful).
-            if f64::from_bits(bits) <= settings.error * total.max(0.0) {
+        let mut popped = ArrayVec::<u32, SPLITS_PER_STEP>::new();
+        let (mut ids, mut parents) = ([0u32; LANES], [(0u32, 0.0f64); LANES]);
+        let (mut g, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
+        loop {
+            // Walter's criterion, against the total before the step (rounding of the running
+            // total can leave it a hair below 0; the clamp keeps the test meaningful).
+            let limit = settings.error * total.max(0.0);
+            let Some(&(bits, _, _)) = s.heap.peek() else { break };
+            if f64::from_bits(bits) <= limit {
                 break;
             }
             // Refining replaces one cluster by at most two.
@@ -253,16 +268,49 @@ impl Point<'_> {
                 out.capped = true;
                 break;
             }
-            s.heap.pop();
-            let c = s.cut[idx as usize];
-            s.cut[idx as usize].live = false;
-            out.size -= 1;
-            total -= c.lum;
+            let want = ((settings.max_cut - out.size) as usize)
+                .min(SPLITS_PER_STEP)
+                .min((out.size as usize / STEP_CUT_PER_SPLIT).max(1));
+            popped.clear();
+            while popped.len() < want {
+                match s.heap.peek() {
+                    Some(&(bits, _, idx)) if f64::from_bits(bits) > limit => {
+                        s.heap.pop();
+                        popped.push(idx);
+                    }
+                    _ => break,
+                }
+            }
+            for &idx in &popped {
+                let c = s.cut[idx as usize];
+                s.cut[idx as usize].live = false;
+                out.size -= 1;
+                total -= c.lum;
+            }
             let before = s.cut.len();
-            let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
-            let parent = Some((self.reps[c.node as usize], c.f));
-            self.add(s, &mut out, c.kind, l, parent);
-            self.add(s, &mut out, c.kind, r, parent);
+            // One batch per light kind among the popped, in the kinds' order and, within a
+            // kind, in pop order.
+            for kind in VplKind::ALL {
+                let mut m = 0;
+                for &idx in &popped {
+                    let c = s.cut[idx as usize];
+                    if c.kind == kind {
+                        let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
+                        let parent = (self.reps[c.node as usize], c.f);
+                        (ids[m], ids[m + 1]) = (l, r);
+                        (parents[m], parents[m + 1]) = (parent, parent);
+                        m += 2;
+                    }
+                }
+                if m == 0 {
+                    continue;
+                }
+                point_bounds_batch(kind, nodes, &ids[..m], (x, n), self.c2, &mut g[..m], &mut cos[..m]);
+                for k in 0..m {
+                    let u = self.bound_of(ids[k], g[k], cos[k]);
+                    self.add(s, &mut out, kind, ids[k], u, Some(parents[k]));
+                }
+            }
             total += s.cut[before..].iter().map(|c| c.lum).sum::<f64>();
         }
         for c in s.cut.iter().filter(|c| c.live) {
