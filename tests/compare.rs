@@ -360,6 +360,7 @@ fn interval_check_counts_pixels_inside_their_own_claim_and_the_rms_in_claimed_si
     // 1e-5 relative: the image is f32, so each error is off by up to ~1e-7 / 0.01 relative.
     assert!((c.rms_ratio - want).abs() < 1e-5 * want, "{} vs {want}", c.rms_ratio);
     assert!((c.z - z).abs() < 1e-15);
+    assert_eq!(c.alpha, 0.95);
     // No pixel claims an interval: nothing to check.
     let none = vec![0.0f32; n];
     assert_eq!(
@@ -413,7 +414,22 @@ fn cli_compare_reports_the_own_interval_of_a_render_and_nothing_for_a_plain_imag
     assert!(out.status.success(), "{}", stderr_of(&out));
     let text = stdout_of(&out);
     assert!(text.contains("own interval 1.000000 of 100 lit pixels"), "{text}");
+    assert!(!text.contains("below alpha"), "{text}");
     assert!(text.contains("error/sigma  0.5000 rms"), "{text}");
+    // Half the pixels off by twice their half-width: 0.5 within, below α = 0.95, said so.
+    let wide: Vec<f64> = (0..100)
+        .map(|p| if p % 2 == 0 { 2.0 * f64::from(h) } else { 0.0 })
+        .collect();
+    let (narrow, _) = interval_pair(&wide);
+    let d = dir.join("narrow.exr");
+    write_exr_with_header(&d, 10, 10, &narrow, &aovs, &header).unwrap();
+    let out = run_tricut(["compare".as_ref(), d.as_os_str(), b.as_os_str()]);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let text = stdout_of(&out);
+    assert!(
+        text.contains("own interval 0.500000 of 100 lit pixels") && text.contains("below alpha = 0.95"),
+        "{text}"
+    );
     let out = run_tricut(["compare".as_ref(), a.as_os_str(), b.as_os_str(), "--json".as_ref()]);
     let v: serde_json::Value = serde_json::from_str(&stdout_of(&out)).expect("valid JSON");
     assert_eq!(v["own_interval"]["pixels"].as_u64(), Some(100));

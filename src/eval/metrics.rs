@@ -242,6 +242,8 @@ pub fn compare(image: &ImageView, reference: &ImageView, epsilons: &[f64]) -> Re
 /// `z σ̂ / Î` of each pixel) hold against the reference.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct IntervalCheck {
+    /// The confidence level α the image was rendered at.
+    pub alpha: f64,
     /// `z_{(1+α)/2}` of the render's α, which turns a half-width into a claimed `σ̂`.
     pub z: f64,
     /// Lit pixels with a claimed interval: a half-width above 0 (0 is an exactly summed pixel)
@@ -295,6 +297,7 @@ pub fn interval_check(
         sq += t * t;
     }
     Ok((pixels > 0).then(|| IntervalCheck {
+        alpha,
         z,
         pixels,
         within: within as f64 / pixels as f64,
@@ -302,11 +305,17 @@ pub fn interval_check(
     }))
 }
 
-/// The lines `tricut compare` adds for an [`IntervalCheck`].
+/// The lines `tricut compare` adds for an [`IntervalCheck`]: a fraction within the own
+/// intervals below the render's α is marked.
 #[must_use]
 pub fn describe_interval(c: &IntervalCheck) -> String {
+    let flag = if c.within < c.alpha {
+        format!(", below alpha = {}: the intervals are too narrow", c.alpha)
+    } else {
+        String::new()
+    };
     format!(
-        "own interval {:.6} of {} lit pixels within their own claimed half-width (z = {:.4})\n\
+        "own interval {:.6} of {} lit pixels within their own claimed half-width (z = {:.4}{flag})\n\
          error/sigma  {:.4} rms (1: the claimed sigma is the size of the errors; below 1 the intervals are wider than the errors need)\n",
         c.within, c.pixels, c.z, c.rms_ratio
     )

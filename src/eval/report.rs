@@ -439,7 +439,8 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
          *Own interval* is the fraction of lit pixels whose error is within the pixel's own claimed \
          half-width (its `relerr` layer, at most ε), and *error/σ̂* the root mean square of each pixel's \
          error over its claimed σ̂: 1 when the claims are the size of the errors, below 1 when the \
-         intervals are wider than the errors need (the pixels did more work than ε asked for).\n"
+         intervals are wider than the errors need (the pixels did more work than ε asked for); an own \
+         interval below α is flagged too.\n"
     );
     let _ = writeln!(s, "| scene | ε | α | within ε | | own interval | error/σ̂ (rms) |");
     let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- |");
@@ -457,7 +458,14 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
                 "| {} | {eps} | {} | {w} | {flag} | {} | {} |",
                 sc.name,
                 sc.alpha,
-                own.map_or_else(|| "-".to_string(), |c| pct(c.within)),
+                own.map_or_else(
+                    || "-".to_string(),
+                    |c| if c.within >= sc.alpha {
+                        pct(c.within)
+                    } else {
+                        format!("{} **below α**", pct(c.within))
+                    }
+                ),
                 own.map_or_else(|| "-".to_string(), |c| format!("{:.3}", c.rms_ratio))
             );
         }
