@@ -88,7 +88,71 @@ pub const SPLITS_PER_STEP: usize = LANES / 2;
 /// Clusters in the cut per split of a step of [`refine`]: a step splits at most one cluster
 /// per 8 in the cut, so a cut under 16 is strictly greedy and steps of [`SPLITS_PER_STEP`]
 /// start at 32 clusters.
-pub const STEP_CUT_PER_SPLIT: usize = 8;
+const STEP_CUT_PER_SPLIT: usize = 8;
+
+/// Splits the next step of a point's cut makes, for a cut of `live` clusters that may grow by
+/// at most `room`: up to [`SPLITS_PER_STEP`], and at most one per [`STEP_CUT_PER_SPLIT`]
+/// clusters, so a small cut is refined one split at a time, strictly greedy (a step's pops
+/// would be a large part of it: a 4-cluster cut would be the root's four grandchildren,
+/// whatever their bounds). Shared by [`refine`] and stage `lightcut`.
+#[must_use]
+pub fn step_splits(live: usize, room: usize) -> usize {
+    room.min(SPLITS_PER_STEP).min((live / STEP_CUT_PER_SPLIT).max(1))
+}
+
+/// `U_C = I_C G^u F_t^u` of light node `node` at `at` from its `G^u` and receiver-cosine
+/// bound; 0 (the cluster gives nothing) unless that is a finite positive number.
+#[must_use]
+pub fn cluster_bound(lights: &LightTrees, at: &Receiver, node: u32, g: f32, cos_recv: f32) -> f64 {
+    let u = lights.nodes.weight[node as usize] * f64::from(g) * f64::from(ft_bound(at.eta, cos_recv));
+    // A NaN or negative bound cannot come from finite node data; treat it as "no light".
+    if u.is_finite() && u > 0.0 { u } else { 0.0 }
+}
+
+/// `U_C` of the root of each light kind at `at`, in the kinds' order.
+pub fn root_bounds(lights: &LightTrees, at: &Receiver, mut visit: impl FnMut(VplKind, u32, f64)) {
+    for kind in VplKind::ALL {
+        if let Some(root) = lights.roots[kind as usize] {
+            let b = point_bound(kind, &lights.nodes, root, at.x.to_array(), at.n.to_array(), at.c2);
+            visit(kind, root, cluster_bound(lights, at, root, b.g, b.cos_recv));
+        }
+    }
+}
+
+/// Bounds the two children of every popped inner cluster `(kind, node)` at `at` in lanes: one
+/// batch of `point_bounds_batch` per light kind, in the kinds' order and, within a kind, in
+/// pop order. Calls `visit(kind, k, child, U)` for the left child, then the right, of
+/// `popped[k]`.
+pub fn bound_children(
+    lights: &LightTrees,
+    at: &Receiver,
+    popped: &[(VplKind, u32)],
+    mut visit: impl FnMut(VplKind, usize, u32, f64),
+) {
+    assert!(popped.len() <= SPLITS_PER_STEP, "bound_children: {} pops", popped.len());
+    let nodes = &lights.nodes;
+    let (mut ids, mut from) = ([0u32; LANES], [0usize; LANES]);
+    let (mut g, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
+    for kind in VplKind::ALL {
+        let mut m = 0;
+        for (k, &(c_kind, node)) in popped.iter().enumerate() {
+            if c_kind == kind {
+                let (l, r) = nodes.children(node).expect("only inner nodes are split");
+                (ids[m], ids[m + 1]) = (l, r);
+                (from[m], from[m + 1]) = (k, k);
+                m += 2;
+            }
+        }
+        if m == 0 {
+            continue;
+        }
+        let xn = (at.x.to_array(), at.n.to_array());
+        point_bounds_batch(kind, nodes, &ids[..m], xn, at.c2, &mut g[..m], &mut cos[..m]);
+        for q in 0..m {
+            visit(kind, from[q], ids[q], cluster_bound(lights, at, ids[q], g[q], cos[q]));
+        }
+    }
+}
 
 /// Refines the cut of `size` clusters for `at` into `cut` (module docs).
 ///
@@ -101,11 +165,6 @@ pub const STEP_CUT_PER_SPLIT: usize = 8;
 /// and the trees alone.
 pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Cluster>) {
     let nodes = &lights.nodes;
-    let (x, n) = (at.x.to_array(), at.n.to_array());
-    let u_of = |node: u32, g: f32, cos_recv: f32| -> f64 {
-        let u = nodes.weight[node as usize] * f64::from(g) * f64::from(ft_bound(at.eta, cos_recv));
-        if u.is_finite() && u > 0.0 { u } else { 0.0 }
-    };
     cut.clear();
     // (U bits, smallest node first on ties, index into `cut`).
     let mut heap: BinaryHeap<(u64, Reverse<u32>, u32)> = BinaryHeap::new();
@@ -127,56 +186,28 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
             heap.push((u.to_bits(), Reverse(node), idx));
         }
     };
-    for kind in VplKind::ALL {
-        if let Some(root) = lights.roots[kind as usize] {
-            let b = point_bound(kind, nodes, root, x, n, at.c2);
-            add(cut, &mut heap, kind, root, u_of(root, b.g, b.cos_recv), &mut live);
-        }
-    }
+    root_bounds(lights, at, |kind, root, u| {
+        add(cut, &mut heap, kind, root, u, &mut live)
+    });
     let target = size.max(1);
-    let mut popped = ArrayVec::<u32, SPLITS_PER_STEP>::new();
-    let (mut ids, mut g, mut cos) = ([0u32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let mut popped = ArrayVec::<(VplKind, u32), SPLITS_PER_STEP>::new();
     while live < target {
-        // A split adds at most one cluster, so `target − live` splits cannot overshoot. A
-        // small cut is refined one split at a time, as strictly greedy as before: there a
-        // step's pops would be a large part of the cut (a 4-cluster cut would be the root's
-        // four grandchildren, whatever their bounds).
-        let want = ((target - live) as usize)
-            .min(SPLITS_PER_STEP)
-            .min((live as usize / STEP_CUT_PER_SPLIT).max(1));
+        // A split adds at most one cluster, so `target − live` splits cannot overshoot.
+        let want = step_splits(live as usize, (target - live) as usize);
         popped.clear();
         while popped.len() < want {
             let Some((_, _, idx)) = heap.pop() else { break };
-            popped.push(idx);
+            let c = &mut cut[idx as usize];
+            c.live = false;
+            live -= 1;
+            popped.push((c.kind, c.node));
         }
         if popped.is_empty() {
             break;
         }
-        for &idx in &popped {
-            cut[idx as usize].live = false;
-            live -= 1;
-        }
-        // One batch per light kind among the popped (the kernel's core is per kind), in the
-        // kinds' order and, within a kind, in pop order.
-        for kind in VplKind::ALL {
-            let mut m = 0;
-            for &idx in &popped {
-                let c = cut[idx as usize];
-                if c.kind == kind {
-                    let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
-                    ids[m] = l;
-                    ids[m + 1] = r;
-                    m += 2;
-                }
-            }
-            if m == 0 {
-                continue;
-            }
-            point_bounds_batch(kind, nodes, &ids[..m], (x, n), at.c2, &mut g[..m], &mut cos[..m]);
-            for k in 0..m {
-                add(cut, &mut heap, kind, ids[k], u_of(ids[k], g[k], cos[k]), &mut live);
-            }
-        }
+        bound_children(lights, at, &popped, |kind, _, child, u| {
+            add(cut, &mut heap, kind, child, u, &mut live);
+        });
     }
 }
 

@@ -9,7 +9,7 @@
 //! estimate, with the §1 integrand's per-VPL F_t of the representative). Its error bound is
 //! the bound on the cluster's contribution in luminance,
 //! `U_C = I_C · G^u(C, x) · F_t^u(η, cos^u)`, with `I_C = Σ lum(Φ_k)` the node weight and
-//! `G^u`, `cos^u` from [`point_bound`] (the cluster bounds of `kernels::bounds` against the
+//! `G^u`, `cos^u` from `kernels::bounds::point_bound` (the cluster bounds of `kernels::bounds` against the
 //! point as a zero-size receiver with a one-normal cone). A leaf is exact (error 0). The
 //! clusters with the largest `U_C` are replaced by their children, in steps of up to four
 //! whose children's bounds run in one batch of the lane kernel (`Point::cut`), until every
@@ -46,10 +46,9 @@ use serde::Serialize;
 
 use arrayvec::ArrayVec;
 
-use crate::kernels::bounds::{LANES, ft_bound, point_bound, point_bounds_batch};
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
-use crate::kernels::point_cut::{SPLITS_PER_STEP, STEP_CUT_PER_SPLIT};
+use crate::kernels::point_cut::{Receiver, SPLITS_PER_STEP, bound_children, root_bounds, step_splits};
 use crate::physics::{fresnel_transmittance, luminance_f64};
 use crate::rng::{Rng, hash_key};
 use crate::scene::{MaterialKind, World};
@@ -197,14 +196,6 @@ impl Point<'_> {
         if visible { f64::from(g * ft) } else { 0.0 }
     }
 
-    /// `U_C` of `node` from its `G^u` and receiver cosine bound: `I_C · G^u · F_t^u` (0
-    /// drops the cluster).
-    fn bound_of(&self, node: u32, g: f32, cos_recv: f32) -> f64 {
-        let u = self.lights.nodes.weight[node as usize] * f64::from(g) * f64::from(ft_bound(self.eta, cos_recv));
-        // A NaN or negative bound cannot come from finite node data; treat it as "no light".
-        if u.is_finite() && u > 0.0 { u } else { 0.0 }
-    }
-
     /// Adds `node` of bound `u` to the cut if `u` is nonzero; `parent` is the refined
     /// cluster's `(representative, f)`, reused when the node shares it.
     fn add(&self, s: &mut Scratch, out: &mut PointCut, kind: VplKind, node: u32, u: f64, parent: Option<(u32, f64)>) {
@@ -236,25 +227,26 @@ impl Point<'_> {
 
     /// The point's cut (module docs), refined in steps: a step pops up to
     /// [`SPLITS_PER_STEP`] clusters whose bound fails the criterion against the total before
-    /// the step (fewer while the cut is small, as `kernels::point_cut::refine` does, so that a
-    /// cut under 16 clusters is strictly greedy), and bounds their children in one batch of
-    /// the lane kernel per light kind.
+    /// the step (fewer while the cut is small, `point_cut::step_splits`, so that a cut under
+    /// 16 clusters is strictly greedy), and bounds their children in one batch of the lane
+    /// kernel per light kind (`point_cut::bound_children`).
     fn cut(&self, s: &mut Scratch, settings: &LightcutSettings) -> PointCut {
         s.cut.clear();
         s.heap.clear();
         let mut out = PointCut::default();
-        let (x, n) = (self.x.to_array(), self.n.to_array());
+        let at = Receiver {
+            x: self.x,
+            n: self.n,
+            eta: self.eta,
+            c2: self.c2,
+        };
         let nodes = &self.lights.nodes;
-        for kind in VplKind::ALL {
-            if let Some(root) = self.lights.roots[kind as usize] {
-                let b = point_bound(kind, nodes, root, x, n, self.c2);
-                self.add(s, &mut out, kind, root, self.bound_of(root, b.g, b.cos_recv), None);
-            }
-        }
+        root_bounds(self.lights, &at, |kind, root, u| {
+            self.add(s, &mut out, kind, root, u, None)
+        });
         let mut total: f64 = s.cut.iter().map(|c| c.lum).sum();
-        let mut popped = ArrayVec::<u32, SPLITS_PER_STEP>::new();
-        let (mut ids, mut parents) = ([0u32; LANES], [(0u32, 0.0f64); LANES]);
-        let (mut g, mut cos) = ([0.0f32; LANES], [0.0f32; LANES]);
+        let mut popped = ArrayVec::<(VplKind, u32), SPLITS_PER_STEP>::new();
+        let mut parents = ArrayVec::<(u32, f64), SPLITS_PER_STEP>::new();
         loop {
             // Walter's criterion, against the total before the step (rounding of the running
             // total can leave it a hair below 0; the clamp keeps the test meaningful).
@@ -268,49 +260,27 @@ impl Point<'_> {
                 out.capped = true;
                 break;
             }
-            let want = ((settings.max_cut - out.size) as usize)
-                .min(SPLITS_PER_STEP)
-                .min((out.size as usize / STEP_CUT_PER_SPLIT).max(1));
+            let want = step_splits(out.size as usize, (settings.max_cut - out.size) as usize);
             popped.clear();
+            parents.clear();
             while popped.len() < want {
                 match s.heap.peek() {
                     Some(&(bits, _, idx)) if f64::from_bits(bits) > limit => {
                         s.heap.pop();
-                        popped.push(idx);
+                        let c = &mut s.cut[idx as usize];
+                        c.live = false;
+                        out.size -= 1;
+                        total -= c.lum;
+                        popped.push((c.kind, c.node));
+                        parents.push((self.reps[c.node as usize], c.f));
                     }
                     _ => break,
                 }
             }
-            for &idx in &popped {
-                let c = s.cut[idx as usize];
-                s.cut[idx as usize].live = false;
-                out.size -= 1;
-                total -= c.lum;
-            }
             let before = s.cut.len();
-            // One batch per light kind among the popped, in the kinds' order and, within a
-            // kind, in pop order.
-            for kind in VplKind::ALL {
-                let mut m = 0;
-                for &idx in &popped {
-                    let c = s.cut[idx as usize];
-                    if c.kind == kind {
-                        let (l, r) = nodes.children(c.node).expect("only inner nodes enter the heap");
-                        let parent = (self.reps[c.node as usize], c.f);
-                        (ids[m], ids[m + 1]) = (l, r);
-                        (parents[m], parents[m + 1]) = (parent, parent);
-                        m += 2;
-                    }
-                }
-                if m == 0 {
-                    continue;
-                }
-                point_bounds_batch(kind, nodes, &ids[..m], (x, n), self.c2, &mut g[..m], &mut cos[..m]);
-                for k in 0..m {
-                    let u = self.bound_of(ids[k], g[k], cos[k]);
-                    self.add(s, &mut out, kind, ids[k], u, Some(parents[k]));
-                }
-            }
+            bound_children(self.lights, &at, &popped, |kind, k, child, u| {
+                self.add(s, &mut out, kind, child, u, Some(parents[k]));
+            });
             total += s.cut[before..].iter().map(|c| c.lum).sum::<f64>();
         }
         for c in s.cut.iter().filter(|c| c.live) {
