@@ -196,9 +196,15 @@ struct BenchArgs {
     alpha: Option<f64>,
     #[command(flatten)]
     counts: CountArgs,
-    /// Relative error of jensen-buhler's per-point light cuts [scene default: 0.02].
-    #[arg(long, help_heading = "Method")]
-    lightcut_error: Option<f64>,
+    /// Relative error sweep of jensen-buhler's per-point light cuts, comma-separated: its
+    /// light-cut variant runs every max_error at each [default: 0.005,0.02].
+    #[arg(
+        long = "lightcut-errors",
+        alias = "lightcut-error",
+        value_delimiter = ',',
+        help_heading = "Method"
+    )]
+    lightcut_errors: Vec<f64>,
     /// Worker threads (default: every core).
     #[arg(long, help_heading = "Limits")]
     threads: Option<usize>,
@@ -306,7 +312,6 @@ impl BenchArgs {
         OverrideArgs {
             image: self.image.clone(),
             alpha: self.alpha,
-            lightcut_error: self.lightcut_error,
             counts: self.counts.clone(),
             ..OverrideArgs::default()
         }
@@ -898,6 +903,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
     let list = |v: &[f64], default: &[f64]| if v.is_empty() { default.to_vec() } else { v.to_vec() };
     let epsilons = list(&args.epsilons, &bench::DEFAULT_EPSILONS);
     let max_errors = list(&args.max_errors, &bench::DEFAULT_MAX_ERRORS);
+    let lightcut_errors = list(&args.lightcut_errors, &bench::DEFAULT_LIGHTCUT_ERRORS);
     let report = args.report.clone().unwrap_or_else(|| args.out.join("BENCHMARKS.md"));
     let overrides = args.overrides();
     // The one command that reproduces the run: every setting spelled out, defaults included.
@@ -915,6 +921,8 @@ fn bench(args: &BenchArgs) -> Result<()> {
         join(&epsilons),
         "--max-errors".into(),
         join(&max_errors),
+        "--lightcut-errors".into(),
+        join(&lightcut_errors),
     ]);
     if let Some(t) = args.threads {
         words.extend(["--threads".into(), t.to_string()]);
@@ -938,7 +946,6 @@ fn bench(args: &BenchArgs) -> Result<()> {
     words.extend(flag_words(args.image.flags().into_iter().chain([
         ("--alpha", args.alpha.map(|v| v.to_string())),
         ("--max-cut", c.max_cut.map(|v| v.to_string())),
-        ("--lightcut-error", args.lightcut_error.map(|v| v.to_string())),
         ("--vpls", c.vpls.map(|v| v.to_string())),
         ("--irradiance-points", c.irradiance_points.map(|v| v.to_string())),
     ])));
@@ -947,6 +954,7 @@ fn bench(args: &BenchArgs) -> Result<()> {
         reps: args.reps,
         epsilons,
         max_errors,
+        lightcut_errors,
         report,
         overrides,
         command: words.iter().map(|w| shell_word(w)).collect::<Vec<_>>().join(" "),

@@ -310,6 +310,72 @@ fn committed_docs_bench_results_csv_migrates_without_loss() {
     }
 }
 
+#[test]
+fn bench_sweeps_the_light_cut_error_and_reads_jb_on_its_fastest_curve() {
+    // jensen-buhler's light-cut variant has two knobs; the bench runs every max_error at every
+    // light-cut error, the exact variant (no light cuts) once per max_error, and the report
+    // compares the triplet against the fastest curve through all of them.
+    let dir = TempDir::new("bench-lightcut");
+    // The bunny, not the slab: the slab has one VPL, whose light cut is exact at any error.
+    let scene = common::scene_path("bunny");
+    let out = dir.join("out");
+    let mut args: Vec<String> = vec!["bench".into(), scene.display().to_string(), "--out".into()];
+    args.push(out.display().to_string());
+    let sweeps = [
+        "--reps",
+        "1",
+        "--epsilons",
+        "0.05",
+        "--max-errors",
+        "0.05,0.2",
+        "--lightcut-errors",
+        "0.1,0.01",
+        "--vpls",
+        "256",
+        "--threads",
+        "2",
+    ];
+    args.extend(TINY.iter().chain(&sweeps).map(|s| (*s).to_string()));
+    let run = run_tricut(&args);
+    assert!(run.status.success(), "{}", stderr_of(&run));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    let settings: Vec<(String, String, String)> = column(&lines, "method")
+        .into_iter()
+        .zip(column(&lines, "knob"))
+        .zip(column(&lines, "lightcut_error"))
+        .map(|((m, k), l)| (m, k, l))
+        .collect();
+    let s = |m: &str, k: &str, l: &str| (m.to_string(), k.to_string(), l.to_string());
+    assert_eq!(
+        settings,
+        [
+            s("reference", "", ""),
+            s("triplet", "0.05", ""),
+            s("jensen-buhler", "0.05", "0.1"),
+            s("jensen-buhler", "0.2", "0.1"),
+            s("jensen-buhler", "0.05", "0.01"),
+            s("jensen-buhler", "0.2", "0.01"),
+            s("jensen-buhler-exact", "0.05", ""),
+            s("jensen-buhler-exact", "0.2", ""),
+        ]
+    );
+    // A finer light cut is a different render: it traces more rays and its error differs.
+    let (relmse, rays) = (column(&lines, "relmse"), column(&lines, "shadow_rays"));
+    assert_ne!(relmse[2], relmse[4], "{csv}");
+    assert!(num(&rays[4]) > num(&rays[2]), "{csv}");
+    let report = std::fs::read_to_string(out.join("BENCHMARKS.md")).unwrap();
+    assert!(report.contains("Jensen–Buhler's fastest curve"), "{report}");
+    assert!(report.contains("max_error = 0.05, lightcut_error = 0.01"), "{report}");
+    // The command that reproduces the run spells the sweep out.
+    assert!(report.contains("--lightcut-errors 0.1,0.01"), "{report}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let rows = json["scenes"][0]["rows"].as_array().unwrap();
+    assert_eq!(rows[4]["lightcut_error"].as_f64(), Some(0.01));
+    assert!(rows[6]["lightcut_error"].is_null());
+}
+
 /// The cells of column `name` in the CSV lines (header first).
 fn column(lines: &[&str], name: &str) -> Vec<String> {
     let header: Vec<&str> = lines[0].split(',').collect();
@@ -471,6 +537,8 @@ fn bench_bad_options_fail_before_any_output() {
         &["--method", "triplet"],
         &["--epsilons", "0.02,-1"],
         &["--max-errors", "0"],
+        &["--lightcut-errors", "0"],
+        &["--lightcut-errors", "0.02,1"],
         &["--report", "/nonexistent-dir-of-tricut/r.md"],
         &["--sizes", "0,8"],
         &["--sizes", "8,8"],

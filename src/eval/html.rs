@@ -117,8 +117,7 @@ fn shown_rows(sc: &SceneResult) -> Vec<&Row> {
 fn knob_text(row: &Row) -> String {
     match row.knob {
         Some(v) if row.method == "triplet" => format!("ε = {v}"),
-        Some(v) => format!("{} = {v}", row.knob_name),
-        None => String::new(),
+        _ => row.setting(),
     }
 }
 

@@ -4,7 +4,8 @@
 //! - `time_vs_relmse.svg`: log-log, median time against relMSE, one curve per method per
 //!   scene. Each method has its own hue (triplet blue, Jensen–Buhler orange, the reference's
 //!   dashed time line grey), scenes differ by marker and shade, and every point is labelled
-//!   with its ε or max_error. relMSE is clipped at [`RELMSE_FLOOR`] (hollow markers).
+//!   with its ε or max_error (and light-cut error, `lc`); a line joins a method's fastest
+//!   curve (`report::fastest_curve`), which for the triplet is every point. relMSE is clipped at [`RELMSE_FLOOR`] (hollow markers).
 //! - `calibration.svg`: the triplet's ε (log) against the measured fraction of lit pixels
 //!   within ε on [`CALIBRATION_FLOOR`, 1], one curve per scene, with a dashed line at each
 //!   scene's α; a fraction below the floor sits on the bottom edge, hollow.
@@ -19,6 +20,7 @@
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
+use super::report::fastest_curve;
 use super::results::{BenchResults, CALIBRATION_FLOOR, RELMSE_FLOOR, Row};
 
 const SIZE: (u32, u32) = (900, 600);
@@ -84,9 +86,10 @@ fn marker<DB: DrawingBackend>(
 
 /// A knob value as a point label: `ε 0.02`, `0.5`.
 fn knob_label(row: &Row) -> String {
-    match (row.method, row.knob) {
-        ("triplet", Some(e)) => format!("ε {e}"),
-        (_, Some(v)) => format!("{v}"),
+    match (row.method, row.knob, row.lightcut_error) {
+        ("triplet", Some(e), _) => format!("ε {e}"),
+        (_, Some(v), Some(lc)) => format!("{v} · lc {lc}"),
+        (_, Some(v), None) => format!("{v}"),
         _ => String::new(),
     }
 }
@@ -237,8 +240,12 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                 }
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let width = if method == "triplet" { 2 } else { 1 };
+                // A method with two knobs is a cloud of points: its line joins the fastest
+                // curve through them (every point keeps its marker and label).
+                let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+                let line: Vec<(f64, f64)> = fastest_curve(&xy).iter().map(|&i| xy[i]).collect();
                 chart
-                    .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(width)))
+                    .draw_series(LineSeries::new(line, c.stroke_width(width)))
                     .map_err(err)?;
                 legend.push((format!("{}: {method}", s.name), c, width, false));
                 chart

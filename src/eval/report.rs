@@ -21,7 +21,7 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
 
 /// The CSV header.
 pub const CSV_HEADER: &str = "run_id,date,machine,cores,commit,threads,version,scene,key,alpha,width,height,spp,\
-sweep_size,method,knob_name,knob,reps,time_median_s,time_min_s,time_max_s,cpu_median_s,pixels,time_per_pixel_us,\
+sweep_size,method,knob_name,knob,lightcut_error,reps,time_median_s,time_min_s,time_max_s,cpu_median_s,pixels,time_per_pixel_us,\
 samples_per_pixel,core_us_per_sample,shadow_rays_per_pixel,relmse,rmse,within_own_epsilon,own_interval_within,error_sigma_rms,within,max_rel_error,\
 bias_rel,bias_abs,lit_pixels,shadow_rays,samples,triplets,mean_cut,deterministic,reference_cached,\
 ref_dense_points,ref_vs_dense_relmse,ref_vs_dense_within,ref_seeds,ref_seed_spread_relmse,ref_seed_spread_within";
@@ -67,6 +67,7 @@ pub fn csv(r: &BenchResults) -> String {
                 row.method.to_string(),
                 row.knob_name.to_string(),
                 opt(row.knob),
+                opt(row.lightcut_error),
                 row.reps.to_string(),
                 row.time_median.to_string(),
                 row.time_min.to_string(),
@@ -224,6 +225,32 @@ pub fn time_at_relmse(points: &[(f64, f64)], r: f64) -> AtRelmse {
     let (a, b) = (p[i - 1], p[i]);
     let f = (r.ln() - a.0.ln()) / (b.0.ln() - a.0.ln());
     AtRelmse::Time((a.1.ln() + f * (b.1.ln() - a.1.ln())).exp())
+}
+
+/// The indices of the points of `points` (`(relMSE, time)`) on their fastest curve: those that
+/// no other point beats in both relMSE and time (a point with a lower or equal relMSE and a lower
+/// time, or the same relMSE and time listed earlier), sorted by relMSE. Along it the time falls
+/// as the relMSE rises. A method with two knobs (jensen-buhler's `max_error` and light-cut
+/// error) gives a cloud of points, not a curve; this is the curve a user who tunes both gets.
+/// Points with relMSE or time ≤ 0 (or NaN) are left out, as in [`time_at_relmse`].
+#[must_use]
+pub fn fastest_curve(points: &[(f64, f64)]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..points.len())
+        .filter(|&i| points[i].0 > 0.0 && points[i].1 > 0.0)
+        .collect();
+    order.sort_by(|&a, &b| {
+        points[a]
+            .0
+            .total_cmp(&points[b].0)
+            .then(points[a].1.total_cmp(&points[b].1))
+    });
+    let mut best = f64::INFINITY;
+    order.retain(|&i| {
+        let keep = points[i].1 < best;
+        best = best.min(points[i].1);
+        keep
+    });
+    order
 }
 
 /// The path of `to` relative to the directory `from` (both made absolute and lexically
@@ -406,7 +433,7 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
                 if row.knob_name.is_empty() {
                     "-".to_string()
                 } else {
-                    format!("{} = {}", row.knob_name, opt(row.knob))
+                    row.setting()
                 },
                 row.time_median,
                 row.time_min,
@@ -517,11 +544,30 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
                 );
             }
         }
-        let jb: Vec<(f64, f64)> = rows(sc, "jensen-buhler").map(|r| (r.relmse, r.time_median)).collect();
+        // Every jensen-buhler setting of both variants; the comparison reads the fastest curve
+        // through them (`fastest_curve`), so a tuned baseline, not one knob of it, is the bar.
+        let jb_rows: Vec<&Row> = sc
+            .rows
+            .iter()
+            .filter(|r| r.method == "jensen-buhler" || r.method == "jensen-buhler-exact")
+            .collect();
+        let all: Vec<(f64, f64)> = jb_rows.iter().map(|r| (r.relmse, r.time_median)).collect();
+        let curve = fastest_curve(&all);
+        let jb: Vec<(f64, f64)> = curve.iter().map(|&i| all[i]).collect();
+        let on_curve: Vec<String> = curve
+            .iter()
+            .map(|&i| format!("{} {}", jb_rows[i].method, jb_rows[i].setting()))
+            .collect();
         let _ = writeln!(
             s,
-            "Triplet against Jensen–Buhler at equal measured relMSE (log time interpolated against log \
-             relMSE on the Jensen–Buhler curve; no extrapolation):\n"
+            "Triplet against Jensen–Buhler at equal measured relMSE: log time interpolated against log \
+             relMSE on Jensen–Buhler's fastest curve, the settings of both its variants that no other \
+             setting beats in both time and relMSE ({}); no extrapolation:\n",
+            if on_curve.is_empty() {
+                "none".to_string()
+            } else {
+                on_curve.join("; ")
+            }
         );
         let _ = writeln!(
             s,
@@ -604,10 +650,9 @@ pub fn discretisation_markdown(r: &BenchResults, sc: &SceneResult, d: &super::re
     for row in sc.rows.iter().filter(|r| r.method != "reference") {
         let _ = writeln!(
             s,
-            "| {} {} = {} | reference | {} |{} {} |",
+            "| {} {} | reference | {} |{} {} |",
             row.method,
-            row.knob_name,
-            opt(row.knob),
+            row.setting(),
             sci(row.relmse),
             cells(&row.within),
             sci(row.max_rel_error)
@@ -631,6 +676,37 @@ mod tests {
         assert_eq!(time_at_relmse(&pts, 1e-2), AtRelmse::Time(10.0));
         assert_eq!(time_at_relmse(&pts, 2.0), AtRelmse::OutOfRange { lo: 1e-4, hi: 1.0 });
         assert_eq!(time_at_relmse(&[(0.0, 1.0)], 0.5), AtRelmse::NoCurve);
+    }
+
+    #[test]
+    fn fastest_curve_keeps_the_points_nothing_beats() {
+        // Two knobs: (relMSE, time). (2e-4, 20) is beaten by (1e-4, 10) in both; (1e-3, 10) ties
+        // (1e-4, 10) in time at a worse relMSE; the zero-time and zero-error points cannot be
+        // placed on log axes.
+        let pts = [
+            (1e-3, 10.0),
+            (2e-4, 20.0),
+            (1e-5, 40.0),
+            (1e-4, 10.0),
+            (1e-2, 2.0),
+            (0.0, 1.0),
+            (5e-3, 0.0),
+            (1e-5, 50.0),
+        ];
+        assert_eq!(fastest_curve(&pts), vec![2, 3, 4]);
+        // Along the curve the time falls as the relMSE rises, so the interpolation is monotone.
+        let curve: Vec<(f64, f64)> = fastest_curve(&pts).iter().map(|&i| pts[i]).collect();
+        assert!(
+            curve.windows(2).all(|w| w[0].0 < w[1].0 && w[0].1 > w[1].1),
+            "{curve:?}"
+        );
+        // Against the whole cloud, the interpolation at 2e-4 would have read the beaten point.
+        assert_eq!(time_at_relmse(&pts, 2e-4), AtRelmse::Time(20.0));
+        match time_at_relmse(&curve, 2e-4) {
+            AtRelmse::Time(t) => assert!(t < 10.0, "{t}"),
+            other => panic!("{other:?}"),
+        }
+        assert!(fastest_curve(&[]).is_empty());
     }
 
     #[test]

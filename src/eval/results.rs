@@ -61,6 +61,9 @@ pub struct Row {
     /// `epsilon`, `max_error`, or empty for the reference.
     pub knob_name: &'static str,
     pub knob: Option<f64>,
+    /// The relative error of the per-point light cuts, for jensen-buhler's light-cut variant
+    /// (its second knob, `--lightcut-errors`); `None` for every other method.
+    pub lightcut_error: Option<f64>,
     pub reps: u32,
     pub time_median: f64,
     pub time_min: f64,
@@ -110,6 +113,22 @@ pub struct Row {
     /// The first rep's image, kept for the HTML report only (not serialised).
     #[serde(skip)]
     pub image: Option<std::sync::Arc<Vec<[f32; 3]>>>,
+}
+
+impl Row {
+    /// The row's setting in words: `epsilon = 0.02`, `max_error = 0.05, lightcut_error = 0.02`,
+    /// or empty for the reference.
+    #[must_use]
+    pub fn setting(&self) -> String {
+        let mut s = match self.knob {
+            Some(v) if !self.knob_name.is_empty() => format!("{} = {v}", self.knob_name),
+            _ => String::new(),
+        };
+        if let Some(lc) = self.lightcut_error {
+            s.push_str(&format!(", lightcut_error = {lc}"));
+        }
+        s
+    }
 }
 
 /// Everything measured on one scene.

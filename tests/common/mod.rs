@@ -164,6 +164,10 @@ pub fn bench_args(scene: &Path, out: &Path, (epsilons, max_errors): (&str, &str)
         epsilons,
         "--max-errors",
         max_errors,
+        // One light-cut error (the scene default), so each jensen-buhler variant has one row
+        // per max_error; tests of the light-cut sweep give their own list after this one.
+        "--lightcut-errors",
+        "0.02",
         "--threads",
         "2",
     ];

@@ -201,6 +201,9 @@ fn measure(
     let mut cpus = Vec::with_capacity(opts.reps as usize);
     let mut first: Option<(Vec<[f32; 3]>, Vec<f32>, frame::FrameStats)> = None;
     let mut deterministic = true;
+    let lightcut = (world.method.method == Method::JensenBuhler && world.method.irradiance == JbIrradiance::Lightcut)
+        .then_some(world.method.lightcut_error);
+    let lightcut_text = lightcut.map_or_else(String::new, |lc| format!(" lightcut_error={lc}"));
     for rep in 0..opts.reps {
         if rep > 0 && times.iter().sum::<f64>() >= opts.rep_budget {
             break;
@@ -211,7 +214,7 @@ fn measure(
         progress(
             opts,
             format_args!(
-                "{label}: {} {}={} rep {}/{}: {dt:.3} s",
+                "{label}: {} {}={}{lightcut_text} rep {}/{}: {dt:.3} s",
                 method_name(world),
                 knob.0,
                 knob.1,
@@ -270,6 +273,7 @@ fn measure(
     );
     out.stages = stats.stages;
     out.own_interval = own_interval;
+    out.lightcut_error = lightcut;
     if opts.html.is_some() {
         out.image = Some(std::sync::Arc::new(rgb));
     }
@@ -293,6 +297,7 @@ fn row(
         method,
         knob_name,
         knob,
+        lightcut_error: None,
         reps: me.reps,
         time_median,
         time_min,
@@ -466,14 +471,28 @@ pub(super) fn bench_scene(
         w.method.epsilon = eps;
         rows.push(measure(&w, &reference, opts, ("epsilon", eps), label)?);
     }
-    // Both irradiance variants of jensen-buhler, each its own method row set.
-    for irradiance in [JbIrradiance::Lightcut, JbIrradiance::Exact] {
-        for &me in &opts.max_errors {
-            let mut w = world.clone();
-            w.method.method = Method::JensenBuhler;
-            w.method.irradiance = irradiance;
-            w.method.max_error = me;
-            rows.push(measure(&w, &reference, opts, ("max_error", me), label)?);
+    // Both irradiance variants of jensen-buhler, each its own method row set; the light-cut
+    // variant at every light-cut error of the sweep (the scene's own if none is given), the
+    // exact one, which has no light cuts, once.
+    let own_lightcut = [world.method.lightcut_error];
+    let lightcut_errors = if opts.lightcut_errors.is_empty() {
+        &own_lightcut[..]
+    } else {
+        &opts.lightcut_errors[..]
+    };
+    for (irradiance, errors) in [
+        (JbIrradiance::Lightcut, lightcut_errors),
+        (JbIrradiance::Exact, &own_lightcut[..]),
+    ] {
+        for &lc in errors {
+            for &me in &opts.max_errors {
+                let mut w = world.clone();
+                w.method.method = Method::JensenBuhler;
+                w.method.irradiance = irradiance;
+                w.method.max_error = me;
+                w.method.lightcut_error = lc;
+                rows.push(measure(&w, &reference, opts, ("max_error", me), label)?);
+            }
         }
     }
     let discretisation = if opts.discretisation {

@@ -22,7 +22,7 @@ mod provenance;
 use std::path::{Path, PathBuf};
 
 pub use self::measure::{FOUR_TIMES_DENSE, dense_factor, method_name};
-pub use self::options::{BenchOptions, DEFAULT_EPSILONS, DEFAULT_MAX_ERRORS};
+pub use self::options::{BenchOptions, DEFAULT_EPSILONS, DEFAULT_LIGHTCUT_ERRORS, DEFAULT_MAX_ERRORS};
 pub use self::outputs::{Earlier, earlier_csv};
 pub use self::provenance::{Fnv1a, commit, cpu_seconds, iso_utc, machine, now_utc, reference_key};
 pub use super::results::{BenchResults, Discretisation, ErrorSummary, Machine, ReferenceInfo, Row, SceneResult};

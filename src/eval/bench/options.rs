@@ -14,6 +14,14 @@ pub const DEFAULT_EPSILONS: [f64; 4] = [0.01, 0.02, 0.05, 0.1];
 /// spans ~1e-5 to ~1e-3: the large values put the two curves over the same range, where
 /// they can be compared at equal error.
 pub const DEFAULT_MAX_ERRORS: [f64; 6] = [0.01, 0.05, 0.2, 0.5, 1.0, 2.0];
+/// Default sweep of the relative error of jensen-buhler's per-point light cuts (its light-cut
+/// variant runs every `max_error` at each). 0.02 is Walter et al.'s 2% (the scene default);
+/// 0.005 reaches the low errors of the triplet's small ε. On diffuse points the light cut is
+/// the whole cost, so this knob, not `max_error`, moves that variant along its curve: on
+/// bunny-skimmilk-256 at `max_error` 0.05 (2026-12-22, 2-core AMD EPYC VM, one render each),
+/// 0.02 took 8.2 s for relMSE 1.9e-4, where 0.005 takes about 20 s for 3.7e-5. A curve over
+/// `max_error` alone at 0.005 missed the fast end of the variant.
+pub const DEFAULT_LIGHTCUT_ERRORS: [f64; 2] = [0.005, 0.02];
 
 /// How to run a benchmark.
 #[derive(Debug, Clone)]
@@ -22,6 +30,9 @@ pub struct BenchOptions {
     pub reps: u32,
     pub epsilons: Vec<f64>,
     pub max_errors: Vec<f64>,
+    /// The light-cut errors of jensen-buhler's light-cut variant (each `max_error` is run at
+    /// each); empty: each scene's own `lightcut_error`.
+    pub lightcut_errors: Vec<f64>,
     /// The Markdown report (usually `OUT/BENCHMARKS.md`).
     pub report: PathBuf,
     /// Applied to every scene (the method and ε are set by the sweep and must be `None`).
@@ -61,6 +72,16 @@ pub(super) fn check_options(opts: &BenchOptions) -> Result<()> {
     }
     if let Some(v) = opts.epsilons.iter().find(|v| **v >= 1.0) {
         return Err(Error::usage(format!("--epsilons {v}: epsilon must be in (0, 1)")));
+    }
+    if let Some(v) = opts.lightcut_errors.iter().find(|v| !(**v > 0.0 && **v < 1.0)) {
+        return Err(Error::usage(format!(
+            "--lightcut-errors {v}: every light-cut error must be in (0, 1)"
+        )));
+    }
+    if opts.overrides.lightcut_error.is_some() {
+        return Err(Error::usage(
+            "bench sweeps the light-cut error itself: give it as --lightcut-errors",
+        ));
     }
     if opts.overrides.method.is_some() || opts.overrides.epsilon.is_some() || opts.overrides.max_error.is_some() {
         return Err(Error::usage(
