@@ -360,7 +360,9 @@ pub fn markdown(r: &BenchResults, report: &Path, time_svg: &Path, cal_svg: &Path
     let _ = writeln!(s, "![run time against relMSE]({})\n", relative_link(dir, time_svg));
     let _ = writeln!(
         s,
-        "Each point is labelled with its ε (triplet) or max_error (Jensen–Buhler). relMSE below \
+        "Each point is labelled with its ε (triplet) or max_error (Jensen–Buhler, with `lc` and its \
+         light cuts' error for the light-cut variant); a Jensen–Buhler line joins only the settings \
+         on its fastest curve. relMSE below \
          {RELMSE_FLOOR:e} is drawn at {RELMSE_FLOOR:e} (hollow markers): the axis stops there so that \
          near-exact settings do not squeeze the other curves.\n"
     );
