@@ -319,33 +319,16 @@ fn bench_sweeps_the_light_cut_error_and_reads_jb_on_its_fastest_curve() {
     // The bunny, not the slab: the slab has one VPL, whose light cut is exact at any error.
     let scene = common::scene_path("bunny");
     let out = dir.join("out");
-    let mut args: Vec<String> = vec!["bench".into(), scene.display().to_string(), "--out".into()];
-    args.push(out.display().to_string());
-    let sweeps = [
-        "--reps",
-        "1",
-        "--epsilons",
-        "0.05",
-        "--max-errors",
-        "0.05,0.2",
-        "--lightcut-errors",
-        "0.1,0.01",
-        "--vpls",
-        "256",
-        "--threads",
-        "2",
-    ];
-    args.extend(TINY.iter().chain(&sweeps).map(|s| (*s).to_string()));
-    let run = run_tricut(&args);
+    let extra: Vec<&str> = TINY
+        .iter()
+        .chain(&["--lightcut-errors", "0.1,0.01", "--vpls", "256"])
+        .copied()
+        .collect();
+    let run = run_tricut(common::bench_args(&scene, &out, ("0.05", "0.05,0.2"), &extra));
     assert!(run.status.success(), "{}", stderr_of(&run));
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    let settings: Vec<(String, String, String)> = column(&lines, "method")
-        .into_iter()
-        .zip(column(&lines, "knob"))
-        .zip(column(&lines, "lightcut_error"))
-        .map(|((m, k), l)| (m, k, l))
-        .collect();
+    let settings = columns3(&lines, ["method", "knob", "lightcut_error"]);
     let s = |m: &str, k: &str, l: &str| (m.to_string(), k.to_string(), l.to_string());
     assert_eq!(
         settings,
@@ -389,8 +372,53 @@ fn column(lines: &[&str], name: &str) -> Vec<String> {
         .collect()
 }
 
+/// The cells of three columns, row by row.
+fn columns3(lines: &[&str], [a, b, c]: [&str; 3]) -> Vec<(String, String, String)> {
+    column(lines, a)
+        .into_iter()
+        .zip(column(lines, b))
+        .zip(column(lines, c))
+        .map(|((x, y), z)| (x, y, z))
+        .collect()
+}
+
 fn num(s: &str) -> f64 {
     s.parse().unwrap_or_else(|_| panic!("not a number: {s:?}"))
+}
+
+#[test]
+fn bench_sizes_plot_draws_each_light_cut_error_as_its_own_line() {
+    // With two light-cut errors at one max_error, the time-vs-pixels plot has a line (and a
+    // legend entry) for each, not one line zigzagging between them.
+    let dir = TempDir::new("bench-sizes-lightcut");
+    let out = dir.join("out");
+    let extra = [
+        "--irradiance-points",
+        "2048",
+        "--vpls",
+        "64",
+        "--sizes",
+        "6,8",
+        "--lightcut-errors",
+        "0.1,0.01",
+    ];
+    let run = run_tricut(common::bench_args(
+        &common::scene_path("bunny"),
+        &out,
+        ("0.1", "0.2"),
+        &extra,
+    ));
+    assert!(run.status.success(), "{}", stderr_of(&run));
+    let svg = std::fs::read_to_string(out.join("time_vs_pixels.svg")).unwrap();
+    for label in [
+        "jensen-buhler 0.2 · lc 0.1",
+        "jensen-buhler 0.2 · lc 0.01",
+        "jensen-buhler-exact 0.2",
+    ] {
+        assert!(svg.contains(label), "no legend entry {label:?}");
+    }
+    // The exact variant has no light cuts: one line, with no light-cut error in its label.
+    assert!(!svg.contains("jensen-buhler-exact 0.2 · lc"));
 }
 
 #[test]
@@ -412,12 +440,7 @@ fn bench_sizes_sweep_renders_each_size_with_per_pixel_columns() {
     let lines: Vec<&str> = csv.lines().collect();
     // Per size: the reference, one triplet ε and one max_error per jensen-buhler variant.
     assert_eq!(lines.len(), 1 + 2 * 4, "{csv}");
-    let sizes: Vec<(String, String, String)> = column(&lines, "sweep_size")
-        .into_iter()
-        .zip(column(&lines, "width"))
-        .zip(column(&lines, "height"))
-        .map(|((s, w), h)| (s, w, h))
-        .collect();
+    let sizes = columns3(&lines, ["sweep_size", "width", "height"]);
     assert!(
         sizes[..4].iter().all(|s| *s == ("6".into(), "6".into(), "3".into())),
         "{sizes:?}"

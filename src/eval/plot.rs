@@ -397,12 +397,14 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
     let (p0, p1) = log_range(rows().map(|row| row.time_per_pixel_us));
     let (t0, t1) = log_range(rows().map(|row| row.time_median));
     // (label, colour, knob index) of each series, the same in both charts.
-    let mut series: Vec<(usize, &str, Option<f64>)> = Vec::new();
+    // A series is one setting: the light-cut variant's second knob makes its own series too.
+    let mut series: Vec<(usize, &str, Option<f64>, Option<f64>)> = Vec::new();
     for (k, file) in files.iter().enumerate() {
         for e in entries.iter().filter(|e| e.scene == *file) {
             for row in &e.rows {
-                if !series.iter().any(|s| s.0 == k && s.1 == row.method && s.2 == row.knob) {
-                    series.push((k, row.method, row.knob));
+                let s = (k, row.method, row.knob, row.lightcut_error);
+                if !series.contains(&s) {
+                    series.push(s);
                 }
             }
         }
@@ -436,7 +438,7 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
             ),
         ] {
             let mut chart = log_log_chart(area, caption, (x0, x1), (y0, y1), ("pixels (width × height)", y_desc))?;
-            for &(k, method, knob) in &series {
+            for &(k, method, knob, lc) in &series {
                 let c = shade(method_hue(method), knob_index(method, knob));
                 let mut pts: Vec<(f64, f64)> = entries
                     .iter()
@@ -445,7 +447,12 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
                         let px = f64::from(e.width) * f64::from(e.height);
                         e.rows
                             .iter()
-                            .filter(|row| row.method == method && row.knob == knob && row.time_median > 0.0)
+                            .filter(|row| {
+                                row.method == method
+                                    && row.knob == knob
+                                    && row.lightcut_error == lc
+                                    && row.time_median > 0.0
+                            })
                             .map(move |row| {
                                 (
                                     px,
@@ -474,7 +481,7 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
                     .map_err(err)?;
             }
         }
-        for (row, &(k, method, knob)) in series.iter().enumerate() {
+        for (row, &(k, method, knob, lc)) in series.iter().enumerate() {
             let c = shade(method_hue(method), knob_index(method, knob));
             let y = 60 + 16 * row as i32;
             let name = files[k]
@@ -488,7 +495,7 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
                 } else {
                     format!(" {v}")
                 }
-            });
+            }) + &lc.map_or_else(String::new, |v| format!(" · lc {v}"));
             legend_row(
                 &legend_area,
                 y,

@@ -164,14 +164,15 @@ pub fn bench_args(scene: &Path, out: &Path, (epsilons, max_errors): (&str, &str)
         epsilons,
         "--max-errors",
         max_errors,
-        // One light-cut error (the scene default), so each jensen-buhler variant has one row
-        // per max_error; tests of the light-cut sweep give their own list after this one.
-        "--lightcut-errors",
-        "0.02",
         "--threads",
         "2",
     ];
     v.extend(sweeps.iter().chain(extra).map(|a| (*a).to_string()));
+    // One light-cut error (the scene default) unless `extra` gives its own list, so that each
+    // jensen-buhler variant has one row per max_error.
+    if !extra.contains(&"--lightcut-errors") {
+        v.extend(["--lightcut-errors".to_string(), "0.02".to_string()]);
+    }
     v
 }
 
