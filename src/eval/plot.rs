@@ -4,8 +4,9 @@
 //! - `time_vs_relmse.svg`: log-log, median time against relMSE, one curve per method per
 //!   scene. Each method has its own hue (triplet blue, Jensen–Buhler orange, the reference's
 //!   dashed time line grey), scenes differ by marker and shade, and every point is labelled
-//!   with its ε or max_error (and light-cut error, `lc`); a line joins a method's fastest
-//!   curve (`report::fastest_curve`), which for the triplet is every point. relMSE is clipped at [`RELMSE_FLOOR`] (hollow markers).
+//!   with its ε or max_error (and light-cut error, `lc`). The triplet's line joins all its
+//!   points; Jensen–Buhler's joins its fastest curve (`report::fastest_curve`). relMSE is
+//!   clipped at [`RELMSE_FLOOR`] (hollow markers).
 //! - `calibration.svg`: the triplet's ε (log) against the measured fraction of lit pixels
 //!   within ε on [`CALIBRATION_FLOOR`, 1], one curve per scene, with a dashed line at each
 //!   scene's α; a fraction below the floor sits on the bottom edge, hollow.
@@ -84,14 +85,20 @@ fn marker<DB: DrawingBackend>(
     }
 }
 
-/// A knob value as a point label: `ε 0.02`, `0.5`.
-fn knob_label(row: &Row) -> String {
-    match (row.method, row.knob, row.lightcut_error) {
+/// A setting as a point or legend label: `ε 0.02`, `0.5`, `0.5 · lc 0.02` (with the light-cut
+/// error of jensen-buhler's light-cut variant), empty without a knob.
+fn setting_label(method: &str, knob: Option<f64>, lightcut_error: Option<f64>) -> String {
+    match (method, knob, lightcut_error) {
         ("triplet", Some(e), _) => format!("ε {e}"),
         (_, Some(v), Some(lc)) => format!("{v} · lc {lc}"),
         (_, Some(v), None) => format!("{v}"),
         _ => String::new(),
     }
+}
+
+/// A row's [`setting_label`].
+fn knob_label(row: &Row) -> String {
+    setting_label(row.method, row.knob, row.lightcut_error)
 }
 
 /// A log axis range around positive `values`, widened to whole decades so that every axis has
@@ -240,10 +247,15 @@ pub fn time_vs_relmse(r: &BenchResults) -> Result<String, String> {
                 }
                 pts.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let width = if method == "triplet" { 2 } else { 1 };
-                // A method with two knobs is a cloud of points: its line joins the fastest
-                // curve through them (every point keeps its marker and label).
+                // Jensen–Buhler's two knobs make a cloud of points: its line joins the fastest
+                // curve through them (every point keeps its marker and label). The triplet's
+                // one knob is a curve already, joined in ε order.
                 let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
-                let line: Vec<(f64, f64)> = fastest_curve(&xy).iter().map(|&i| xy[i]).collect();
+                let line: Vec<(f64, f64)> = if method == "triplet" {
+                    xy
+                } else {
+                    fastest_curve(&xy).iter().map(|&i| xy[i]).collect()
+                };
                 chart
                     .draw_series(LineSeries::new(line, c.stroke_width(width)))
                     .map_err(err)?;
@@ -489,13 +501,10 @@ pub fn time_vs_pixels(r: &BenchResults) -> Result<String, String> {
                 .next()
                 .unwrap_or(files[k])
                 .trim_end_matches(".toml");
-            let knob = knob.map_or_else(String::new, |v| {
-                if method == "triplet" {
-                    format!(" ε {v}")
-                } else {
-                    format!(" {v}")
-                }
-            }) + &lc.map_or_else(String::new, |v| format!(" · lc {v}"));
+            let knob = match setting_label(method, knob, lc) {
+                l if l.is_empty() => l,
+                l => format!(" {l}"),
+            };
             legend_row(
                 &legend_area,
                 y,
