@@ -244,6 +244,9 @@ pub struct TripletSettings {
     /// takes samples per pixel −29% on bunny-marble-area, −14% on room-skin, −7% on the slab,
     /// −18% on the spheres and −40% on bunny-skimmilk-large (32², 4096 VPLs) with 0.957–0.991
     /// of lit pixels within ε (0.963–0.996 with the constant floor); 256 keeps 0.962–0.993.
+    /// 256 since 2026-12-25: at 64, room-skin-sun-env's pixels at ε = 0.02 lay within their own
+    /// claimed intervals for only 0.930 / 0.937 / 0.954 of them (seeds 1–3), below α; at 256,
+    /// 0.948 / 0.952 / 0.976, for 2–12% more samples and 9–20% less error (docs/tuning.md).
     pub floor_cut: u32,
     pub split: SplitRule,
     /// Share (L, I) sample streams across pixels (docs/design.md §2.5); off gives every pixel
@@ -356,7 +359,7 @@ impl Default for TripletSettings {
         Self {
             samples: 4,
             sigma_floor: 0.2,
-            floor_cut: 64,
+            floor_cut: 256,
             split: SplitRule::Diagonal,
             share: true,
             cache_capacity: 1 << 22,
