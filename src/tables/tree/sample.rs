@@ -22,7 +22,7 @@ pub fn sample_in_range(prefix: &[f64], begin: u32, end: u32, u: f64) -> u32 {
     let t = u * total;
     let tail = &prefix[begin as usize + 1..=end as usize];
     // Number of k in (begin, end] with prefix[k] − base ≤ t: the drawn j is begin + that.
-    let c = tail.partition_point(|&p| p - base <= t);
+    let c = count_at_most(tail, base, t, u);
     if c < tail.len() {
         begin + c as u32
     } else {
@@ -30,6 +30,56 @@ pub fn sample_in_range(prefix: &[f64], begin: u32, end: u32, u: f64) -> u32 {
         // positive-weight j.
         begin + tail.partition_point(|&p| p - base < total).min(tail.len() - 1) as u32
     }
+}
+
+/// The number of entries `p` of `tail` (non-decreasing) with `p − base ≤ t`: what
+/// `tail.partition_point(|&p| p − base <= t)` returns, found from the guess `u · len`
+/// (where the count falls if the weights are equal) by steps of doubling length out to a
+/// bracket, then by bisection inside it.
+///
+/// **Why.** A light node's VPLs (and a node's irradiance points) have similar weights, so the
+/// guess is usually within an entry or two of the count: two or three loads instead of the
+/// `log₂ len` dependent ones of a bisection from the ends, which were 40% of the diffuse
+/// samples' time in `perf`. Where the weights are uneven it costs at most about twice a
+/// bisection's loads. The predicate is monotone along `tail` (a non-decreasing `p` minus one
+/// `base` stays non-decreasing in floating point), so any bracket gives the same count: the
+/// draws are the bisection's bit for bit.
+#[inline]
+fn count_at_most(tail: &[f64], base: f64, t: f64, u: f64) -> usize {
+    let n = tail.len();
+    let at_most = |k: usize| tail[k] - base <= t;
+    // Invariant: every entry below `lo` passes, every entry from `hi` on fails.
+    let guess = ((u * n as f64) as usize).min(n - 1);
+    let (mut lo, mut hi);
+    if at_most(guess) {
+        lo = guess + 1;
+        hi = n;
+        let mut step = 1;
+        while lo + step <= n {
+            let k = lo + step - 1;
+            if at_most(k) {
+                lo = k + 1;
+                step *= 2;
+            } else {
+                hi = k;
+                break;
+            }
+        }
+    } else {
+        lo = 0;
+        hi = guess;
+        let mut step = 1;
+        while step <= hi {
+            let k = hi - step;
+            if at_most(k) {
+                lo = k + 1;
+                break;
+            }
+            hi = k;
+            step *= 2;
+        }
+    }
+    lo + tail[lo..hi].partition_point(|&p| p - base <= t)
 }
 
 /// The probability [`sample_in_range`] draws `j` with: `(prefix[j+1] − prefix[j]) /

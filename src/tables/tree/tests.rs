@@ -303,6 +303,55 @@ fn sample_in_range_frequencies_match_point_probability() {
     assert!((total_p - 1.0).abs() < 1e-12);
 }
 
+/// The guessed search of `sample_in_range` draws what a bisection of the whole range draws,
+/// for every range of prefixes of equal, uneven (six decades), zero-laden and one-spike
+/// weights and for uniforms at both ends of [0, 1) as well as random ones: the images
+/// depend on the draws, so they must not change with the search.
+#[test]
+fn sample_in_range_draws_what_a_bisection_draws() {
+    let bisect = |prefix: &[f64], b: u32, e: u32, u: f64| -> u32 {
+        let base = prefix[b as usize];
+        let total = prefix[e as usize] - base;
+        let t = u * total;
+        let tail = &prefix[b as usize + 1..=e as usize];
+        let c = tail.partition_point(|&p| p - base <= t);
+        if c < tail.len() {
+            b + c as u32
+        } else {
+            b + tail.partition_point(|&p| p - base < total).min(tail.len() - 1) as u32
+        }
+    };
+    let mut r = Rng::new(5, 0, 0);
+    let n = 67usize;
+    let weights: [Vec<f64>; 4] = [
+        vec![0.25; n],
+        (0..n).map(|_| 10f64.powf(6.0 * r.next_f64())).collect(),
+        (0..n)
+            .map(|k| if k % 3 == 0 { 1.0 + r.next_f64() } else { 0.0 })
+            .collect(),
+        (0..n).map(|k| if k == 40 { 1e9 } else { 1e-3 }).collect(),
+    ];
+    let mut us = vec![0.0, f64::EPSILON, 0.5, 1.0 - f64::EPSILON / 2.0, 1.0 - 1e-9];
+    us.extend((0..24).map(|_| r.next_f64()));
+    for w in &weights {
+        let prefix = prefix_sum(w.iter().copied());
+        for b in 0..n as u32 {
+            for e in b + 1..=n as u32 {
+                if !(prefix[e as usize] - prefix[b as usize] > 0.0) {
+                    continue;
+                }
+                for &u in &us {
+                    assert_eq!(
+                        sample_in_range(&prefix, b, e, u),
+                        bisect(&prefix, b, e, u),
+                        "range {b}..{e}, u {u}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn sample_in_range_extreme_u_skips_zero_weights() {
     let prefix = prefix_sum([0.0, 0.0, 1.0, 0.0, 2.0, 0.0, 0.0].into_iter());
