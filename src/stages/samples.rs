@@ -17,7 +17,6 @@
 use crate::kernels::gather::{gather_at, shadow_ray};
 use crate::kernels::geometry::geometry_term;
 use crate::kernels::point_cut::deep_estimate;
-use crate::physics::per_unit_luminance;
 use crate::tables::cache::{BlockKey, PairCache, SampleValue, pixel_stream};
 use crate::tables::round::{Missing, NO_RAY, PixelState, RAY_VISIBLE, RoundContext, RoundTable};
 use crate::tables::tree::sample_in_range;
@@ -121,9 +120,9 @@ pub fn run(
                 let (y, nk) = (v.position(ku), v.normal(ku));
                 let (g, _, dir) = geometry_term(v.kind[ku], y, nk, v.cos_spot[ku], x, nrm, ctx.c2);
                 let rho = albedo[tile.shading.material[r] as usize];
-                // Φ/lum Φ in f64 (finite for a subnormal Φ, where g / lum Φ overflowed), then
-                // ρ/π · G.
-                let unit = per_unit_luminance(v.phi[ku]).unwrap_or([0.0; 3]);
+                // Φ/lum Φ (computed in f64 once per VPL: finite for a subnormal Φ, where
+                // g / lum Φ overflowed), then ρ/π · G.
+                let unit = lights.unit[ku];
                 let sg = g / std::f32::consts::PI;
                 let h: [f32; 3] = std::array::from_fn(|c| rho[c] * (unit[c] * sg));
                 let ray = if g > 0.0 && h.iter().any(|c| *c > 0.0) {

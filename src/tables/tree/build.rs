@@ -300,7 +300,12 @@ pub fn build_light_trees(vpls: &VplTable) -> LightTrees {
     let prefix = prefix_sum(sorted.phi.iter().map(|c| luminance_f64(c.map(f64::from))));
     let rgb = |k: usize| sorted.phi[k].map(f64::from);
     let nodes = into_table(recs, &prefix, Some(&rgb));
-    let chroma = node_chroma(&nodes, &sorted.phi);
+    let unit: Vec<[f32; 3]> = sorted
+        .phi
+        .iter()
+        .map(|p| crate::physics::per_unit_luminance(*p).unwrap_or([0.0; 3]))
+        .collect();
+    let chroma = node_chroma(&nodes, &unit);
     LightTrees {
         order,
         vpls: sorted,
@@ -308,17 +313,14 @@ pub fn build_light_trees(vpls: &VplTable) -> LightTrees {
         roots: [r[0], r[1], r[2]],
         prefix,
         chroma,
+        unit,
     }
 }
 
-/// Per node, the largest `Φ_c/lum(Φ)` per channel over its VPLs, from the same
-/// `physics::per_unit_luminance` the samples use (so no sample's colour exceeds it), over
-/// each node's range (O(n log n) for the whole forest).
-fn node_chroma(nodes: &NodeTable, phi: &[[f32; 3]]) -> Vec<[f32; 3]> {
-    let unit: Vec<[f32; 3]> = phi
-        .iter()
-        .map(|p| crate::physics::per_unit_luminance(*p).unwrap_or([0.0; 3]))
-        .collect();
+/// Per node, the largest `Φ_c/lum(Φ)` per channel over its VPLs, from the same per-VPL
+/// `unit` colours the samples use (so no sample's colour exceeds it), over each node's range
+/// (O(n log n) for the whole forest).
+fn node_chroma(nodes: &NodeTable, unit: &[[f32; 3]]) -> Vec<[f32; 3]> {
     let max3 = |a: [f32; 3], b: [f32; 3]| std::array::from_fn(|c| a[c].max(b[c]));
     (0..nodes.len())
         .map(|n| (nodes.begin[n]..nodes.end[n]).fold([0.0; 3], |m, k| max3(m, unit[k as usize])))

@@ -219,6 +219,10 @@ pub struct LightTrees {
     /// Per node, the largest `Φ_c/lum(Φ)` per channel over its VPLs (the colour weighting of
     /// the luminance bound, `kernels::cut::bound_u_rgb`).
     pub chroma: Vec<[f32; 3]>,
+    /// Per VPL (tree order), `Φ_c/lum(Φ)` from `physics::per_unit_luminance`, 0 where the
+    /// luminance is 0: the colour of a diffuse sample's value, read per sample instead of
+    /// three f64 divisions.
+    pub unit: Vec<[f32; 3]>,
 }
 
 /// One irradiance tree per object (docs/design.md §2.1), in one node table.

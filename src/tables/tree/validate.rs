@@ -184,6 +184,9 @@ impl LightTrees {
         let n = v.len();
         check_permutation(&self.order, n)?;
         check_prefix(&self.prefix, n)?;
+        if self.unit.len() != n {
+            return Err(format!("light trees: {} unit colours for {n} VPLs", self.unit.len()));
+        }
         if v.kind.windows(2).any(|w| w[0] > w[1]) {
             return Err("light trees: kinds are not contiguous in Surface, Point, Directional order".into());
         }
