@@ -21,7 +21,7 @@
 //! point of its object, where R is the smallest radius whose dipole tail is ≤ 10⁻³ of the total
 //! diffuse reflectance in every channel.
 
-use std::collections::HashMap;
+use std::hash::BuildHasherDefault;
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -30,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use crate::rng::{Rng, domain};
 use crate::scene::{MaterialKind, World};
 use crate::stages::placement;
+use crate::tables::cache::{WordHasher, WordMap};
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::VisiblePoints;
 
@@ -123,7 +124,7 @@ pub struct IrradianceReport {
 struct VisibleCells {
     radius: f32,
     fine: f32,
-    coarse: HashMap<(i64, i64, i64), Vec<Vec3>>,
+    coarse: WordMap<(i64, i64, i64), Vec<Vec3>>,
 }
 
 fn cell(p: Vec3, size: f32) -> (i64, i64, i64) {
@@ -140,8 +141,8 @@ impl VisibleCells {
         // ≈ 1.11 R away, and a surface of visible points shrinks to about 64 cells per
         // coarse cell.
         let fine = radius / 8.0;
-        let mut seen = std::collections::HashSet::new();
-        let mut coarse: HashMap<(i64, i64, i64), Vec<Vec3>> = HashMap::new();
+        let mut seen: std::collections::HashSet<_, BuildHasherDefault<WordHasher>> = Default::default();
+        let mut coarse: WordMap<(i64, i64, i64), Vec<Vec3>> = WordMap::default();
         for p in points {
             let f = cell(*p, fine);
             if seen.insert(f) {

@@ -55,6 +55,7 @@ use glam::{DVec3, Vec3};
 use crate::rng::Rng;
 use crate::scene::World;
 use crate::stages::sampling::build_cdf;
+use crate::tables::cache::WordMap;
 
 /// Golden-ratio shift between consecutive rows, so that neighbouring rows do not line up
 /// (a rank-1 lattice in row units).
@@ -264,7 +265,6 @@ pub(crate) fn generate_object(world: &World, o: usize, n: usize, rng: &mut Rng, 
 pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) -> Vec<f32> {
     use glam::{DVec2, IVec3};
     use rayon::prelude::*;
-    use std::collections::HashMap;
     let n = points.len();
     let total = world.objects[o].area;
     if n == 0 || !(total > 0.0) {
@@ -274,12 +274,12 @@ pub(crate) fn voronoi_areas(world: &World, o: usize, points: &[(Vec3, Vec3)]) ->
     let reach = (3.0 * nominal.sqrt()) as f32;
     let cap = MAX_CELL * nominal;
     let cell = |p: Vec3| (p / reach).floor().as_ivec3();
-    let mut grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+    let mut grid: WordMap<IVec3, Vec<u32>> = WordMap::default();
     for (k, (p, _)) in points.iter().enumerate() {
         grid.entry(cell(*p)).or_default().push(k as u32);
     }
     let edges = open_edges(world, o);
-    let mut edge_grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+    let mut edge_grid: WordMap<IVec3, Vec<u32>> = WordMap::default();
     for (e, (a, b)) in edges.iter().enumerate() {
         let (lo, hi) = (cell(a.min(*b)), cell(a.max(*b)));
         for z in lo.z..=hi.z {
