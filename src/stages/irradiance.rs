@@ -21,8 +21,6 @@
 //! point of its object, where R is the smallest radius whose dipole tail is ≤ 10⁻³ of the total
 //! diffuse reflectance in every channel.
 
-use std::hash::BuildHasherDefault;
-
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -30,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::rng::{Rng, domain};
 use crate::scene::{MaterialKind, World};
 use crate::stages::placement;
-use crate::tables::cache::{WordHasher, WordMap};
+use crate::tables::cache::{WordMap, WordSet};
 use crate::tables::irradiance::IrradianceTable;
 use crate::tables::shading::VisiblePoints;
 
@@ -141,7 +139,7 @@ impl VisibleCells {
         // ≈ 1.11 R away, and a surface of visible points shrinks to about 64 cells per
         // coarse cell.
         let fine = radius / 8.0;
-        let mut seen: std::collections::HashSet<_, BuildHasherDefault<WordHasher>> = Default::default();
+        let mut seen: WordSet<(i64, i64, i64)> = WordSet::default();
         let mut coarse: WordMap<(i64, i64, i64), Vec<Vec3>> = WordMap::default();
         for p in points {
             let f = cell(*p, fine);

@@ -81,6 +81,9 @@ impl Hasher for WordHasher {
 /// `HashMap` with [`WordHasher`].
 pub type WordMap<K, V> = HashMap<K, V, BuildHasherDefault<WordHasher>>;
 
+/// `HashSet` with [`WordHasher`].
+pub type WordSet<K> = std::collections::HashSet<K, BuildHasherDefault<WordHasher>>;
+
 /// Marks an exact key in [`BlockKey::t`].
 const EXACT: u32 = u32::MAX;
 
