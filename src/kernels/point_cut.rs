@@ -26,7 +26,7 @@ use arrayvec::ArrayVec;
 use crate::kernels::bounds::{LANES, ft_bound, point_bound, point_bounds_batch};
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
-use crate::physics::{LUMINANCE_F64, fresnel_transmittance, per_unit_luminance};
+use crate::physics::{LUMINANCE_F64, fresnel_transmittance};
 use crate::rng::{Rng, domain, hash_key};
 use crate::tables::bvh::{Bvh, NO_HINT};
 use crate::tables::shared::DeepEstimate;
@@ -226,7 +226,7 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
         let y = v.position(ku);
         let (g, cos_r, w) = geometry_term(kind, y, v.normal(ku), v.cos_spot[ku], x, nrm, at.c2);
         let gf = f64::from(g) * f64::from(fresnel_transmittance(at.eta, cos_r));
-        let Some(unit) = per_unit_luminance(v.phi[ku]).filter(|_| gf > 0.0) else {
+        let Some(unit) = lights.unit_colour(ku).filter(|_| gf > 0.0) else {
             return [0.0; 3];
         };
         let (o, d, tmax) = shadow_ray(bvh, kind, y, v.normal(ku), x, nrm, w);

@@ -12,7 +12,7 @@
 
 use crate::kernels::gather::shadow_ray;
 use crate::kernels::geometry::geometry_term;
-use crate::physics::{fresnel_transmittance, per_unit_luminance};
+use crate::physics::fresnel_transmittance;
 use crate::tables::bvh::NO_HINT;
 use crate::tables::cache::{PairCache, SampleValue};
 use crate::tables::round::{NO_RAY, RoundContext, RoundTable};
@@ -53,11 +53,11 @@ pub fn run(ctx: &RoundContext<'_>, cache: &PairCache, round: &mut RoundTable, sc
             let (y, nk) = (v.position(ku), v.normal(ku));
             let (g, cos_r, w) = geometry_term(v.kind[ku], y, nk, v.cos_spot[ku], x, n, ctx.c2);
             let ft = fresnel_transmittance(eta, cos_r);
-            // Φ/lum Φ first (f64 inside, finite for any Φ), then times G F_t: the f32
+            // Φ/lum Φ first (the light trees' column, made in f64: finite for any Φ), then times G F_t: the f32
             // `Φ · (G F_t / lum Φ)` overflowed for a subnormal lum Φ.
             let gf = g * ft;
             let vpl_half = v.half[ku];
-            match per_unit_luminance(v.phi[ku]).filter(|_| gf > 0.0) {
+            match lights.unit_colour(ku).filter(|_| gf > 0.0) {
                 Some(unit) => {
                     let (o, d, t) = shadow_ray(ctx.bvh, v.kind[ku], y, nk, x, n, w);
                     round.rays.push(o, d, t);

@@ -225,6 +225,18 @@ pub struct LightTrees {
     pub unit: Vec<[f32; 3]>,
 }
 
+impl LightTrees {
+    /// VPL `k`'s (tree order) `Φ_c/lum(Φ)`, `None` where its luminance is 0: the `unit` column
+    /// as `physics::per_unit_luminance` gives it (a positive luminance never gives three
+    /// zeros, since the largest channel is at least the luminance).
+    #[inline]
+    #[must_use]
+    pub fn unit_colour(&self, k: usize) -> Option<[f32; 3]> {
+        let u = self.unit[k];
+        (u != [0.0; 3]).then_some(u)
+    }
+}
+
 /// One irradiance tree per object (docs/design.md §2.1), in one node table.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct IrradianceTrees {

@@ -130,6 +130,35 @@ fn light_trees_one_point_is_one_leaf() {
     assert_eq!(t.nodes.diag(0), 0.0);
 }
 
+/// `LightTrees::unit_colour` is `physics::per_unit_luminance` of each VPL's Φ, `None` included,
+/// for the Φ that stress it: black, subnormal, huge, one channel only, and random ones. The
+/// samples, the visibility stage and the points' light cuts read the column instead of
+/// dividing, so it must give what the division gives, bit for bit.
+#[test]
+fn light_trees_unit_colour_is_per_unit_luminance() {
+    let mut v = random_vpls(11, 40);
+    for phi in [
+        [0.0; 3],
+        [1e-45, 0.0, 0.0],
+        [1e-40, 2e-40, 5e-41],
+        [3e38; 3],
+        [0.0, 0.0, 1.0],
+        [2.0, 0.0, 0.0],
+    ] {
+        v.push(VplKind::Point, Vec3::ONE, Vec3::Z, -1.0, phi);
+    }
+    let t = build_light_trees(&v);
+    assert_eq!(t.unit.len(), t.vpls.len());
+    for k in 0..t.vpls.len() {
+        assert_eq!(
+            t.unit_colour(k),
+            crate::physics::per_unit_luminance(t.vpls.phi[k]),
+            "VPL {k}, phi {:?}",
+            t.vpls.phi[k]
+        );
+    }
+}
+
 #[test]
 fn light_trees_opposite_normals_split_by_normal_first() {
     // A floor (normals +y) interleaved in space with a ceiling light (normals −y): the
