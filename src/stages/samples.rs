@@ -18,7 +18,7 @@ use crate::kernels::gather::{gather_at, shadow_ray};
 use crate::kernels::geometry::geometry_term;
 use crate::kernels::point_cut::deep_estimate;
 use crate::tables::cache::{BlockKey, PairCache, SampleValue, pixel_stream};
-use crate::tables::round::{Missing, NO_RAY, PixelState, RAY_VISIBLE, RoundContext, RoundTable};
+use crate::tables::round::{DRAWN, Missing, NO_RAY, PixelState, RAY_VISIBLE, RoundContext, RoundTable};
 use crate::tables::tree::sample_in_range;
 use crate::tables::triplet::{NO_NODE, Pass, Tile, Via};
 
@@ -45,6 +45,7 @@ pub fn run(
     let pixel = px.pixel;
     let shared_pixel = if settings.share { u32::MAX } else { pixel };
     let mut got = std::mem::take(&mut round.got);
+    round.draws.clear();
     let mut reused_total = 0u64;
     let new = std::mem::take(&mut round.new);
     for &j in &new {
@@ -112,34 +113,11 @@ pub fn run(
                 }
             }
         } else {
-            let v = &lights.vpls;
-            let diffuse = |round: &mut RoundTable, k: u32, row: u32, w: f64| {
-                let (ku, r) = (k as usize, row as usize);
-                let x = tile.shading.position(r);
-                let nrm = tile.shading.normal(r);
-                let (y, nk) = (v.position(ku), v.normal(ku));
-                let (g, _, dir) = geometry_term(v.kind[ku], y, nk, v.cos_spot[ku], x, nrm, ctx.c2);
-                let rho = albedo[tile.shading.material[r] as usize];
-                // Φ/lum Φ (computed in f64 once per VPL: finite for a subnormal Φ, where
-                // g / lum Φ overflowed), then ρ/π · G.
-                let unit = lights.unit[ku];
-                let sg = g / std::f32::consts::PI;
-                let h: [f32; 3] = std::array::from_fn(|c| rho[c] * (unit[c] * sg));
-                let ray = if g > 0.0 && h.iter().any(|c| *c > 0.0) {
-                    let (o, d, tmax) = shadow_ray(ctx.bvh, v.kind[ku], y, nk, x, nrm, dir);
-                    round.rays.push(o, d, tmax);
-                    round.rays.len() as u32 - 1
-                } else {
-                    NO_RAY
-                };
-                let h = if ray == NO_RAY { [0.0; 3] } else { h };
-                // `i` holds the VPL, so that a child can tell whether the sample falls in it.
-                let value = SampleValue {
-                    i: k,
-                    h,
-                    vpl_half: v.half[ku],
-                };
-                round.rows.push_row(row, value, ray, w);
+            // The rows are pushed now, in their places; their values and rays are made by
+            // `complete_diffuse` once the round's draws are all known.
+            let diffuse = |round: &mut RoundTable, k: u32, end: u32, u: f64, row: u32, w: f64| {
+                let id = round.rows.push_row(row, SampleValue::default(), NO_RAY, w);
+                round.draws.push_row(id, k, end, u);
             };
             if t.exact[j] {
                 for k in lb..le {
@@ -147,7 +125,7 @@ pub fn run(
                     for row in tile.shading_rows(s) {
                         let w = lum_k * tile.weight[row as usize];
                         if w > 0.0 {
-                            diffuse(round, k, row, w);
+                            diffuse(round, k, DRAWN, 0.0, row, w);
                         }
                     }
                 }
@@ -171,19 +149,63 @@ pub fn run(
                         continue;
                     }
                     for _ in reused[c]..per {
-                        let k = sample_in_range(&lights.prefix, cb, ce, rng.next_f64());
+                        let u = rng.next_f64();
                         let row = tile.sample_shading(s, rng.next_f64());
-                        diffuse(round, k, row, 0.0);
+                        diffuse(round, cb, ce, u, row, 0.0);
                     }
                 }
             }
         }
         round.ranges.push((begin, round.rows.len() as u32));
     }
+    complete_diffuse(ctx, tile, albedo, round);
     // Reused samples cost no new work: only fresh ones are counted.
     round.samples += round.rows.len() as u64 - reused_total;
     round.new = new;
     round.got = got;
+}
+
+/// Completes the round's diffuse sample rows (`RoundTable::draws`) in three passes: the VPL
+/// searches, the loads of the drawn VPLs, then each sample's value `ρ/π · Φ_k/lum(Φ_k) · G`
+/// and shadow ray. The same draws and rays, in the same order, as completing each sample
+/// where it is drawn; only the loads are grouped so that their cache misses overlap.
+fn complete_diffuse(ctx: &RoundContext<'_>, tile: &Tile, albedo: &[[f32; 3]], round: &mut RoundTable) {
+    let lights = ctx.lights;
+    let d = &mut round.draws;
+    for q in 0..d.row.len() {
+        if d.end[q] != DRAWN {
+            d.k[q] = sample_in_range(&lights.prefix, d.k[q], d.end[q], d.u[q]);
+        }
+    }
+    d.vpl.clear();
+    d.vpl.extend(d.k.iter().map(|&k| lights.records[k as usize]));
+    for q in 0..d.row.len() {
+        let (id, vpl) = (d.row[q] as usize, &d.vpl[q]);
+        let r = round.rows.s[id] as usize;
+        let x = tile.shading.position(r);
+        let nrm = tile.shading.normal(r);
+        let (g, _, dir) = geometry_term(vpl.kind, vpl.y, vpl.n, vpl.cos_spot, x, nrm, ctx.c2);
+        let rho = albedo[tile.shading.material[r] as usize];
+        // Φ/lum Φ (computed in f64 once per VPL: finite for a subnormal Φ, where g / lum Φ
+        // overflowed), then ρ/π · G.
+        let sg = g / std::f32::consts::PI;
+        let h: [f32; 3] = std::array::from_fn(|c| rho[c] * (vpl.unit[c] * sg));
+        let ray = if g > 0.0 && h.iter().any(|c| *c > 0.0) {
+            let (o, dd, tmax) = shadow_ray(ctx.bvh, vpl.kind, vpl.y, vpl.n, x, nrm, dir);
+            round.rays.push(o, dd, tmax);
+            round.rays.len() as u32 - 1
+        } else {
+            NO_RAY
+        };
+        let h = if ray == NO_RAY { [0.0; 3] } else { h };
+        // `i` holds the VPL, so that a child can tell whether the sample falls in it.
+        round.rows.value[id] = SampleValue {
+            i: d.k[q],
+            h,
+            vpl_half: vpl.half,
+        };
+        round.rows.ray[id] = ray;
+    }
 }
 
 /// Pushes the kept refinement samples of diffuse pair `j`'s parent that fall in `j` (VPL in

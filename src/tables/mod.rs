@@ -153,6 +153,12 @@ impl ColumnValue for [f32; 3] {
     }
 }
 
+impl ColumnValue for f64 {
+    fn is_finite_value(&self) -> bool {
+        self.is_finite()
+    }
+}
+
 impl ColumnValue for i8 {
     fn is_finite_value(&self) -> bool {
         true

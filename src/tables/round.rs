@@ -16,7 +16,7 @@ use crate::tables::cache::{BlockKey, SampleValue};
 use crate::tables::film::Halves;
 use crate::tables::shared::SharedIrradiance;
 use crate::tables::tree::{IrradianceTrees, LightTrees, node_strata};
-use crate::tables::tree::{NodeId, ShadingTrees};
+use crate::tables::tree::{NodeId, ShadingTrees, VplRecord};
 use crate::tables::triplet::{NO_NODE, Pass, PixelCut, TripletSettings, TripletTable, Via};
 use crate::tables::vpl::VplKind;
 
@@ -316,7 +316,38 @@ pub struct RoundTable {
     pub rays_traced: u64,
     /// The samples stage's buffer for one cache block (kept so that a round allocates nothing).
     pub got: Vec<SampleValue>,
+    /// The samples stage's diffuse draws of the round, completed after all are drawn
+    /// (`stages::samples`; kept so that a round allocates nothing).
+    pub draws: DiffuseDraws,
 }
+
+columns! {
+    /// The diffuse samples of one round, drawn first and completed afterwards
+    /// (`stages::samples::complete_diffuse`), each pass over the whole list: the VPL
+    /// searches, the loads of the drawn VPLs' records, then the values and rays. A VPL drawn
+    /// at random from a large light tree is a cache miss; a pass that does nothing but load
+    /// lets many of those misses overlap, where one sample's search, load and geometry in a
+    /// row wait on each miss in turn (docs/tuning.md, "Kept: the same draws for less work").
+    pub struct DiffuseDraws in "diffuse draws" {
+        /// The drawn VPLs' records, one per row once the load pass has run.
+        pub vpl: Vec<VplRecord>,
+        rows {
+            /// The sample row to complete.
+            pub row: u32,
+            /// The drawn VPL (tree order); before the search pass, the first VPL of the range
+            /// it is drawn from.
+            pub k: u32,
+            /// The end of that range, or [`DRAWN`] when `k` is already the VPL (a sample of an
+            /// exactly summed pair).
+            pub end: u32,
+            /// The uniform that draws `k` from its range (`sample_in_range`).
+            pub u: f64,
+        }
+    }
+}
+
+/// [`DiffuseDraws::end`] of a draw whose VPL is already known.
+pub const DRAWN: u32 = u32::MAX;
 
 impl RoundTable {
     /// Empties the round, keeping the allocations.

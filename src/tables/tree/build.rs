@@ -306,6 +306,9 @@ pub fn build_light_trees(vpls: &VplTable) -> LightTrees {
         .map(|p| crate::physics::per_unit_luminance(*p).unwrap_or([0.0; 3]))
         .collect();
     let chroma = node_chroma(&nodes, &unit);
+    let records = (0..sorted.len())
+        .map(|k| super::VplRecord::of(&sorted, &unit, k))
+        .collect();
     LightTrees {
         order,
         vpls: sorted,
@@ -314,6 +317,7 @@ pub fn build_light_trees(vpls: &VplTable) -> LightTrees {
         prefix,
         chroma,
         unit,
+        records,
     }
 }
 

@@ -223,6 +223,41 @@ pub struct LightTrees {
     /// luminance is 0: the colour of a diffuse sample's value, read per sample instead of
     /// three f64 divisions.
     pub unit: Vec<[f32; 3]>,
+    /// Per VPL (tree order), what a diffuse sample reads of it, as one record: the same
+    /// values as the `vpls` columns and `unit`, in one or two cache lines where the columns
+    /// take seven (`stages::samples::complete_diffuse` gathers them).
+    pub records: Vec<VplRecord>,
+}
+
+/// What a diffuse sample reads of its VPL (`LightTrees::records`), copied from the VPL
+/// table's columns and [`LightTrees::unit`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VplRecord {
+    /// Position; for a directional VPL, the unit direction its light travels.
+    pub y: glam::Vec3,
+    /// Normal (the spot axis of a point light).
+    pub n: glam::Vec3,
+    /// `Φ_c/lum(Φ)`, as `LightTrees::unit`.
+    pub unit: [f32; 3],
+    pub cos_spot: f32,
+    pub kind: crate::tables::vpl::VplKind,
+    /// Its half of the discretisation estimate (`VplTable::half`).
+    pub half: i8,
+}
+
+impl VplRecord {
+    /// VPL `k`'s record from the table's columns and its `unit` colour.
+    #[must_use]
+    pub fn of(vpls: &crate::tables::vpl::VplTable, unit: &[[f32; 3]], k: usize) -> Self {
+        Self {
+            y: vpls.position(k),
+            n: vpls.normal(k),
+            unit: unit[k],
+            cos_spot: vpls.cos_spot[k],
+            kind: vpls.kind[k],
+            half: vpls.half[k],
+        }
+    }
 }
 
 impl LightTrees {

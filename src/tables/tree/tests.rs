@@ -159,6 +159,51 @@ fn light_trees_unit_colour_is_per_unit_luminance() {
     }
 }
 
+/// `LightTrees::records` is what the diffuse samples read in place of the VPL columns, so each
+/// record must hold its VPL's values in tree order (all three kinds, both halves), and
+/// `validate` must refuse a record that has drifted from them.
+#[test]
+fn light_trees_records_copy_the_columns_in_tree_order() {
+    let mut v = random_vpls(12, 60);
+    v.push_in_half(
+        VplKind::Point,
+        Vec3::new(0.5, 2.0, -1.0),
+        Vec3::NEG_Y,
+        0.7,
+        [3.0, 1.0, 0.5],
+        -1,
+    );
+    v.push_in_half(
+        VplKind::Directional,
+        Vec3::new(0.0, -1.0, 0.0),
+        Vec3::ZERO,
+        -1.0,
+        [1.0; 3],
+        1,
+    );
+    let mut t = build_light_trees(&v);
+    t.validate().unwrap();
+    assert_eq!(t.records.len(), t.vpls.len());
+    for (k, r) in t.records.iter().enumerate() {
+        let o = t.order[k] as usize;
+        assert_eq!(r.y, v.position(o), "VPL {k}");
+        assert_eq!(r.n, v.normal(o), "VPL {k}");
+        assert_eq!(
+            (r.kind, r.cos_spot, r.half),
+            (v.kind[o], v.cos_spot[o], v.half[o]),
+            "VPL {k}"
+        );
+        assert_eq!(
+            r.unit,
+            crate::physics::per_unit_luminance(v.phi[o]).unwrap_or([0.0; 3]),
+            "VPL {k}"
+        );
+    }
+    t.records[3].cos_spot = 0.25;
+    let e = t.validate().unwrap_err();
+    assert!(e.contains("VPL record 3"), "{e}");
+}
+
 #[test]
 fn light_trees_opposite_normals_split_by_normal_first() {
     // A floor (normals +y) interleaved in space with a ceiling light (normals −y): the

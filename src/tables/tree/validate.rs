@@ -1,6 +1,6 @@
 //! The invariants of every tree, checked against the points it was built over.
 
-use super::{IrradianceTrees, LightTrees, NodeTable, ShadingTrees, TreePoints};
+use super::{IrradianceTrees, LightTrees, NodeTable, ShadingTrees, TreePoints, VplRecord};
 use crate::physics::luminance_f64;
 use crate::tables::shading::{ShadingKind, ShadingTable};
 use crate::tables::vpl::VplKind;
@@ -186,6 +186,14 @@ impl LightTrees {
         check_prefix(&self.prefix, n)?;
         if self.unit.len() != n {
             return Err(format!("light trees: {} unit colours for {n} VPLs", self.unit.len()));
+        }
+        if self.records.len() != n {
+            return Err(format!("light trees: {} VPL records for {n} VPLs", self.records.len()));
+        }
+        if let Some(k) = (0..n).find(|&k| self.records[k] != VplRecord::of(v, &self.unit, k)) {
+            return Err(format!(
+                "light trees: VPL record {k} differs from the VPL table's columns"
+            ));
         }
         if v.kind.windows(2).any(|w| w[0] > w[1]) {
             return Err("light trees: kinds are not contiguous in Surface, Point, Directional order".into());
