@@ -30,7 +30,7 @@ use crate::physics::{LUMINANCE_F64, fresnel_transmittance};
 use crate::rng::{Rng, domain, hash_key};
 use crate::tables::bvh::{Bvh, NO_HINT};
 use crate::tables::shared::DeepEstimate;
-use crate::tables::tree::{IrradianceTrees, LightTrees, sample_in_range};
+use crate::tables::tree::{IrradianceTrees, LightTrees, VplRecord, sample_in_range};
 use crate::tables::vpl::VplKind;
 
 /// The point a cut is made for.
@@ -212,40 +212,60 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
 }
 
 /// The estimates of `E` at `at` over `cut` (made by [`refine`]), one per stream of `rngs`.
+///
+/// In three passes over the cut's live clusters: their ranges, weights and draws (a leaf's one
+/// VPL, an inner cluster's one VPL per stream, each stream's draws in cluster order), then the
+/// drawn VPLs' records (`LightTrees::records`), then the values and shadow rays, summed in
+/// cluster order. Each cluster's node, prefix and VPL is a cache miss at paper scale; a pass
+/// that only loads lets the misses of many clusters overlap, where a cluster at a time waited
+/// on each in turn (docs/tuning.md). The draws, rays and sums are those of one pass, bit for
+/// bit.
 #[must_use]
 pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], rngs: &mut [Rng]) -> CutEstimates {
     let nodes = &lights.nodes;
-    let v = &lights.vpls;
     let (x, nrm) = (at.x, at.n);
+    // Per live cluster: its weight `lum Φ_C`, whether it is one VPL, and its chroma.
+    let mut clusters: Vec<(f64, bool, [f32; 3], f64)> = Vec::with_capacity(cut.len());
+    let mut draws: Vec<u32> = Vec::with_capacity(cut.len() * rngs.len());
+    for c in cut.iter().filter(|c| c.live) {
+        let (b, end) = (nodes.begin[c.node as usize], nodes.end[c.node as usize]);
+        let lum_c = lights.prefix[end as usize] - lights.prefix[b as usize];
+        let leaf = end - b == 1;
+        if leaf {
+            draws.push(b);
+        } else {
+            draws.extend(
+                rngs.iter_mut()
+                    .map(|rng| sample_in_range(&lights.prefix, b, end, rng.next_f64())),
+            );
+        }
+        clusters.push((lum_c, leaf, lights.chroma[c.node as usize], c.u));
+    }
+    let records: Vec<VplRecord> = draws.iter().map(|&k| lights.records[k as usize]).collect();
     let mut hint = NO_HINT;
     let mut rays = 0u64;
-    // G F_t V of VPL k at the point, times Φ_k / lum(Φ_k).
-    let mut value = |k: u32, rays: &mut u64| -> [f64; 3] {
-        let ku = k as usize;
-        let kind = v.kind[ku];
-        let y = v.position(ku);
-        let (g, cos_r, w) = geometry_term(kind, y, v.normal(ku), v.cos_spot[ku], x, nrm, at.c2);
+    // G F_t V of a VPL at the point, times Φ_k / lum(Φ_k).
+    let mut value = |r: &VplRecord, rays: &mut u64| -> [f64; 3] {
+        let (g, cos_r, w) = geometry_term(r.kind, r.y, r.n, r.cos_spot, x, nrm, at.c2);
         let gf = f64::from(g) * f64::from(fresnel_transmittance(at.eta, cos_r));
-        let Some(unit) = lights.unit_colour(ku).filter(|_| gf > 0.0) else {
+        // A zero `unit` is a VPL of luminance 0 (`LightTrees::unit_colour`).
+        if !(gf > 0.0) || r.unit == [0.0; 3] {
             return [0.0; 3];
-        };
-        let (o, d, tmax) = shadow_ray(bvh, kind, y, v.normal(ku), x, nrm, w);
+        }
+        let (o, d, tmax) = shadow_ray(bvh, r.kind, r.y, r.n, x, nrm, w);
         *rays += 1;
         if bvh.unoccluded_hinted(o, d, tmax, &mut hint) {
-            unit.map(|c| f64::from(c) * gf)
+            r.unit.map(|c| f64::from(c) * gf)
         } else {
             [0.0; 3]
         }
     };
     let mut e = vec![[0.0f64; 3]; rngs.len()];
     let mut m = [0.0f64; 6];
-    let mut size = 0u32;
-    for c in cut.iter().filter(|c| c.live) {
-        size += 1;
-        let (b, end) = (nodes.begin[c.node as usize], nodes.end[c.node as usize]);
-        let lum_c = lights.prefix[end as usize] - lights.prefix[b as usize];
-        if end - b == 1 {
-            let f = value(b, &mut rays);
+    let mut next = records.iter();
+    for &(lum_c, leaf, chroma, u) in &clusters {
+        if leaf {
+            let f = value(next.next().expect("one draw per leaf"), &mut rays);
             for eq in &mut e {
                 for ch in 0..3 {
                     eq[ch] += lum_c * f[ch];
@@ -253,15 +273,13 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
             }
             continue;
         }
-        for (eq, rng) in e.iter_mut().zip(rngs.iter_mut()) {
-            let k = sample_in_range(&lights.prefix, b, end, rng.next_f64());
-            let f = value(k, &mut rays);
+        for eq in e.iter_mut() {
+            let f = value(next.next().expect("one draw per stream"), &mut rays);
             for ch in 0..3 {
                 eq[ch] += lum_c * f[ch];
             }
         }
-        let chroma = lights.chroma[c.node as usize];
-        let a: [f64; 3] = std::array::from_fn(|ch| c.u * LUMINANCE_F64[ch] * f64::from(chroma[ch]));
+        let a: [f64; 3] = std::array::from_fn(|ch| u * LUMINANCE_F64[ch] * f64::from(chroma[ch]));
         m[0] += a[0] * a[0];
         m[1] += a[1] * a[1];
         m[2] += a[2] * a[2];
@@ -269,6 +287,7 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
         m[4] += a[0] * a[2];
         m[5] += a[1] * a[2];
     }
+    let size = clusters.len() as u32;
     CutEstimates { e, m, size, rays }
 }
 
