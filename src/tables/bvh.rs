@@ -9,6 +9,7 @@ use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::ray::{Ray, RayHit};
+use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle;
 use rayon::prelude::*;
 
@@ -86,10 +87,13 @@ const HINT_T_MIN: f32 = 1e-4;
 /// Smallest scene diagonal handed to obvhs, in its own units (see [`Bvh::scale`]).
 const MIN_TRACED_DIAGONAL: f64 = 1024.0;
 
-/// The BVH and a copy of the triangles in BVH leaf order (so leaf tests read memory in order).
+/// The BVH and a copy of the triangles in BVH leaf order (so leaf tests read memory in order),
+/// each with its edges and normal precomputed (obvhs's `RtTriangle`: the same Möller–Trumbore
+/// arithmetic as `Triangle::intersect`, minus the two edges and the cross product each test
+/// recomputed, so every hit and miss is the same).
 pub struct Bvh {
     cwbvh: Option<CwBvh>,
-    ordered: Vec<Triangle>,
+    ordered: Vec<RtTriangle>,
     /// Power of two the scene is multiplied by before obvhs sees it (rays too; hit distances
     /// are divided by it again). obvhs's CWBVH traversal clamps a child box's entry distance
     /// to an absolute 1e-4 (`cwbvh::node::EPSILON`), so it never reports geometry closer than
@@ -154,7 +158,11 @@ impl Bvh {
             })
             .collect();
         let cwbvh = build_cwbvh_from_tris(&input, BvhBuildParams::medium_build(), &mut Duration::default());
-        let ordered = cwbvh.primitive_indices.iter().map(|&i| input[i as usize]).collect();
+        let ordered = cwbvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&input[i as usize]))
+            .collect();
         Self {
             cwbvh: Some(cwbvh),
             ordered,
