@@ -211,6 +211,18 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
     }
 }
 
+/// What [`estimate`]'s first pass reads of a live cluster for its last.
+#[derive(Debug, Clone, Copy)]
+struct LiveCluster {
+    /// `lum Φ_C`, the cluster's weight.
+    lum: f64,
+    /// The cluster is one VPL (summed, not sampled).
+    leaf: bool,
+    chroma: [f32; 3],
+    /// `U_C`.
+    u: f64,
+}
+
 /// The estimates of `E` at `at` over `cut` (made by [`refine`]), one per stream of `rngs`.
 ///
 /// In three passes over the cut's live clusters: their ranges, weights and draws (a leaf's one
@@ -224,8 +236,7 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
 pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], rngs: &mut [Rng]) -> CutEstimates {
     let nodes = &lights.nodes;
     let (x, nrm) = (at.x, at.n);
-    // Per live cluster: its weight `lum Φ_C`, whether it is one VPL, and its chroma.
-    let mut clusters: Vec<(f64, bool, [f32; 3], f64)> = Vec::with_capacity(cut.len());
+    let mut clusters: Vec<LiveCluster> = Vec::with_capacity(cut.len());
     let mut draws: Vec<u32> = Vec::with_capacity(cut.len() * rngs.len());
     for c in cut.iter().filter(|c| c.live) {
         let (b, end) = (nodes.begin[c.node as usize], nodes.end[c.node as usize]);
@@ -239,7 +250,12 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
                     .map(|rng| sample_in_range(&lights.prefix, b, end, rng.next_f64())),
             );
         }
-        clusters.push((lum_c, leaf, lights.chroma[c.node as usize], c.u));
+        clusters.push(LiveCluster {
+            lum: lum_c,
+            leaf,
+            chroma: lights.chroma[c.node as usize],
+            u: c.u,
+        });
     }
     let records: Vec<VplRecord> = draws.iter().map(|&k| lights.records[k as usize]).collect();
     let mut hint = NO_HINT;
@@ -248,14 +264,13 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
     let mut value = |r: &VplRecord, rays: &mut u64| -> [f64; 3] {
         let (g, cos_r, w) = geometry_term(r.kind, r.y, r.n, r.cos_spot, x, nrm, at.c2);
         let gf = f64::from(g) * f64::from(fresnel_transmittance(at.eta, cos_r));
-        // A zero `unit` is a VPL of luminance 0 (`LightTrees::unit_colour`).
-        if !(gf > 0.0) || r.unit == [0.0; 3] {
+        let Some(unit) = r.unit_colour().filter(|_| gf > 0.0) else {
             return [0.0; 3];
-        }
+        };
         let (o, d, tmax) = shadow_ray(bvh, r.kind, r.y, r.n, x, nrm, w);
         *rays += 1;
         if bvh.unoccluded_hinted(o, d, tmax, &mut hint) {
-            r.unit.map(|c| f64::from(c) * gf)
+            unit.map(|c| f64::from(c) * gf)
         } else {
             [0.0; 3]
         }
@@ -263,7 +278,13 @@ pub fn estimate(lights: &LightTrees, bvh: &Bvh, at: &Receiver, cut: &[Cluster], 
     let mut e = vec![[0.0f64; 3]; rngs.len()];
     let mut m = [0.0f64; 6];
     let mut next = records.iter();
-    for &(lum_c, leaf, chroma, u) in &clusters {
+    for &LiveCluster {
+        lum: lum_c,
+        leaf,
+        chroma,
+        u,
+    } in &clusters
+    {
         if leaf {
             let f = value(next.next().expect("one draw per leaf"), &mut rays);
             for eq in &mut e {

@@ -223,8 +223,9 @@ pub struct LightTrees {
     /// luminance is 0: the colour of a diffuse sample's value, read per sample instead of
     /// three f64 divisions.
     pub unit: Vec<[f32; 3]>,
-    /// Per VPL (tree order), what a diffuse sample reads of it, as one record: the same
-    /// values as the `vpls` columns and `unit`, in one or two cache lines where the columns
+    /// Per VPL (tree order), what a diffuse sample or a point's light cut reads of it, as one
+    /// record: the same values as the `vpls` columns and `unit`, in one or two cache lines
+    /// where the columns
     /// take seven (`stages::samples::complete_diffuse` gathers them).
     pub records: Vec<VplRecord>,
 }
@@ -246,6 +247,14 @@ pub struct VplRecord {
 }
 
 impl VplRecord {
+    /// Its `Φ_c/lum(Φ)`, `None` where its luminance is 0: what
+    /// [`LightTrees::unit_colour`] gives for the same VPL.
+    #[inline]
+    #[must_use]
+    pub fn unit_colour(&self) -> Option<[f32; 3]> {
+        (self.unit != [0.0; 3]).then_some(self.unit)
+    }
+
     /// VPL `k`'s record from the table's columns and its `unit` colour.
     #[must_use]
     pub fn of(vpls: &crate::tables::vpl::VplTable, unit: &[[f32; 3]], k: usize) -> Self {

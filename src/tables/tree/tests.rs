@@ -198,6 +198,7 @@ fn light_trees_records_copy_the_columns_in_tree_order() {
             crate::physics::per_unit_luminance(v.phi[o]).unwrap_or([0.0; 3]),
             "VPL {k}"
         );
+        assert_eq!(r.unit_colour(), t.unit_colour(k), "VPL {k}");
     }
     t.records[3].cos_spot = 0.25;
     let e = t.validate().unwrap_err();
