@@ -28,7 +28,8 @@ use std::path::Path;
 use glam::Vec3;
 use rayon::prelude::*;
 use tricut::kernels::bounds::{
-    ft_bound, pair_bound, pair_bounds_batch, rd_bound, rd_bound_rgb, rd_bounds_batch, rd_rgb_bounds_batch,
+    PAD, exact_geometry_bound, ft_bound, pair_bound, pair_bounds_batch, rd_bound, rd_bound_rgb, rd_bounds_batch,
+    rd_rgb_bounds_batch,
 };
 use tricut::kernels::cut::{Clusters, bound_u_rgb, triplet_bound};
 use tricut::kernels::gather::shadow_ray;
@@ -428,6 +429,29 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
                 .collect()
         };
         sum.enumerated += usize::from(total <= ENUMERATE);
+        // The exact bound of a small pair (TripletSettings::exact_bound), as the bounds stage
+        // computes it: never above the box bound, and with U built on it as the stage builds
+        // it, never below a sample either (checked with the rest below).
+        let range = (
+            lights.nodes.begin[l as usize] as usize,
+            lights.nodes.end[l as usize] as usize,
+        );
+        let exact_g = exact_geometry_bound(
+            kind,
+            &lights.vpls,
+            range,
+            rows.iter()
+                .map(|&row| (tile.shading.position(row as usize), tile.shading.normal(row as usize))),
+            b.c2,
+        );
+        sum.record(0, exact_g, pb.g, || {
+            format!(
+                "{name}: {kind:?} pair (L {l}, S {s}): exact G^u {exact_g} > box G^u {}",
+                pb.g
+            )
+        });
+        let u_exact = bound_u_rgb(tile.rho_max(s), lights.chroma[l as usize], [pb.g.min(exact_g), 1.0]);
+        let mut largest_g = 0.0f32;
         for (k, row) in combos {
             let (ku, rowu) = (k as usize, row as usize);
             let v = &lights.vpls;
@@ -435,6 +459,8 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
             let (g, _, _) = geometry_term(kind, v.position(ku), v.normal(ku), v.cos_spot[ku], x, n, b.c2);
             let ctx = || format!("{name}: {kind:?} pair (L {l}, S {s}), VPL {k}, row {row}");
             sum.record(0, g, pb.g, || format!("{}: G {g} > G^u {}", ctx(), pb.g));
+            sum.record(0, g, exact_g, || format!("{}: G {g} > exact G^u {exact_g}", ctx()));
+            largest_g = largest_g.max(g);
             let MaterialKind::Diffuse { albedo } = b.world.materials[tile.shading.material[rowu] as usize].kind else {
                 panic!("{name}: row {row} of a diffuse tree is not diffuse");
             };
@@ -443,7 +469,17 @@ fn check_pairs(name: &str, seed: u64) -> Summary {
             let f: [f64; 3] = std::array::from_fn(|c| f64::from(albedo[c] * (w[c] * sc)));
             let lf = luminance_f64(f);
             sum.record(3, lf, u, || format!("{}: lum f {lf} > U {u}", ctx()));
+            sum.record(3, lf, u_exact, || {
+                format!("{}: lum f {lf} > U {u_exact} (exact G^u)", ctx())
+            });
             sum.samples += 1;
+        }
+        // Enumerated, the exact bound is the largest G itself, padded: as tight as a bound can
+        // be (a looser one would still pass the checks above).
+        if total <= ENUMERATE && exact_g != largest_g * (1.0 + PAD) {
+            sum.violations.push(format!(
+                "{name}: {kind:?} pair (L {l}, S {s}): exact G^u {exact_g} is not the largest G {largest_g} padded"
+            ));
         }
     }
     let _ = &b.bvh;
@@ -489,6 +525,16 @@ fn triplet_bounds_on_slab_trees_never_below_any_sample() {
 #[test]
 fn pair_bounds_on_bunny_and_cornell_diffuse_trees_never_below_any_sample() {
     for (name, seed) in [("bunny", 4), ("cornell", 5)] {
+        let s = check_pairs(name, seed);
+        assert_clean(name, &s, 200);
+    }
+}
+
+#[test]
+fn pair_bounds_on_sun_sky_and_spot_diffuse_trees_never_below_any_sample() {
+    // Directional VPLs (a sun and an environment) and a spot light, beside bounce VPLs: the
+    // kinds the two scenes above lack, for the box bounds and the exact bound alike.
+    for (name, seed) in [("bench/room-skin-sun-env", 6), ("bench/spheres-ketchup-skin-spot", 7)] {
         let s = check_pairs(name, seed);
         assert_clean(name, &s, 200);
     }
