@@ -82,7 +82,7 @@ fn samples(c: &mut Criterion) {
         round.clear();
         stages::heap::run(&ctx, &tile, &mut px, &mut round);
         assert!(!round.new.is_empty(), "round {r} made no triplets");
-        stages::bounds::run(&ctx, &tile, &mut px.triplets, &round.new, &mut bounds);
+        stages::bounds::run(&ctx, &tile, &mut px.triplets, &mut px.exact_g, &round.new, &mut bounds);
         if r == ROUNDS {
             break;
         }

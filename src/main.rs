@@ -390,6 +390,13 @@ struct TripletArgs {
     /// sigma_j = max(sample std, SIGMA_FLOOR * e_j).
     #[arg(long, default_value_t = TripletSettings::default().sigma_floor, help_heading = "Triplet tuning")]
     sigma_floor: f64,
+    /// The sigma floor of the sampled diffuse pairs.
+    #[arg(long, default_value_t = TripletSettings::default().diffuse_floor, help_heading = "Triplet tuning")]
+    diffuse_floor: f64,
+    /// Largest VPL x shading-row combinations of a diffuse pair whose geometry bound is the
+    /// exact largest G over them (0 = box bounds only).
+    #[arg(long, default_value_t = TripletSettings::default().exact_bound, help_heading = "Triplet tuning", hide_short_help = true)]
+    exact_bound: u32,
     /// Cut size past which the σ floor shrinks as 1/sqrt(cut size) (0: a constant floor).
     #[arg(long, default_value_t = TripletSettings::default().floor_cut, help_heading = "Triplet tuning")]
     floor_cut: u32,
@@ -490,6 +497,12 @@ impl TripletArgs {
                 self.sigma_floor
             )));
         }
+        if !(self.diffuse_floor.is_finite() && self.diffuse_floor >= 0.0) {
+            return Err(Error::usage(format!(
+                "--diffuse-floor {}: must be a number >= 0",
+                self.diffuse_floor
+            )));
+        }
         if !(self.shared_floor.is_finite() && self.shared_floor >= 0.0) {
             return Err(Error::usage(format!(
                 "--shared-floor {}: must be a number >= 0",
@@ -534,6 +547,8 @@ impl TripletArgs {
             samples: self.samples,
             sigma_floor: self.sigma_floor,
             floor_cut: self.floor_cut,
+            diffuse_floor: self.diffuse_floor,
+            exact_bound: self.exact_bound,
             warm_group: self.warm_group,
             split,
             share: !self.no_share,

@@ -51,6 +51,8 @@ pub struct TripletReport {
     pub dark_floor: f64,
     pub samples_per_triplet: u32,
     pub sigma_floor: f64,
+    pub diffuse_floor: f64,
+    pub exact_bound: u32,
     pub split: &'static str,
     pub sharing: bool,
     /// The shared mode's irradiance estimates (`TripletSettings::shared`), when it ran.
@@ -107,13 +109,15 @@ pub(super) fn prepare_triplet(
     let depths = 1..=stages::heap::MAX_SPLIT_DEPTH;
     if settings.samples == 0
         || !(settings.sigma_floor >= 0.0)
+        || !(settings.diffuse_floor >= 0.0)
         || settings.tile_pixels == 0
         || !depths.contains(&settings.split_depth)
     {
         return Err(Error::usage(format!(
-            "triplet settings: samples = {} must be >= 1, sigma_floor = {} >= 0, tile_pixels = {} >= 1, split_depth = {} in 1..={}",
+            "triplet settings: samples = {} must be >= 1, sigma_floor = {} and diffuse_floor = {} >= 0, tile_pixels = {} >= 1, split_depth = {} in 1..={}",
             settings.samples,
             settings.sigma_floor,
+            settings.diffuse_floor,
             settings.tile_pixels,
             settings.split_depth,
             stages::heap::MAX_SPLIT_DEPTH
@@ -213,6 +217,8 @@ pub(super) fn render_triplet(
         dark_floor: stop.floor,
         samples_per_triplet: settings.samples,
         sigma_floor: settings.sigma_floor,
+        diffuse_floor: settings.diffuse_floor,
+        exact_bound: settings.exact_bound,
         split: match settings.split {
             SplitRule::Diagonal => "diagonal",
             SplitRule::ChildBound => "child-bound",
@@ -481,7 +487,7 @@ pub(super) fn refine_pixel(
                     round.new.extend(px.cut.heap.iter().map(|e| e.id));
                 } else {
                     px.rounds += 1;
-                    stages::bounds::run(ctx, tile, &mut px.triplets, &round.new, bounds);
+                    stages::bounds::run(ctx, tile, &mut px.triplets, &mut px.exact_g, &round.new, bounds);
                     profile.add("bounds", clock.lap(t1.0).1, round.new.len(), round.new.len());
                 }
             }

@@ -8,13 +8,17 @@
 //! The geometric bounds run over columns: the round's triplets are grouped by light kind
 //! (and object, for `R_d^u`), their node ids gathered into id columns, and the batched
 //! kernels of `kernels::bounds` evaluate them in lanes (packed SSE, checked in the assembly;
-//! they give the same bits as the scalar kernels of `kernels::cut`).
+//! they give the same bits as the scalar kernels of `kernels::cut`). A sampled diffuse pair of
+//! at most `TripletSettings::exact_bound` VPL × shading-row combinations then takes the exact
+//! largest `G` over them where that is below its box bound.
 
-use crate::kernels::bounds::{ft_bound, pair_bounds_batch, rd_rgb_bounds_batch};
+use crate::kernels::bounds::{
+    bound_of_values, exact_geometry_bound, ft_bound, geometry_values, pair_bounds_batch, rd_rgb_bounds_batch,
+};
 use crate::kernels::cut::{bound_e, bound_e_strata, bound_u_rgb};
-use crate::tables::round::RoundContext;
+use crate::tables::round::{ExactGMemo, RoundContext};
 use crate::tables::triplet::{NO_NODE, Pass, Tile, TripletTable, Via};
-use crate::tables::vpl::VplKind;
+use crate::tables::vpl::{VplKind, VplTable};
 
 /// Scratch columns of the stage (a worker's, reused from round to round).
 #[derive(Debug, Default)]
@@ -32,7 +36,14 @@ pub struct Scratch {
 }
 
 /// Runs the stage over triplets `new` of `triplets`.
-pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new: &[u32], scratch: &mut Scratch) {
+pub fn run(
+    ctx: &RoundContext<'_>,
+    tile: &Tile,
+    triplets: &mut TripletTable,
+    memo: &mut ExactGMemo,
+    new: &[u32],
+    scratch: &mut Scratch,
+) {
     let n = ctx.settings.samples;
     let (lights, irr) = (ctx.lights, ctx.irr);
     // Cluster weights and the exact-sum test (scalar: a few loads per triplet).
@@ -148,10 +159,26 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
                 &mut sc.g,
                 &mut sc.cos,
             );
+            let exact_limit = u64::from(ctx.settings.exact_bound);
             for (k, &j) in sc.ids.iter().enumerate() {
                 let j = j as usize;
-                let chroma = lights.chroma[triplets.l[j] as usize];
-                let u = bound_u_rgb(tile.rho_max(triplets.s[j]), chroma, [sc.g[k], 1.0]);
+                let (l, s) = (triplets.l[j], triplets.s[j]);
+                let combos = u64::from(lights.nodes.count(l)) * u64::from(tile.trees.nodes.count(s));
+                if !triplets.exact[j] && combos <= exact_limit {
+                    let range = (lights.nodes.begin[l as usize], lights.nodes.end[l as usize]);
+                    let receiver = |r: u32| (tile.shading.position(r as usize), tile.shading.normal(r as usize));
+                    let g = if tile.trees.nodes.count(s) == 1 {
+                        let row = tile.shading_rows(s).next().expect("a node of one row");
+                        let parent = triplets.parent[j];
+                        memo_bound(memo, j, parent, kind, &lights.vpls, range, (row, receiver(row)), ctx.c2)
+                    } else {
+                        let wide = (range.0 as usize, range.1 as usize);
+                        exact_geometry_bound(kind, &lights.vpls, wide, tile.shading_rows(s).map(receiver), ctx.c2)
+                    };
+                    sc.g[k] = sc.g[k].min(g);
+                }
+                let chroma = lights.chroma[l as usize];
+                let u = bound_u_rgb(tile.rho_max(s), chroma, [sc.g[k], 1.0]);
                 triplets.bound[j] = u;
                 triplets.e[j] = pair_e(ctx, triplets, j, u, n);
             }
@@ -185,11 +212,98 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, triplets: &mut TripletTable, new
     sc.shared_objects = shared_objects;
 }
 
+/// The exact `G^u` of diffuse pair `j` (split from `parent`) of VPLs `[b, e)` of `kind` at
+/// its one shading row `row` (position, normal): the padded largest of the VPLs' `G` values,
+/// taken from the values the pixel stored for `parent` when they cover the range (a light
+/// split's children lie inside their parent's VPLs), else computed and stored for `j`'s
+/// descendants.
+#[allow(clippy::too_many_arguments)]
+fn memo_bound(
+    memo: &mut ExactGMemo,
+    j: usize,
+    parent: u32,
+    kind: VplKind,
+    vpls: &VplTable,
+    (b, e): (u32, u32),
+    (row, receiver): (u32, (glam::Vec3, glam::Vec3)),
+    c2: f32,
+) -> f32 {
+    let stored = memo.of.get(parent as usize).copied().filter(|&r| {
+        memo.ranges
+            .get(r as usize)
+            .is_some_and(|&(b0, e0, row0, _)| row0 == row && b0 <= b && e <= e0)
+    });
+    let r = stored.unwrap_or_else(|| {
+        let offset = memo.values.len() as u32;
+        geometry_values(kind, vpls, (b as usize, e as usize), receiver, c2, &mut memo.values);
+        memo.ranges.push((b, e, row, offset));
+        (memo.ranges.len() - 1) as u32
+    });
+    if memo.of.len() <= j {
+        memo.of.resize(j + 1, u32::MAX);
+    }
+    memo.of[j] = r;
+    let (b0, _, _, offset) = memo.ranges[r as usize];
+    let lo = (offset + b - b0) as usize;
+    bound_of_values(&memo.values[lo..lo + (e - b) as usize])
+}
+
 /// `e_j` of pair `j` (shared or diffuse) of bound `u`: the stratified bound where the pair is
 /// sampled in two strata (`RoundContext::pair_strata`), else that of `n` samples.
 fn pair_e(ctx: &RoundContext<'_>, triplets: &TripletTable, j: usize, u: f64, n: u32) -> f64 {
     match ctx.pair_strata(triplets.via[j], triplets.l[j], triplets.i[j], Pass::Refine) {
         Some((_, q0, per)) => bound_e_strata(triplets.weight[j], u, q0, per),
         None => bound_e(triplets.weight[j], u, n),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::*;
+    use crate::rng::Rng;
+
+    /// The memo's bound of a pair and of the sub-ranges its descendants cover equals the bound
+    /// computed anew from the same VPLs, bit for bit, for each kind; a child whose parent
+    /// stored nothing, or stored another row's values, computes its own.
+    #[test]
+    fn memo_bounds_equal_the_bounds_computed_anew() {
+        let mut r = Rng::new(3, 0, 0);
+        let mut v = || r.next_f32() * 2.0 - 1.0;
+        for kind in VplKind::ALL {
+            let mut vpls = VplTable::default();
+            for _ in 0..200 {
+                let p = Vec3::new(v(), v(), v()) * 3.0;
+                let n = Vec3::new(v(), v(), v()).normalize_or(Vec3::Y);
+                vpls.push(kind, p, n, if kind == VplKind::Point { 0.3 } else { -1.0 }, [1.0; 3]);
+            }
+            let rows = [
+                (Vec3::new(0.1, -0.2, 0.3), Vec3::Y),
+                (Vec3::new(-0.5, 0.4, 0.0), Vec3::X),
+            ];
+            let mut memo = ExactGMemo::default();
+            let anew = |b: u32, e: u32, row: usize| {
+                exact_geometry_bound(kind, &vpls, (b as usize, e as usize), std::iter::once(rows[row]), 1e-3)
+            };
+            // Triplet 0 (no parent) stores [20, 180) at row 0; 1 and 2 are its children; 3 is
+            // a child of 1 at the other row, so it cannot use the stored values.
+            let cases = [
+                (0, u32::MAX, 20, 180, 0),
+                (1, 0, 20, 90, 0),
+                (2, 0, 90, 180, 0),
+                (3, 1, 40, 60, 1),
+                (4, 1, 41, 59, 0),
+            ];
+            for (j, parent, b, e, row) in cases {
+                let got = memo_bound(&mut memo, j, parent, kind, &vpls, (b, e), (row as u32, rows[row]), 1e-3);
+                assert_eq!(got.to_bits(), anew(b, e, row).to_bits(), "{kind:?} triplet {j}");
+            }
+            assert_eq!(
+                memo.ranges.len(),
+                2,
+                "{kind:?}: triplets 1, 2 and 4 reuse triplet 0's values"
+            );
+        }
     }
 }

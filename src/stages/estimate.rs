@@ -5,7 +5,9 @@
 //! for a diffuse one; `Î_j = A_j W_j I_j · mean(f)` (a pair sampled in two strata weighs each
 //! stratum's mean by its share, `q₀ mean₀ + q₁ mean₁`, and its variance likewise);
 //! `σ̂_j = max(sample std of the mean,
-//! floor · e_j)` (floor = sigma_floor, shrinking as 1/sqrt(cut size) past `floor_cut`) — never the sample variance alone, which lets a pixel whose few samples
+//! floor · e_j)` (floor = sigma_floor, diffuse_floor for a diffuse pair, shared_floor for a
+//! shared one, each shrinking as 1/sqrt(cut size) past `floor_cut`) — never the sample
+//! variance alone, which lets a pixel whose few samples
 //! all missed stop black. Exactly summed triplets have σ = 0. The pixel's `Î_p` and `Σ σ̂_j²`
 //! are kept running (children added here, popped parents taken out by `heap`) only to say
 //! when to look; they are summed anew from the cut every [`RESUM_ROUNDS`] rounds and before
@@ -35,6 +37,10 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
     };
     let floor = ctx.settings.sigma_floor * shrink;
     let shared_floor = ctx.settings.shared_floor * shrink;
+    let diffuse_floor = ctx.settings.diffuse_floor * shrink;
+    let exact_limit = u64::from(ctx.settings.exact_bound);
+    let exact_bounded =
+        |l: u32, s: u32| u64::from(ctx.lights.nodes.count(l)) * u64::from(tile.trees.nodes.count(s)) <= exact_limit;
     // A diffuse sample's shadow ray was unoccluded: traced this round, or in an earlier one for
     // a reused sample.
     let seen = |ray: u32| ray == RAY_VISIBLE || (ray != NO_RAY && round.visible[ray as usize] != 0);
@@ -226,8 +232,11 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         });
         // A shared pair of one point and one shading row has no R_d to miss: its only noise
         // is the point's estimates', which their spread measures, so no floor.
+        // A diffuse pair small enough for the exact bound (TripletSettings::exact_bound) has a
+        // floor of its own: its e_j is tighter, so the same share of it guards less.
         let sigma = match t.via[j] {
             Via::Shared => sd.max(shared_floor * t.e[j]),
+            Via::Lights if t.i[j] == NO_NODE && exact_bounded(t.l[j], t.s[j]) => sd.max(diffuse_floor * t.e[j]),
             Via::Lights | Via::SharedDeep(_) | Via::SharedExact => sd.max(floor * t.e[j]),
         };
         t.var[j] = sigma * sigma + table;

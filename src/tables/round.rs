@@ -123,6 +123,9 @@ pub struct PixelState {
     pub kept: Vec<KeptSample>,
     /// Per triplet (by id), its range in `kept` (`(0, 0)` if none).
     pub kept_range: Vec<(u32, u32)>,
+    /// The `G` values behind the exact bounds of the pixel's small diffuse pairs
+    /// (`stages::bounds`).
+    pub exact_g: ExactGMemo,
     /// The final cut of the pixel refined before this one in its warm-start group, which
     /// the heap stage seeds this pixel's cut from when the shading trees have its shape
     /// (empty: seed from the roots).
@@ -139,8 +142,34 @@ impl PixelState {
         self.halves.clear();
         self.kept.clear();
         self.kept_range.clear();
+        self.exact_g.clear();
         self.cut = PixelCut::default();
         self.rounds = 0;
+    }
+}
+
+/// One pixel's `G` values of the VPLs of its small diffuse pairs at their one shading row
+/// (`kernels::bounds::geometry_values`), so that a pair's descendants take their exact bound
+/// (`TripletSettings::exact_bound`) from the stored values of their VPLs instead of
+/// evaluating `G` again: a light split's children partition their parent's VPLs, and the
+/// largest of some stored values is bit for bit the largest of the same values computed anew.
+#[derive(Debug, Clone, Default)]
+pub struct ExactGMemo {
+    /// Per stored range: its first VPL and its end (tree order), the shading row, and its
+    /// offset in `values`.
+    pub ranges: Vec<(u32, u32, u32, u32)>,
+    /// `G` per VPL of each stored range, in order.
+    pub values: Vec<f32>,
+    /// Per triplet (by id), the stored range its bound was taken from (`u32::MAX`: none).
+    pub of: Vec<u32>,
+}
+
+impl ExactGMemo {
+    /// Empties it for another pixel, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.ranges.clear();
+        self.values.clear();
+        self.of.clear();
     }
 }
 
