@@ -249,8 +249,9 @@ pub struct TripletSettings {
     /// 0.948 / 0.952 / 0.976, for 2–12% more samples and 9–20% less error (docs/tuning.md).
     pub floor_cut: u32,
     /// `sigma_floor` of the sampled diffuse pairs small enough for an exact `G^u`
-    /// (`exact_bound`): a tighter bound needs a larger share of it to guard as much. Measured
-    /// 2026-12-25 (docs/tuning.md, "Kept: exact bounds of small diffuse pairs"): with the exact
+    /// (`exact_bound`, off by default, so this applies only where that is set): a tighter
+    /// bound needs a larger share of it to guard as much. Measured
+    /// 2026-12-25 (docs/tuning.md, "Exact bounds of small diffuse pairs"): with the exact
     /// bounds and 0.2, room-skin-sun-env's pixels at ε = 0.02 lay within their own intervals
     /// for 0.946 / 0.950 / 0.951 of them (seeds 1–3; 0.948 / 0.952 / 0.976 with box bounds);
     /// 0.3 gives 0.978 / 0.968 / 0.978, with 15–40% fewer samples than the box bounds and no
@@ -258,9 +259,13 @@ pub struct TripletSettings {
     pub diffuse_floor: f64,
     /// Largest VPL × shading-row combinations of a sampled diffuse pair whose `G^u` is the
     /// exact maximum over them (`kernels::bounds::exact_geometry_bound`) where that is below
-    /// the box bound; 0 keeps the box bounds everywhere. The first such pair of a lineage
-    /// evaluates `G` for each of its combinations; its descendants reuse the values
-    /// (`tables::round::ExactGMemo`).
+    /// the box bound; 0 (the default) keeps the box bounds everywhere. The first such pair of
+    /// a lineage evaluates `G` for each of its combinations; its descendants reuse the values
+    /// (`tables::round::ExactGMemo`). Off by default: measured 2026-12-25 at 256 with
+    /// `diffuse_floor` 0.3 (docs/tuning.md, "Exact bounds of small diffuse pairs"), it took
+    /// 11% fewer samples on the small bench scenes and held their pixels' own intervals at α,
+    /// but the bench run 20261225T125810Z-2484 put room-skin-256's at ε = 0.05 at 93.5%
+    /// (97.4% with box bounds), and the frames were no faster (the rays do not move).
     pub exact_bound: u32,
     pub split: SplitRule,
     /// Share (L, I) sample streams across pixels (docs/design.md §2.5); off gives every pixel
@@ -375,7 +380,7 @@ impl Default for TripletSettings {
             sigma_floor: 0.2,
             floor_cut: 256,
             diffuse_floor: 0.3,
-            exact_bound: 256,
+            exact_bound: 0,
             split: SplitRule::Diagonal,
             share: true,
             cache_capacity: 1 << 22,
