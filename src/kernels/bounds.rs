@@ -33,6 +33,7 @@
 
 use glam::Vec3;
 
+use crate::kernels::geometry::{directional_cos, emitted, local_g, toward};
 use crate::physics::{Dipole, fresnel_transmittance};
 use crate::tables::tree::NodeTable;
 use crate::tables::vpl::{VplKind, VplTable};
@@ -132,9 +133,10 @@ pub fn pair_bound(kind: VplKind, light: &NodeTable, l: u32, recv: &NodeTable, r:
 /// The exact `G^u` of a diffuse pair small enough to enumerate: the largest `G` of any VPL
 /// in `[b, e)` of `vpls` (a light cluster of `kind`, in tree order) at any receiver of
 /// `receivers` (position and unit normal of each of the shading cluster's rows), padded by
-/// [`PAD`] like every bound. It evaluates [`geometry_term`](crate::kernels::geometry::geometry_term)'s arithmetic, operation for
-/// operation, in lanes of [`LANES`] VPLs over the columns, so each lane's `G` is bit for bit
-/// the one a diffuse sample of that VPL and row computes: no sample of the pair lies above
+/// [`PAD`] like every bound. It runs the steps
+/// [`geometry_term`](crate::kernels::geometry::geometry_term) is made of, in lanes of
+/// [`LANES`] VPLs over the columns, so each lane's `G` is bit for bit the one a diffuse sample
+/// of that VPL and row computes: no sample of the pair lies above
 /// it. Where the box bound overstates the cluster's brightest VPL (VPLs beside the receiver,
 /// lighting it at a grazing angle), this removes the overstatement from `e_j`, and with it
 /// from the pair's σ floor and its place in the heap (docs/design.md §2.2).
@@ -158,8 +160,8 @@ pub fn exact_geometry_bound(
 
 /// Appends to `out` the `G` of every VPL in `[b, e)` of `vpls` (one kind) at receiver `x`
 /// with unit normal `n`, each bit for bit the value of
-/// [`geometry_term`](crate::kernels::geometry::geometry_term), in lanes of [`LANES`] VPLs
-/// over the columns. [`exact_geometry_bound`] is the padded [`largest`] of these.
+/// [`geometry_term`](crate::kernels::geometry::geometry_term) (the same steps, from
+/// `kernels::geometry`), in lanes of [`LANES`] VPLs over the columns. [`exact_geometry_bound`] is the padded [`largest`] of these.
 pub fn geometry_values(
     kind: VplKind,
     vpls: &VplTable,
@@ -191,14 +193,16 @@ pub fn geometry_values(
         match kind {
             VplKind::Directional => {
                 for l in 0..LANES {
-                    g[l] = directional_g(n, [y[0][l], y[1][l], y[2][l]]);
+                    g[l] = directional_cos(n, [y[0][l], y[1][l], y[2][l]]);
                 }
             }
+            // One loop per kind, with the kind a constant, so that `emitted`'s test of it
+            // folds away in each.
             VplKind::Surface => {
                 let nk = [lane(&vpls.nx), lane(&vpls.ny), lane(&vpls.nz)];
                 for l in 0..LANES {
                     let (d2, w, cos_r) = toward(x, n, [y[0][l], y[1][l], y[2][l]]);
-                    let emit = dot3([nk[0][l], nk[1][l], nk[2][l]], w).max(0.0);
+                    let emit = emitted(VplKind::Surface, [nk[0][l], nk[1][l], nk[2][l]], -1.0, w);
                     g[l] = local_g(d2, emit, cos_r, c2);
                 }
             }
@@ -207,8 +211,8 @@ pub fn geometry_values(
                 let spot = lane(&vpls.cos_spot);
                 for l in 0..LANES {
                     let (d2, w, cos_r) = toward(x, n, [y[0][l], y[1][l], y[2][l]]);
-                    let lit = spot[l] <= -1.0 || dot3([nk[0][l], nk[1][l], nk[2][l]], w) >= spot[l];
-                    g[l] = local_g(d2, if lit { 1.0 } else { 0.0 }, cos_r, c2);
+                    let emit = emitted(VplKind::Point, [nk[0][l], nk[1][l], nk[2][l]], spot[l], w);
+                    g[l] = local_g(d2, emit, cos_r, c2);
                 }
             }
         }
@@ -241,38 +245,6 @@ pub fn largest(g: &[f32]) -> f32 {
 #[must_use]
 pub fn bound_of_values(g: &[f32]) -> f32 {
     pad(largest(g))
-}
-
-/// `a · b` in glam's order of operations (`Vec3::dot`).
-#[inline(always)]
-fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
-    (a[0] * b[0]) + (a[1] * b[1]) + (a[2] * b[2])
-}
-
-/// A directional VPL's `G` at a receiver of normal `n`, as [`geometry_term`](crate::kernels::geometry::geometry_term) computes it.
-#[inline(always)]
-fn directional_g(n: [f32; 3], y: [f32; 3]) -> f32 {
-    (-dot3(n, y)).max(0.0)
-}
-
-/// From receiver `x` (normal `n`) toward a VPL at `y`, as
-/// [`geometry_term`](crate::kernels::geometry::geometry_term) computes them: `|x − y|²`, the
-/// unit `(x − y) / |x − y|` and the receiver cosine.
-#[inline(always)]
-fn toward(x: [f32; 3], n: [f32; 3], y: [f32; 3]) -> (f32, [f32; 3], f32) {
-    let v = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
-    let d2 = dot3(v, v);
-    let d = d2.sqrt();
-    let w = [v[0] / d, v[1] / d, v[2] / d];
-    (d2, w, (-dot3(n, w)).max(0.0))
-}
-
-/// A surface or point VPL's `G` from [`toward`]'s values and its emission factor; 0 for
-/// coincident points.
-#[inline(always)]
-fn local_g(d2: f32, emit: f32, cos_r: f32, c2: f32) -> f32 {
-    let g = emit * cos_r / d2.max(c2);
-    if d2 > 0.0 { g } else { 0.0 }
 }
 
 /// [`pair_bound`] of light node `l` against one receiver point `x` with unit normal `n`: the

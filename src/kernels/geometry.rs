@@ -14,30 +14,76 @@ use crate::tables::vpl::VplKind;
 pub fn geometry_term(kind: VplKind, y: Vec3, n_k: Vec3, cos_spot: f32, x: Vec3, n: Vec3, c2: f32) -> (f32, f32, Vec3) {
     match kind {
         VplKind::Directional => {
-            let cos_r = (-n.dot(y)).max(0.0);
+            let cos_r = directional_cos(n.to_array(), y.to_array());
             (cos_r, cos_r, -y)
         }
         VplKind::Surface | VplKind::Point => {
-            let v = x - y;
-            let d2 = v.length_squared();
+            let (d2, w, cos_r) = toward(x.to_array(), n.to_array(), y.to_array());
             if !(d2 > 0.0) {
                 // Coincident points: the direction is undefined and both cosines are taken
                 // as zero (the clamp keeps G finite; the set of such pairs has measure zero).
                 return (0.0, 0.0, Vec3::ZERO);
             }
-            let d = d2.sqrt();
-            let w = v / d;
-            let cos_r = (-n.dot(w)).max(0.0);
-            let emit = if kind == VplKind::Surface {
-                n_k.dot(w).max(0.0)
-            } else if cos_spot <= -1.0 || n_k.dot(w) >= cos_spot {
-                1.0
-            } else {
-                0.0
-            };
-            (emit * cos_r / d2.max(c2), cos_r, -w)
+            let emit = emitted(kind, n_k.to_array(), cos_spot, w);
+            (local_g(d2, emit, cos_r, c2), cos_r, -Vec3::from_array(w))
         }
     }
+}
+
+// The steps of `geometry_term` on arrays, shared with the lanes of
+// `kernels::bounds::geometry_values`, so that a bound over many VPLs computes each VPL's `G`
+// bit for bit as a sample does.
+
+/// `a · b` in glam's order of operations (`Vec3::dot`).
+#[inline(always)]
+#[must_use]
+pub fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (a[0] * b[0]) + (a[1] * b[1]) + (a[2] * b[2])
+}
+
+/// A directional VPL's `G` (the receiver cosine) at a receiver of normal `n`, `y` the
+/// direction its light travels.
+#[inline(always)]
+#[must_use]
+pub fn directional_cos(n: [f32; 3], y: [f32; 3]) -> f32 {
+    (-dot3(n, y)).max(0.0)
+}
+
+/// From receiver `x` (normal `n`) toward a VPL at `y`: `|x − y|²`, the unit `(x − y) / |x − y|`
+/// and the receiver cosine (NaN direction for coincident points, which `local_g` maps to 0).
+#[inline(always)]
+#[must_use]
+pub fn toward(x: [f32; 3], n: [f32; 3], y: [f32; 3]) -> (f32, [f32; 3], f32) {
+    let v = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
+    let d2 = dot3(v, v);
+    let d = d2.sqrt();
+    let w = [v[0] / d, v[1] / d, v[2] / d];
+    (d2, w, (-dot3(n, w)).max(0.0))
+}
+
+/// The emission factor of a surface VPL (its cosine) or a point VPL (1 inside its spot cone
+/// of cosine `cos_spot`, −1 for omni, else 0) toward `w`, the unit direction from it to the
+/// receiver.
+#[inline(always)]
+#[must_use]
+pub fn emitted(kind: VplKind, n_k: [f32; 3], cos_spot: f32, w: [f32; 3]) -> f32 {
+    let c = dot3(n_k, w);
+    if kind == VplKind::Surface {
+        c.max(0.0)
+    } else if cos_spot <= -1.0 || c >= cos_spot {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// A surface or point VPL's `G` from [`toward`]'s values and its emission factor; 0 for
+/// coincident points.
+#[inline(always)]
+#[must_use]
+pub fn local_g(d2: f32, emit: f32, cos_r: f32, c2: f32) -> f32 {
+    let g = emit * cos_r / d2.max(c2);
+    if d2 > 0.0 { g } else { 0.0 }
 }
 
 #[cfg(test)]

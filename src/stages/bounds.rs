@@ -163,8 +163,8 @@ pub fn run(
             for (k, &j) in sc.ids.iter().enumerate() {
                 let j = j as usize;
                 let (l, s) = (triplets.l[j], triplets.s[j]);
-                let combos = u64::from(lights.nodes.count(l)) * u64::from(tile.trees.nodes.count(s));
-                if !triplets.exact[j] && combos <= exact_limit {
+                let small = || u64::from(lights.nodes.count(l)) * u64::from(tile.trees.nodes.count(s)) <= exact_limit;
+                if exact_limit > 0 && !triplets.exact[j] && small() {
                     let range = (lights.nodes.begin[l as usize], lights.nodes.end[l as usize]);
                     let receiver = |r: u32| (tile.shading.position(r as usize), tile.shading.normal(r as usize));
                     let g = if tile.trees.nodes.count(s) == 1 {

@@ -39,8 +39,10 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
     let shared_floor = ctx.settings.shared_floor * shrink;
     let diffuse_floor = ctx.settings.diffuse_floor * shrink;
     let exact_limit = u64::from(ctx.settings.exact_bound);
-    let exact_bounded =
-        |l: u32, s: u32| u64::from(ctx.lights.nodes.count(l)) * u64::from(tile.trees.nodes.count(s)) <= exact_limit;
+    // Off (0, the default): no pair has the exact bound, and nothing is looked up.
+    let exact_bounded = |l: u32, s: u32| {
+        exact_limit > 0 && u64::from(ctx.lights.nodes.count(l)) * u64::from(tile.trees.nodes.count(s)) <= exact_limit
+    };
     // A diffuse sample's shadow ray was unoccluded: traced this round, or in an earlier one for
     // a reused sample.
     let seen = |ray: u32| ray == RAY_VISIBLE || (ray != NO_RAY && round.visible[ray as usize] != 0);
