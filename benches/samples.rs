@@ -88,7 +88,7 @@ fn samples(c: &mut Criterion) {
         }
         stages::samples::run(&ctx, &tile, &albedo, &px, &cache, &mut round, Pass::Refine);
         stages::visibility::run(&ctx, &cache, &mut round, &mut vis);
-        stages::estimate::run(&ctx, &tile, &mut px, &round, Pass::Refine);
+        stages::estimate::run(&ctx, &tile, &mut px, &mut round, Pass::Refine);
     }
     let run = |cache: &PairCache, round: &mut RoundTable| {
         round.rows.clear();

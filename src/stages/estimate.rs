@@ -15,7 +15,9 @@
 //! heap is empty.
 //!
 //! Reads: the round context, the tile's shading points, the round's sample rows and
-//! visibility. Writes: the new triplets' `est` and `var`, the pixel's cut.
+//! visibility. Writes: the round's per-row point terms (scratch,
+//! [`PointTerms`](crate::tables::round::PointTerms)), the new triplets' `est` and `var`, the
+//! pixel's cut.
 
 use crate::physics::luminance_f64;
 use crate::tables::film::Halves;
@@ -24,8 +26,10 @@ use crate::tables::shared::quadratic_form;
 use crate::tables::triplet::{CutEntry, NO_NODE, Pass, PixelCut, Tile, TripletTable, Via};
 
 /// Runs the stage for pixel `px`'s new triplets.
-pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &RoundTable, pass: Pass) {
-    let pts = &ctx.irr.points;
+pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &mut RoundTable, pass: Pass) {
+    point_terms(ctx, tile, &px.triplets, round);
+    let round = &*round;
+    let (pts, terms) = (&ctx.irr.points, &round.point_terms);
     let rows = &round.rows;
     // The σ floor of this round's triplets (TripletSettings::floor_cut): constant until the
     // cut is `floor_cut` triplets, then shrinking as 1/sqrt(cut size).
@@ -106,7 +110,6 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             Via::Shared if ctx.settings.table_variance => ctx.shared,
             _ => None,
         };
-        let table_floor = ctx.settings.table_floor;
         let mut tv_sum = [0.0f64; 2];
         for r in b as usize..e as usize {
             let val = rows.value[r];
@@ -116,17 +119,14 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
             // f in f64: R_d · H scales as 1/length⁴ and left f32 range (∞) for a scene
             // 1e-10 units across; each factor is f32-safe.
             let f: [f64; 3] = match dipole {
-                Some(d) => {
+                Some(_) => {
                     if val.h == [0.0; 3] && !deep {
                         [0.0; 3]
                     } else {
-                        let xi = pts.position(val.i as usize);
-                        let r2 = xi.distance_squared(tile.shading.position(rows.s[r] as usize));
-                        // The near-field kernel: R_d, integrated over the point's own area within
-                        // two spacings of it (physics::dipole), as the reference sums it.
-                        let rd = d.rd_point(r2, pts.kernel_area[val.i as usize]);
-                        if let Some(tab) = table_var {
-                            tv_sum[st] += tab.weight(val.i) * tab.table_variance(val.i, rd, table_floor);
+                        // R_d and the table variance, made in passes by `point_terms`.
+                        let rd = terms.rd[r];
+                        if table_var.is_some() {
+                            tv_sum[st] += terms.tv[r];
                         }
                         if deep {
                             if val.i != deep_point {
@@ -288,6 +288,79 @@ pub fn run(ctx: &RoundContext<'_>, tile: &Tile, px: &mut PixelState, round: &Rou
         cut.since_exact = 0;
         if cut.heap.is_empty() || stop.passes(lum, var) {
             cut.done = true;
+        }
+    }
+}
+
+/// Fills `round.point_terms` ([`PointTerms`](crate::tables::round::PointTerms)) for the
+/// round's translucent rows that carry a value to weigh (`H ≠ 0`, or a deep pair's every
+/// row): the point's position and kernel area, then `R_d(|x_i − x_s|)` with the near-field
+/// kernel (R_d integrated over the point's own area within two spacings of it,
+/// physics::dipole, as the reference sums it), then a sampled shared row's `w_i V_i(R_d)`
+/// when the table variance is on. The same values the sums in [`run`] would make row by
+/// row, made in passes so that the points' cache misses overlap (docs/tuning.md, "Kept: the
+/// same draws for less work").
+fn point_terms(ctx: &RoundContext<'_>, tile: &Tile, t: &TripletTable, round: &mut RoundTable) {
+    let pts = &ctx.irr.points;
+    let RoundTable {
+        rows,
+        ranges,
+        new,
+        point_terms: terms,
+        ..
+    } = round;
+    let (rows, ranges, new) = (&*rows, &*ranges, &*new);
+    let n = rows.len();
+    terms.at.clear();
+    terms.at.resize(n, (glam::Vec3::ZERO, 0.0));
+    terms.rd.clear();
+    terms.rd.resize(n, [0.0; 3]);
+    terms.tv.clear();
+    terms.tv.resize(n, 0.0);
+    // The triplets with rows to weigh: translucent ones (a dipole), each with its live rows.
+    let triplets = || {
+        new.iter().zip(ranges.iter()).filter_map(|(&j, &(b, e))| {
+            let j = j as usize;
+            if t.i[j] == NO_NODE || b == e {
+                return None;
+            }
+            let d = ctx.dipole(t.object[j])?;
+            let deep = matches!(t.via[j], Via::SharedDeep(_));
+            let live = move |r: &usize| deep || rows.value[*r].h != [0.0; 3];
+            Some((j, d, (b as usize..e as usize).filter(live)))
+        })
+    };
+    // The table's rows of a point are loaded here too (and dropped), so that the variance
+    // pass below finds them in the cache.
+    let table = ctx.shared.filter(|_| ctx.settings.table_variance);
+    for (j, _, live) in triplets() {
+        let shared = table.filter(|_| t.via[j] == Via::Shared);
+        for r in live {
+            let i = rows.value[r].i as usize;
+            terms.at[r] = (pts.position(i), pts.kernel_area[i]);
+            if let Some(tab) = shared {
+                std::hint::black_box(tab.m[i][0] + tab.m[i][5]);
+            }
+        }
+    }
+    for (_, d, live) in triplets() {
+        for r in live {
+            let (xi, area) = terms.at[r];
+            let r2 = xi.distance_squared(tile.shading.position(rows.s[r] as usize));
+            terms.rd[r] = d.rd_point(r2, area);
+        }
+    }
+    let Some(tab) = table else {
+        return;
+    };
+    let floor = ctx.settings.table_floor;
+    for (j, _, live) in triplets() {
+        if t.via[j] != Via::Shared {
+            continue;
+        }
+        for r in live {
+            let i = rows.value[r].i;
+            terms.tv[r] = tab.weight(i) * tab.table_variance(i, terms.rd[r], floor);
         }
     }
 }

@@ -12,7 +12,8 @@
 //! irradiance) cluster where it has two (`RoundContext::pair_strata`, §2.3).
 //!
 //! Reads: the round context, the tile, the pixel's new triplets, the cache. Writes: the round
-//! table's sample rows and ranges, the blocks the cache did not have, and the diffuse rays.
+//! table's sample rows and ranges, the blocks the cache did not have, the diffuse rays, and
+//! the diffuse and shared draws (scratch).
 
 use crate::kernels::gather::{gather_at, shadow_ray};
 use crate::kernels::geometry::geometry_term;
@@ -46,6 +47,7 @@ pub fn run(
     let shared_pixel = if settings.share { u32::MAX } else { pixel };
     let mut got = std::mem::take(&mut round.got);
     round.draws.clear();
+    round.shared_draws.clear();
     let mut reused_total = 0u64;
     let new = std::mem::take(&mut round.new);
     for &j in &new {
@@ -159,6 +161,7 @@ pub fn run(
         round.ranges.push((begin, round.rows.len() as u32));
     }
     complete_diffuse(ctx, tile, albedo, round);
+    complete_shared(ctx, round);
     // Reused samples cost no new work: only fresh ones are counted.
     round.samples += round.rows.len() as u64 - reused_total;
     round.new = new;
@@ -338,15 +341,32 @@ fn shared_rows(
             continue;
         }
         for _ in 0..per {
+            // The row is pushed now, in its place; `complete_shared` draws its point and
+            // loads the estimate once the round's draws are all known.
             let row = tile.sample_shading(s, rng.next_f64());
-            let ip = sample_in_range(&table.prefix, cb, ce, rng.next_f64());
+            let u = rng.next_f64();
             let q = ((rng.next_f64() * f64::from(streams)) as u32).min(streams - 1);
-            let value = SampleValue {
-                i: ip,
-                h: table.h(ip, q),
-                vpl_half: 0,
-            };
-            round.rows.push_row(row, value, NO_RAY, 0.0);
+            let id = round.rows.push_row(row, SampleValue::default(), NO_RAY, 0.0);
+            round.shared_draws.push_row(id, cb, ce, u, q);
         }
+    }
+}
+
+/// Completes the round's sampled shared rows (`RoundTable::shared_draws`) in two passes: the
+/// point searches, then the loads of each drawn point's estimate. The same draws, in the same
+/// order, as completing each sample where it is drawn; only the loads are grouped so that
+/// their cache misses overlap.
+fn complete_shared(ctx: &RoundContext<'_>, round: &mut RoundTable) {
+    let Some(table) = ctx.shared else { return };
+    let d = &mut round.shared_draws;
+    for q in 0..d.row.len() {
+        d.i[q] = sample_in_range(&table.prefix, d.i[q], d.end[q], d.u[q]);
+    }
+    for q in 0..d.row.len() {
+        round.rows.value[d.row[q] as usize] = SampleValue {
+            i: d.i[q],
+            h: table.h(d.i[q], d.q[q]),
+            vpl_half: 0,
+        };
     }
 }

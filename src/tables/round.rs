@@ -348,6 +348,28 @@ pub struct RoundTable {
     /// The samples stage's diffuse draws of the round, completed after all are drawn
     /// (`stages::samples`; kept so that a round allocates nothing).
     pub draws: DiffuseDraws,
+    /// The samples stage's sampled shared draws of the round, completed after all are drawn
+    /// (`stages::samples`; kept so that a round allocates nothing).
+    pub shared_draws: SharedDraws,
+    /// The estimate stage's per-row `R_d` and table variance of the round's translucent rows,
+    /// made in passes before the sums (`stages::estimate`; kept so that a round allocates
+    /// nothing).
+    pub point_terms: PointTerms,
+}
+
+/// Per sample row of a round, what the estimate stage reads of the row's irradiance point,
+/// made in passes over the whole round before the triplets' sums: the point's position and
+/// kernel area (loads only), then `R_d` (arithmetic), then the table variance. A point drawn
+/// at random from a large cluster is a cache miss; a pass that only loads lets those misses
+/// overlap, where a sum that loads, evaluates and adds one row at a time waits on each.
+#[derive(Debug, Clone, Default)]
+pub struct PointTerms {
+    /// The point's position and kernel area (translucent rows with a value to weigh).
+    pub at: Vec<(glam::Vec3, f32)>,
+    /// `R_d(|x_i − x_s|)` with the near-field kernel; 0 where the row needs none.
+    pub rd: Vec<[f32; 3]>,
+    /// `w_i V_i(R_d)` of a sampled shared row (`SharedIrradiance::table_variance`), else 0.
+    pub tv: Vec<f64>,
 }
 
 columns! {
@@ -371,6 +393,28 @@ columns! {
             pub end: u32,
             /// The uniform that draws `k` from its range (`sample_in_range`).
             pub u: f64,
+        }
+    }
+}
+
+columns! {
+    /// The sampled shared pairs' samples of one round (docs/design.md §2.8), drawn first and
+    /// completed afterwards (`stages::samples::complete_shared`) like [`DiffuseDraws`]: the
+    /// point searches over the table's weights in one pass, the loads of the drawn points'
+    /// estimates in the next, so that their cache misses overlap.
+    pub struct SharedDraws in "shared draws" {
+        rows {
+            /// The sample row to complete.
+            pub row: u32,
+            /// The first point of the range the point is drawn from; the drawn point (tree
+            /// order) after the search pass.
+            pub i: u32,
+            /// The end of that range.
+            pub end: u32,
+            /// The uniform that draws the point from its range (`sample_in_range`).
+            pub u: f64,
+            /// Which of the point's estimates the sample takes.
+            pub q: u32,
         }
     }
 }
