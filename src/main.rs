@@ -447,6 +447,14 @@ struct TripletArgs {
     /// Light clusters per irradiance point's cut in the shared mode.
     #[arg(long, default_value_t = TripletSettings::default().shared_cut, help_heading = "Triplet tuning")]
     shared_cut: u32,
+    /// A point's light cut in the shared mode may stop at this many clusters or more, once its
+    /// largest unsplit cluster bound is at most --shared-cut-share of their sum (at or above
+    /// --shared-cut: every cut has --shared-cut clusters).
+    #[arg(long, default_value_t = TripletSettings::default().shared_cut_min, help_heading = "Triplet tuning")]
+    shared_cut_min: u32,
+    /// See --shared-cut-min.
+    #[arg(long, default_value_t = TripletSettings::default().shared_cut_share, help_heading = "Triplet tuning")]
+    shared_cut_share: f64,
     /// The sigma floor of the shared mode's pairs.
     #[arg(long, default_value_t = TripletSettings::default().shared_floor, help_heading = "Triplet tuning")]
     shared_floor: f64,
@@ -527,6 +535,12 @@ impl TripletArgs {
                 self.shared_streams, self.shared_cut
             )));
         }
+        if !(self.shared_cut_share.is_finite() && (0.0..=1.0).contains(&self.shared_cut_share)) {
+            return Err(Error::usage(format!(
+                "--shared-cut-share {}: must be in [0, 1]",
+                self.shared_cut_share
+            )));
+        }
         if self.shared_deep_cut > 1 << 20 {
             return Err(Error::usage(format!(
                 "--shared-deep-cut {}: must be in [0, 1048576]",
@@ -560,6 +574,8 @@ impl TripletArgs {
             shared: !self.no_shared,
             shared_streams: self.shared_streams,
             shared_cut: self.shared_cut,
+            shared_cut_min: self.shared_cut_min,
+            shared_cut_share: self.shared_cut_share,
             shared_floor: self.shared_floor,
             shared_deep_cut: self.shared_deep_cut,
             reuse_samples: !self.no_reuse,

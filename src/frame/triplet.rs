@@ -177,6 +177,10 @@ pub(super) fn prepare_shared(
         c2: world.vpls.clamp * world.vpls.clamp,
         streams: settings.shared_streams,
         cut: settings.shared_cut,
+        early: (settings.shared_cut_min < settings.shared_cut).then_some(crate::kernels::point_cut::EarlyStop {
+            min: settings.shared_cut_min,
+            share: settings.shared_cut_share,
+        }),
         deep_cut: settings.shared_deep_cut,
     };
     let r = prof.stage("shared", ts.irr_trees.points.len(), || {

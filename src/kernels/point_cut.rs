@@ -164,34 +164,59 @@ pub fn bound_children(
 /// outranks a cluster popped in the same step; like that one, it is a function of the point
 /// and the trees alone.
 pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Cluster>) {
+    refine_until(lights, at, size, None, cut);
+}
+
+/// Where a point's cut may stop before its size (the shared table's cuts,
+/// `TripletSettings::shared_cut_min`): once it holds `min` clusters and the largest bound left
+/// to split is at most `share` of the sum of its clusters' bounds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EarlyStop {
+    pub min: u32,
+    pub share: f64,
+}
+
+/// [`refine`], stopped early where `early` allows. The test reads only the bounds, so the cut
+/// is still a function of the point and the trees alone.
+pub fn refine_until(lights: &LightTrees, at: &Receiver, size: u32, early: Option<EarlyStop>, cut: &mut Vec<Cluster>) {
     let nodes = &lights.nodes;
     cut.clear();
     // (U bits, smallest node first on ties, index into `cut`).
     let mut heap: BinaryHeap<(u64, Reverse<u32>, u32)> = BinaryHeap::new();
     // Clusters in the cut (a split removes one and adds up to two).
     let mut live = 0u32;
-    let add = |cut: &mut Vec<Cluster>, heap: &mut BinaryHeap<_>, kind, node: u32, u: f64, live: &mut u32| {
-        if u == 0.0 {
-            return; // every member's G or F_t is 0: the cluster gives exactly nothing
-        }
-        let idx = cut.len() as u32;
-        cut.push(Cluster {
-            node,
-            kind,
-            u,
-            live: true,
-        });
-        *live += 1;
-        if !nodes.is_leaf(node) {
-            heap.push((u.to_bits(), Reverse(node), idx));
-        }
-    };
+    // Σ U_C over the live clusters (kept for the early stop).
+    let mut sum_u = 0.0f64;
+    let add =
+        |cut: &mut Vec<Cluster>, heap: &mut BinaryHeap<_>, kind, node: u32, u: f64, live: &mut u32, sum_u: &mut f64| {
+            if u == 0.0 {
+                return; // every member's G or F_t is 0: the cluster gives exactly nothing
+            }
+            *sum_u += u;
+            let idx = cut.len() as u32;
+            cut.push(Cluster {
+                node,
+                kind,
+                u,
+                live: true,
+            });
+            *live += 1;
+            if !nodes.is_leaf(node) {
+                heap.push((u.to_bits(), Reverse(node), idx));
+            }
+        };
     root_bounds(lights, at, |kind, root, u| {
-        add(cut, &mut heap, kind, root, u, &mut live)
+        add(cut, &mut heap, kind, root, u, &mut live, &mut sum_u)
     });
     let target = size.max(1);
     let mut popped = ArrayVec::<(VplKind, u32), SPLITS_PER_STEP>::new();
     while live < target {
+        if let Some(stop) = early {
+            let top = heap.peek().map_or(0.0, |c| f64::from_bits(c.0));
+            if live >= stop.min && top <= stop.share * sum_u {
+                break;
+            }
+        }
         // A split adds at most one cluster, so `target − live` splits cannot overshoot.
         let want = step_splits(live as usize, (target - live) as usize);
         popped.clear();
@@ -200,13 +225,14 @@ pub fn refine(lights: &LightTrees, at: &Receiver, size: u32, cut: &mut Vec<Clust
             let c = &mut cut[idx as usize];
             c.live = false;
             live -= 1;
+            sum_u -= c.u;
             popped.push((c.kind, c.node));
         }
         if popped.is_empty() {
             break;
         }
         bound_children(lights, at, &popped, |kind, _, child, u| {
-            add(cut, &mut heap, kind, child, u, &mut live);
+            add(cut, &mut heap, kind, child, u, &mut live, &mut sum_u);
         });
     }
 }
@@ -569,5 +595,72 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The live clusters of a cut: (node, U_C, is a leaf).
+    fn live(lights: &LightTrees, cut: &[Cluster]) -> Vec<(u32, f64, bool)> {
+        cut.iter()
+            .filter(|c| c.live)
+            .map(|c| (c.node, c.u, lights.nodes.is_leaf(c.node)))
+            .collect()
+    }
+
+    #[test]
+    fn early_stopped_cuts_meet_their_test_and_stay_unbiased() {
+        let (lights, bvh) = scene();
+        let (size, early) = (48, EarlyStop { min: 12, share: 0.1 });
+        let mut stopped = 0;
+        for k in 0..40 {
+            let at = floor_point(k);
+            let (mut full, mut same, mut cut) = (Vec::new(), Vec::new(), Vec::new());
+            refine(&lights, &at, size, &mut full);
+            // No early stop, or one that cannot come before the size: the cut of `refine`.
+            refine_until(&lights, &at, size, Some(EarlyStop { min: size, share: 1.0 }), &mut same);
+            assert_eq!(live(&lights, &same), live(&lights, &full), "point {k}");
+            refine_until(&lights, &at, size, Some(early), &mut cut);
+            let (got, all) = (live(&lights, &cut), live(&lights, &full));
+            assert!(
+                got.len() >= early.min as usize && got.len() <= all.len(),
+                "point {k}: {} clusters",
+                got.len()
+            );
+            if got.len() < all.len() {
+                stopped += 1;
+                // Stopped early: the largest bound left to split is within its share of the
+                // sum (1e-9: the stage keeps the sum running over adds and removals).
+                let sum: f64 = got.iter().map(|c| c.1).sum();
+                let top = got.iter().filter(|c| !c.2).map(|c| c.1).fold(0.0, f64::max);
+                assert!(top <= early.share * sum * (1.0 + 1e-9), "point {k}: top {top} of {sum}");
+                // The same refinement, stopped sooner: every cluster of the full cut lies
+                // inside one of the early cut's.
+                let nodes = &lights.nodes;
+                for c in &all {
+                    let (b, e) = (nodes.begin[c.0 as usize], nodes.end[c.0 as usize]);
+                    assert!(
+                        got.iter()
+                            .any(|g| nodes.begin[g.0 as usize] <= b && e <= nodes.end[g.0 as usize]),
+                        "point {k}: cluster {} of the full cut is in none of the early cut's",
+                        c.0
+                    );
+                }
+            }
+            // Unbiased over any cut the test picks: the mean of 400 estimates against the
+            // exact gather, within 5 standard errors of the mean (the bound `Rᵀ M R / 4` of one
+            // estimate's variance, over 400) plus f32 rounding (1e-6).
+            let mut rngs: Vec<Rng> = (0..400).map(|q| Rng::from_key(hash_key(&[5, k as u64, q]))).collect();
+            let est = estimate(&lights, &bvh, &at, &cut, &mut rngs);
+            let exact = gather_at(&lights.vpls, &bvh, at.x, at.n, Some(at.eta), at.c2);
+            let y = |e: [f64; 3]| luminance_f64(e);
+            let mean = est.e.iter().map(|e| y(*e)).sum::<f64>() / 400.0;
+            let sd = (quadratic_form(&est.m, [1.0; 3]) / 4.0 / 400.0).sqrt();
+            let want = y(exact.sum);
+            assert!(
+                (mean - want).abs() <= 5.0 * sd + 1e-6 * want,
+                "point {k}: mean {mean} against exact {want} (sd {sd})"
+            );
+        }
+        // The scene's points stop at different sizes: some must stop early for the test to
+        // say anything.
+        assert!(stopped >= 5, "only {stopped} of 40 points stopped early");
     }
 }

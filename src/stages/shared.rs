@@ -52,6 +52,8 @@ pub struct Inputs<'a> {
     pub streams: u32,
     /// Clusters per point's cut (≥ 1).
     pub cut: u32,
+    /// Where a point's cut may stop before `cut` clusters (`TripletSettings::shared_cut_min`).
+    pub early: Option<point_cut::EarlyStop>,
     /// Clusters of the first deep level (0: none; `SharedIrradiance::deep_ladder`).
     pub deep_cut: u32,
 }
@@ -156,7 +158,7 @@ pub fn run(inp: &Inputs<'_>) -> (SharedIrradiance, SharedReport) {
 fn estimate_point(inp: &Inputs<'_>, i: u32, s: u32, cut: &mut Vec<Cluster>) -> CutEstimates {
     let eta = inp.eta[inp.irr.points.object[i as usize] as usize];
     let at = Receiver::irradiance_point(inp.irr, i, eta, inp.c2);
-    point_cut::refine(inp.lights, &at, inp.cut, cut);
+    point_cut::refine_until(inp.lights, &at, inp.cut, inp.early, cut);
     let mut rngs: Vec<Rng> = (0..s)
         .map(|q| {
             Rng::from_key(hash_key(&[
@@ -202,6 +204,7 @@ mod tests {
             c2: 1e-4,
             streams,
             cut,
+            early: None,
             deep_cut: 256,
         };
         let (table, report) = run(&inputs);

@@ -348,6 +348,21 @@ pub struct TripletSettings {
     /// Clusters in each point's light cut in the shared mode (one shadow ray per cluster and
     /// estimate).
     pub shared_cut: u32,
+    /// Where a point's light cut in the shared mode may stop before `shared_cut` clusters: at
+    /// `shared_cut_min` clusters or more, once its largest unsplit cluster bound `U_C` is at
+    /// most `shared_cut_share` of the sum of its clusters' bounds (`shared_cut_min ≥
+    /// shared_cut`: every cut has `shared_cut` clusters). A point lit evenly by many clusters
+    /// stops early; one where a cluster's bound still stands out (a bright bounce near the
+    /// point) refines on to `shared_cut`. The test reads only the bounds, so each point's cut
+    /// is still a function of the point and the trees, and its estimates stay unbiased; the
+    /// variance a smaller cut leaves is carried into the pairs by `table_variance`.
+    ///
+    /// Measured 2026-12-25 (2-core AMD EPYC VM, ε = 0.02, docs/tuning.md): 32 and 1/16 take
+    /// cornell-marble-256's table from 17.7 M to 9.6 M rays (mean cut 38) at the same
+    /// calibration; 16 and 1/8 dropped room-skin-256 to 0.895 of lit pixels within ε.
+    pub shared_cut_min: u32,
+    /// See `shared_cut_min`.
+    pub shared_cut_share: f64,
     /// `sigma_floor` of the shared pairs (their bound is much tighter than a triplet's, so a
     /// floor at the same share of it guards less).
     pub shared_floor: f64,
@@ -393,6 +408,8 @@ impl Default for TripletSettings {
             shared: true,
             shared_streams: 2,
             shared_cut: 64,
+            shared_cut_min: 32,
+            shared_cut_share: 0.0625,
             shared_floor: 0.4,
             shared_deep_cut: 256,
             reuse_samples: true,
