@@ -122,7 +122,7 @@ pub(super) const CORE_S_PER_SHARED_RAY: f64 = 0.52e-6;
 /// Shadow rays the shared mode's table is expected to take before it is built: one per
 /// cluster of each point's cut and estimate, at the full `shared_cut` (a leaf cluster's single
 /// ray, shared by the estimates, clusters that cannot light the point and cuts that stop at
-/// `shared_cut_min` make it less: on cornell-marble-256, 9.6 M rays against the 21.5 M
+/// `shared_cut_min` make it less: on cornell-marble-256, 13.8 M rays against the 21.5 M
 /// guessed).
 #[must_use]
 pub fn shared_rays_guess(irradiance: usize, settings: &crate::tables::triplet::TripletSettings) -> f64 {

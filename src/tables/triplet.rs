@@ -357,9 +357,11 @@ pub struct TripletSettings {
     /// is still a function of the point and the trees, and its estimates stay unbiased; the
     /// variance a smaller cut leaves is carried into the pairs by `table_variance`.
     ///
-    /// Measured 2026-12-25 (2-core AMD EPYC VM, ε = 0.02, docs/tuning.md): 32 and 1/16 take
-    /// cornell-marble-256's table from 17.7 M to 9.6 M rays (mean cut 38) at the same
-    /// calibration; 16 and 1/8 dropped room-skin-256 to 0.895 of lit pixels within ε.
+    /// Measured 2026-12-25 (2-core AMD EPYC VM, ε = 0.02, docs/tuning.md): 32 and 1/24 take
+    /// cornell-marble-256's table from 17.7 M to 13.8 M rays (mean cut 51.6) with every
+    /// measured scene's error and calibration as before; 1/16 (9.6 M rays) raised the error of
+    /// scenes/bunny.toml by 35%, and 16 with 1/8 dropped room-skin-256 to 0.895 of lit pixels
+    /// within ε.
     pub shared_cut_min: u32,
     /// See `shared_cut_min`.
     pub shared_cut_share: f64,
@@ -409,7 +411,7 @@ impl Default for TripletSettings {
             shared_streams: 2,
             shared_cut: 64,
             shared_cut_min: 32,
-            shared_cut_share: 0.0625,
+            shared_cut_share: 1.0 / 24.0,
             shared_floor: 0.4,
             shared_deep_cut: 256,
             reuse_samples: true,
