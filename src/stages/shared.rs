@@ -10,8 +10,10 @@
 //!
 //! **One point's estimates.** The point's light cut is refined from the roots of the light
 //! trees by its bounds alone — the cluster with the largest `U_C = I_C G^u F_t^u` (as stage
-//! `lightcut` bounds it) is split — until it holds `cut` clusters or only leaves, so it is a
-//! function of the point and the trees. Each estimate `q` then draws one VPL per cluster,
+//! `lightcut` bounds it) is split — until it holds `cut` clusters or only leaves, or, with
+//! `early`, once it holds `early.min` clusters and its largest unsplit bound is at most
+//! `early.share` of their summed bound; so it is a function of the point and the trees. Each
+//! estimate `q` then draws one VPL per cluster,
 //! `k ∝ lum(Φ_k)` within it, from the point's stream `q`, and sums
 //! `(Σ_{k'∈C} lum Φ_k') · Φ_k/lum(Φ_k) · F_t G V` over the cut (a leaf's term is exact and
 //! shared by every estimate): a stratified, unbiased estimate of `E_i`. The estimates are
