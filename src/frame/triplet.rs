@@ -177,7 +177,9 @@ pub(super) fn prepare_shared(
         c2: world.vpls.clamp * world.vpls.clamp,
         streams: settings.shared_streams,
         cut: settings.shared_cut,
-        early: (settings.shared_cut_min < settings.shared_cut).then_some(crate::kernels::point_cut::EarlyStop {
+        // A `shared_cut_min` at or above `shared_cut` never stops a cut early (the refinement
+        // reaches its size first), so it needs no case of its own.
+        early: Some(crate::kernels::point_cut::EarlyStop {
             min: settings.shared_cut_min,
             share: settings.shared_cut_share,
         }),
